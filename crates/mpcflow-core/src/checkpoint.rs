@@ -9,7 +9,8 @@
 use crate::error::{Error, Result};
 
 pub const MAGIC: &[u8; 8] = b"MPCFLOW\0";
-pub const FORMAT_VERSION: u32 = 1;
+/// 2: the colloid record counts `reach_misses`.
+pub const FORMAT_VERSION: u32 = 2;
 
 /// FNV-1a, 64 bit.
 pub fn fnv1a(bytes: &[u8]) -> u64 {

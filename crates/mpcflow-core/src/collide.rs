@@ -175,8 +175,92 @@ fn cell_overlaps_sphere(corner: [f64; 3], lc: f64, col: &ColloidInStream) -> boo
 /// every sum is independent of the thread count).
 const COLLIDE_BLOCK: usize = 1 << 15;
 
+/// The random streams and solids from which a cell's collision scratch is gathered.
+pub(crate) struct Gather<'a> {
+    pub grid: &'a Grid,
+    pub shift: [f64; 3],
+    pub n: f64,
+    pub sigma: f64,
+    pub rng: CounterRng,
+    pub wall_rng: CounterRng,
+    pub colloid_rng: CounterRng,
+    pub wall: Option<(&'a Cylinder, &'a WallCut)>,
+}
+
+/// A read-only view of the sorted particle arrays (or of one block of them).
+#[derive(Clone, Copy)]
+pub(crate) struct ParticleView<'a> {
+    pub pos: [&'a [f64]; 3],
+    pub vel: [&'a [f64]; 3],
+    pub id: &'a [u32],
+}
+
+impl Gather<'_> {
+    /// Fill `cell` with the fluid particles `range` of cell `c` (their thermal draws included), the
+    /// wall's ghosts if the wall cuts the cell, and the colloid's ghosts when `sphere` is given (its
+    /// view and surface motion; their offsets from the centre go to `offsets`). Returns where the
+    /// wall's ghosts end and the colloid's begin.
+    pub fn cell(
+        &self,
+        cell: &mut CellScratch,
+        offsets: &mut Vec<[f64; 3]>,
+        c: usize,
+        parts: ParticleView,
+        range: std::ops::Range<usize>,
+        sphere: Option<(&ColloidInStream, &crate::colloid::SphereSurface)>,
+    ) -> usize {
+        let coords = self.grid.cell_coords(c);
+        let corner = self.grid.cell_corner(coords, self.shift);
+        cell.clear();
+        offsets.clear();
+        let [x, y, z] = parts.pos;
+        let [vx, vy, vz] = parts.vel;
+        for i in range {
+            let rel = self.grid.locate([x[i], y[i], z[i]], self.shift).rel;
+            let g = self.rng.normal3(parts.id[i] as u64);
+            let s = self.sigma;
+            cell.push(rel, [vx[i], vy[i], vz[i]], [s * g[0], s * g[1], s * g[2]]);
+        }
+        if let Some((wall, _)) = self
+            .wall
+            .filter(|(_, cut)| cut.is_cut(coords[0], coords[1]))
+        {
+            fill_ghosts(
+                cell,
+                None,
+                c as u32,
+                corner,
+                self.grid.lc,
+                wall,
+                |p| p,
+                self.n,
+                self.sigma,
+                &self.wall_rng,
+            );
+        }
+        let wall_end = cell.len();
+        if let Some((col, surface)) = sphere {
+            let centre = col.colloid.position;
+            fill_ghosts(
+                cell,
+                Some(offsets),
+                c as u32,
+                corner,
+                self.grid.lc,
+                surface,
+                |p| col.offset(p, centre),
+                self.n,
+                self.sigma,
+                &self.colloid_rng,
+            );
+        }
+        wall_end
+    }
+}
+
 /// Collide all cells of the sorted particle arrays (`cell_start` delimits the cells). Returns what
-/// the ghost particles of the wall and of the colloid took up.
+/// the ghost particles of the wall and of the colloid took up. The cells the colloid overlaps are
+/// collided after the others, together with the colloid ([`crate::colloid_collide`]).
 pub fn collide_all(
     parts: &mut Particles,
     cell_start: &[u32],
@@ -184,10 +268,16 @@ pub fn collide_all(
 ) -> CollisionTransfer {
     let ncell = cell_start.len() - 1;
     let params = pass.params;
-    let sigma = (params.kbt / params.m).sqrt();
-    let rng = CounterRng::new(pass.seed, pass.step, Stream::CollisionVelocity);
-    let ghost_rng = wall_ghost_rng(pass.seed, pass.step);
-    let colloid_rng = colloid_ghost_rng(pass.seed, pass.step);
+    let gather = Gather {
+        grid: pass.grid,
+        shift: pass.shift,
+        n: params.n,
+        sigma: (params.kbt / params.m).sqrt(),
+        rng: CounterRng::new(pass.seed, pass.step, Stream::CollisionVelocity),
+        wall_rng: wall_ghost_rng(pass.seed, pass.step),
+        colloid_rng: colloid_ghost_rng(pass.seed, pass.step),
+        wall: pass.wall,
+    };
     let mut cell_ends = Vec::new();
     let mut particle_ends = Vec::new();
     let mut next = COLLIDE_BLOCK;
@@ -221,13 +311,14 @@ pub fn collide_all(
         first_cell = cell_ends[k];
     }
     let grid = pass.grid;
-    let shift = pass.shift;
     let rule = pass.rule;
-    let block_impulses = par::map(jobs, |(c0, c1, x, y, z, vx, vy, vz, id)| {
+    let m = params.m;
+    let blocks = par::map(jobs, |(c0, c1, x, y, z, vx, vy, vz, id)| {
         let base = cell_start[c0] as usize;
         let mut cell = CellScratch::default();
         let mut offsets: Vec<[f64; 3]> = Vec::new();
         let mut took = CollisionTransfer::default();
+        let mut sphere_cells = Vec::new();
         for c in c0..c1 {
             let s = cell_start[c] as usize - base;
             let e = cell_start[c + 1] as usize - base;
@@ -236,76 +327,32 @@ pub fn collide_all(
                 continue;
             }
             let coords = grid.cell_coords(c);
-            let corner = grid.cell_corner(coords, shift);
-            let cut = pass
-                .wall
-                .filter(|(_, cut)| cut.is_cut(coords[0], coords[1]))
-                .map(|(w, _)| w);
-            let in_sphere = pass
-                .colloid
-                .filter(|col| cell_overlaps_sphere(corner, grid.lc, col));
-            if real < 2 && cut.is_none() && in_sphere.is_none() {
+            if pass.colloid.is_some_and(|col| {
+                cell_overlaps_sphere(grid.cell_corner(coords, pass.shift), grid.lc, col)
+            }) {
+                sphere_cells.push(c as u32);
                 continue;
             }
-            cell.clear();
-            for i in s..e {
-                let rel = grid.locate([x[i], y[i], z[i]], shift).rel;
-                let g = rng.normal3(id[i] as u64);
-                cell.push(
-                    rel,
-                    [vx[i], vy[i], vz[i]],
-                    [sigma * g[0], sigma * g[1], sigma * g[2]],
-                );
+            let cut = pass
+                .wall
+                .is_some_and(|(_, cut)| cut.is_cut(coords[0], coords[1]));
+            if real < 2 && !cut {
+                continue;
             }
-            if let Some(wall) = cut {
-                fill_ghosts(
-                    &mut cell,
-                    None,
-                    c as u32,
-                    corner,
-                    grid.lc,
-                    wall,
-                    |p| p,
-                    params.n,
-                    sigma,
-                    &ghost_rng,
-                );
-            }
-            let wall_end = cell.len();
-            offsets.clear();
-            if let Some(col) = in_sphere {
-                let centre = col.colloid.position;
-                let surface = col.colloid.surface([0.0; 3], col.colloid.velocity);
-                fill_ghosts(
-                    &mut cell,
-                    Some(&mut offsets),
-                    c as u32,
-                    corner,
-                    grid.lc,
-                    &surface,
-                    |p| col.offset(p, centre),
-                    params.n,
-                    sigma,
-                    &colloid_rng,
-                );
-            }
+            let view = ParticleView {
+                pos: [&*x, &*y, &*z],
+                vel: [&*vx, &*vy, &*vz],
+                id: &*id,
+            };
+            let wall_end = gather.cell(&mut cell, &mut offsets, c, view, s..e, None);
             if cell.len() == real {
                 collide_cell(rule, &mut cell);
             } else {
-                let before: [f64; 3] = ghost_sum(&cell.v[real..wall_end]);
-                let colloid_before: Vec<[f64; 3]> = cell.v[wall_end..].to_vec();
+                let before = ghost_sum(&cell.v[real..wall_end]);
                 collide_cell(rule, &mut cell);
                 let after = ghost_sum(&cell.v[real..wall_end]);
                 for k in 0..3 {
-                    took.wall[k] += params.m * (after[k] - before[k]);
-                }
-                for ((b, a), d) in colloid_before.iter().zip(&cell.v[wall_end..]).zip(&offsets) {
-                    let dp = [0, 1, 2].map(|k| params.m * (a[k] - b[k]));
-                    let dl = crate::colloid::cross(*d, dp);
-                    for k in 0..3 {
-                        took.colloid.momentum[k] += dp[k];
-                        took.colloid.angular[k] += dl[k];
-                    }
+                    took.wall[k] += m * (after[k] - before[k]);
                 }
             }
             for (k, i) in (s..e).enumerate() {
@@ -317,22 +364,41 @@ pub fn collide_all(
                 }
             }
         }
-        took
+        (took, sphere_cells)
     });
     let mut total = CollisionTransfer::default();
-    for b in block_impulses {
+    let mut sphere_cells = Vec::new();
+    for (b, cells) in blocks {
         for k in 0..3 {
             total.wall[k] += b.wall[k];
         }
-        total.colloid.add(&b.colloid);
         if total.non_finite.is_none() {
             total.non_finite = b.non_finite;
+        }
+        sphere_cells.extend(cells);
+    }
+    if let Some(col) = pass.colloid {
+        let t = crate::colloid_collide::collide_sphere_cells(
+            parts,
+            cell_start,
+            &sphere_cells,
+            &gather,
+            col,
+            rule,
+            m,
+        );
+        for k in 0..3 {
+            total.wall[k] += t.wall[k];
+        }
+        total.colloid = t.colloid;
+        if total.non_finite.is_none() {
+            total.non_finite = t.non_finite;
         }
     }
     total
 }
 
-fn ghost_sum(v: &[[f64; 3]]) -> [f64; 3] {
+pub(crate) fn ghost_sum(v: &[[f64; 3]]) -> [f64; 3] {
     v.iter()
         .fold([0.0; 3], |s, v| [s[0] + v[0], s[1] + v[1], s[2] + v[2]])
 }

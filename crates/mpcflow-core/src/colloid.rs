@@ -9,25 +9,21 @@
 //!   for finite M conserves energy ([`sphere_contact_time`], [`bounce_off_sphere`]); the momentum
 //!   and angular momentum it loses go to the sphere;
 //! * collision: ghost particles fill the part of each cell that lies inside the sphere (density n,
-//!   Gaussian velocities about v_loc); their change of momentum and angular momentum goes to the
-//!   sphere ([`crate::ghosts::fill_ghosts`] with the sphere as the solid).
+//!   Gaussian velocities about the surface velocity of the sphere's midpoint motion over the
+//!   collision); their change of momentum and angular momentum goes to the sphere
+//!   ([`crate::colloid_collide`]).
 //!
-//! Within one step the sphere's centre moves ballistically with its velocity at the start of the
-//! step, X(t) = X₀ + V₀ t + ½ A t² (A: acceleration by the external force), and every contact is
-//! computed on that path, so no fluid particle is left inside the sphere. The fluid particles that
-//! can reach the sphere are streamed one after the other (in storage order, so deterministically)
-//! and each bounce updates V and ω at once: the next bounce sees the surface velocity with all
-//! earlier impulses, and each bounce conserves momentum, angular momentum about any fixed point and
-//! kinetic energy exactly. The position lags these impulses by at most one step (an O(m/M) effect
-//! on the path). The ghost impulses of the collision step are applied after it.
+//! Within one step the sphere and the fluid particles that can reach it move together, event by
+//! event in time order ([`crate::colloid_stream`]); between events the centre moves ballistically,
+//! X(t) = X(t_e) + V(t_e)(t − t_e) + ½ A (t − t_e)² (A: acceleration by the external force). No
+//! fluid particle is left inside the sphere, and each event conserves momentum, angular momentum
+//! about any fixed point and kinetic energy exactly. Together with the midpoint ghosts this gives
+//! equipartition for a free sphere, ⟨M V²/2⟩ = ⟨I ω²/2⟩ = (3/2) kBT (validated).
 //!
-//! Known limitation (issue 4): a free sphere of radius 2 lc runs hotter than the fluid
-//! (⟨I ω²/2⟩ ≈ 1.6 kBT, ⟨M V²/2⟩ ≈ 1.05 × its expected value); the excess is not removed by
-//! switching the colloid's ghosts off or by the sequential update, and falls with the radius.
-//!
-//! Colloid–wall contact (channel): the centre is confined to r⊥ ≤ R − a. When the ballistic path of
-//! a step would leave that disc, the radial component of V is reversed at the start of the step
-//! (specular reflection, momentum 2 M V_r to the wall); the error is one step's radial displacement.
+//! Colloid–wall contact (channel): the centre is confined to r⊥ ≤ R − a. When it reaches that circle
+//! within a step, its radial velocity is reversed there (specular reflection, momentum 2 M V_r to
+//! the wall; an event of the streaming). A sphere that would cross its whole room in one step is an
+//! error (far beyond the stable time step).
 
 #[cfg(test)]
 use crate::collide::CellScratch;

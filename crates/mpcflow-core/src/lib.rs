@@ -10,6 +10,8 @@ pub mod bench;
 pub mod checkpoint;
 pub mod collide;
 pub mod colloid;
+pub mod colloid_collide;
+pub mod colloid_stream;
 pub mod error;
 pub mod fluid;
 pub mod geometry;

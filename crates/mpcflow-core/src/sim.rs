@@ -71,6 +71,9 @@ pub struct ColloidRecord {
     pub displacement: [f64; 3],
     /// Momentum given to the wall by colloid–wall contacts.
     pub wall_contact: [f64; 3],
+    /// Fluid particles put out of the sphere without momentum exchange because the sphere strayed
+    /// from its path by more than the near set's margin (a defect; zero in every test).
+    pub reach_misses: u64,
     pub steps: u64,
 }
 
@@ -286,19 +289,14 @@ impl Simulation {
         let dt = self.params.dt;
         let shift = self.grid.random_shift(self.seed, self.step);
         self.sort.prepare(n, self.grid.cell_count(), par::threads());
-        if let Some(c) = self.colloid.as_mut() {
-            if let Domain::Channel { wall, .. } = self.domain {
-                let given = colloid_wall_contact(c, wall.radius, dt).map_err(|e| match e {
-                    Error::NonFinite { what, .. } => Error::NonFinite {
-                        step: self.step,
-                        what,
-                    },
-                    other => other,
-                })?;
-                for k in 0..3 {
-                    self.colloid_record.wall_contact[k] += given[k];
-                }
-            }
+        if let (Some(c), Domain::Channel { wall, .. }) = (&self.colloid, self.domain) {
+            check_colloid_speed(c, wall.radius, dt).map_err(|e| match e {
+                Error::NonFinite { what, .. } => Error::NonFinite {
+                    step: self.step,
+                    what,
+                },
+                other => other,
+            })?;
         }
         let in_stream = self.colloid.map(|c| self.colloid_view(c));
         let streamed = stream::stream_and_bin(
@@ -319,9 +317,13 @@ impl Simulation {
             },
             other => other,
         })?;
-        if self.colloid.is_some() {
-            self.advance_colloid(dt);
-            self.apply_to_colloid(&streamed.colloid, true);
+        if let Some(near) = streamed.near {
+            self.take_streamed_colloid(near.colloid);
+            self.record_colloid_impulse(&streamed.colloid, true);
+            for k in 0..3 {
+                self.colloid_record.wall_contact[k] += near.sphere_wall[k];
+            }
+            self.colloid_record.reach_misses += streamed.reach_misses;
         }
         let t1 = Instant::now();
         self.sort.sort(&mut self.parts);
@@ -351,8 +353,9 @@ impl Simulation {
                 what: format!("velocity of particle id {id} after the collision in cell {cell}"),
             });
         }
-        if self.colloid.is_some() {
-            self.apply_to_colloid(&collided.colloid, false);
+        if let Some(c) = self.colloid.as_mut() {
+            c.receive(&collided.colloid);
+            self.record_colloid_impulse(&collided.colloid, false);
             self.colloid_record.steps += 1;
         }
         let t3 = Instant::now();
@@ -383,28 +386,32 @@ impl Simulation {
             Domain::Box(b) => ([true; 3], b.len),
             Domain::Channel { wall, .. } => ([false, false, true], [0.0, 0.0, wall.length]),
         };
+        // The near set's margin covers a change of the sphere's velocity within the step of six
+        // times its thermal speed: the centre's deviation from its start-of-step path is
+        // |ΔV| Δt / 2 with ΔV ≈ √(2Δt/τ_V) √(kBT/M) (τ_V = M/ζ), several σ even for Δt ~ τ_V.
+        let margin = match c.mode {
+            ColloidMode::Fixed => 0.0,
+            _ => 6.0 * (self.params.kbt / c.mass).sqrt() * self.params.dt,
+        };
         ColloidInStream {
             colloid: c,
             periodic,
             len,
+            margin,
         }
     }
 
-    /// Move the colloid along its ballistic path of this step (module docs of `colloid`).
-    fn advance_colloid(&mut self, dt: f64) {
+    /// The colloid's state at the end of streaming (it moved event by event with the fluid near
+    /// it, `colloid_stream`); its displacement is recorded unwrapped.
+    fn take_streamed_colloid(&mut self, end: Colloid) {
         let view = self.colloid.map(|c| self.colloid_view(c));
         let (Some(c), Some(view)) = (self.colloid.as_mut(), view) else {
             return;
         };
-        if c.mode == ColloidMode::Fixed {
-            return;
-        }
-        let (x, v) = c.path(dt);
         for k in 0..3 {
-            self.colloid_record.displacement[k] += x[k] - c.position[k];
+            self.colloid_record.displacement[k] += end.position[k] - c.position[k];
         }
-        c.position = x;
-        c.velocity = v;
+        *c = end;
         for k in 0..3 {
             if view.periodic[k] {
                 c.position[k] = PeriodicBox::wrap(c.position[k], view.len[k]);
@@ -412,9 +419,10 @@ impl Simulation {
         }
     }
 
-    /// Add an impulse from the fluid to the colloid and apply its mode's constraint.
-    fn apply_to_colloid(&mut self, imp: &Impulse, from_streaming: bool) {
-        let Some(c) = self.colloid.as_mut() else {
+    /// Record an impulse from the fluid (already applied to the colloid's motion within the
+    /// freedoms of its mode); what the mode does not let it take is the constraint's share.
+    fn record_colloid_impulse(&mut self, imp: &Impulse, from_streaming: bool) {
+        let Some(c) = self.colloid.as_ref() else {
             return;
         };
         let rec = &mut self.colloid_record;
@@ -434,23 +442,18 @@ impl Simulation {
                 rec.collide_momentum[k] += imp.momentum[k];
             }
             rec.angular[k] += imp.angular[k];
-            c.velocity[k] += imp.momentum[k] / c.mass;
-            c.omega[k] += imp.angular[k] / c.inertia;
         }
         match c.mode {
             ColloidMode::Free => {}
             ColloidMode::Constrained => {
                 for k in 0..2 {
-                    rec.constraint_momentum[k] += c.mass * c.velocity[k];
-                    c.velocity[k] = 0.0;
+                    rec.constraint_momentum[k] += imp.momentum[k];
                 }
             }
             ColloidMode::Fixed => {
                 for k in 0..3 {
-                    rec.constraint_momentum[k] += c.mass * c.velocity[k];
-                    rec.constraint_angular[k] += c.inertia * c.omega[k];
-                    c.velocity[k] = 0.0;
-                    c.omega[k] = 0.0;
+                    rec.constraint_momentum[k] += imp.momentum[k];
+                    rec.constraint_angular[k] += imp.angular[k];
                 }
             }
         }
@@ -640,6 +643,7 @@ impl Simulation {
                 }
                 w.f64(r.radial);
                 w.f64(r.azimuthal);
+                w.u64(r.reach_misses);
                 w.u64(r.steps);
             }
         }
@@ -764,6 +768,7 @@ impl Simulation {
             rec.wall_contact = r.vec3()?;
             rec.radial = r.f64()?;
             rec.azimuthal = r.f64()?;
+            rec.reach_misses = r.u64()?;
             rec.steps = r.u64()?;
         }
         r.done()?;
@@ -956,47 +961,26 @@ fn initial_particles(
     parts
 }
 
-/// Colloid–wall contact rule (module docs of `colloid`): reverse the radial velocity when the
-/// ballistic path of this step would carry the centre beyond r = R − a. Returns the momentum given
-/// to the wall.
-fn colloid_wall_contact(c: &mut Colloid, wall_radius: f64, dt: f64) -> Result<[f64; 3]> {
+/// The colloid–wall contact rule (specular reflection of the centre at r⊥ = R − a, an event of
+/// `colloid_stream`) holds while a step moves the centre by less than the room it has; a free
+/// sphere faster than that is far beyond the stable range of the time step: an error.
+fn check_colloid_speed(c: &Colloid, wall_radius: f64, dt: f64) -> Result<()> {
     if c.mode != ColloidMode::Free {
-        return Ok([0.0; 3]);
+        return Ok(());
     }
     let limit = wall_radius - c.radius;
-    let (x, _) = c.path(dt);
-    let r_end = (x[0] * x[0] + x[1] * x[1]).sqrt();
-    if r_end <= limit {
-        return Ok([0.0; 3]);
+    let speed = (c.velocity[0] * c.velocity[0] + c.velocity[1] * c.velocity[1]).sqrt();
+    if speed.is_finite() && speed * dt <= limit {
+        return Ok(());
     }
-    let r = (c.position[0] * c.position[0] + c.position[1] * c.position[1]).sqrt();
-    let er = if r > 0.0 {
-        [c.position[0] / r, c.position[1] / r]
-    } else {
-        [x[0] / r_end, x[1] / r_end]
-    };
-    let vr = c.velocity[0] * er[0] + c.velocity[1] * er[1];
-    let mut given = [0.0; 3];
-    if vr > 0.0 {
-        c.velocity[0] -= 2.0 * vr * er[0];
-        c.velocity[1] -= 2.0 * vr * er[1];
-        given = [2.0 * c.mass * vr * er[0], 2.0 * c.mass * vr * er[1], 0.0];
-    }
-    // The rule holds while a step moves the centre by less than the room it has; a sphere that
-    // would still leave the channel after the reflection moves across it within one step.
-    let (x, _) = c.path(dt);
-    if (x[0] * x[0] + x[1] * x[1]).sqrt() > limit {
-        let speed = (c.velocity[0] * c.velocity[0] + c.velocity[1] * c.velocity[1]).sqrt();
-        return Err(Error::NonFinite {
-            step: 0,
-            what: format!(
-                "colloid velocity: |V⊥| Δt = {} exceeds the room r ≤ R − a = {limit} of the channel in one step \
-                 (the sphere's motion is far beyond the stable range of the time step)",
-                speed * dt
-            ),
-        });
-    }
-    Ok(given)
+    Err(Error::NonFinite {
+        step: 0,
+        what: format!(
+            "colloid velocity: |V⊥| Δt = {} exceeds the room r ≤ R − a = {limit} of the channel in one step \
+             (the sphere's motion is far beyond the stable range of the time step)",
+            speed * dt
+        ),
+    })
 }
 
 fn gather_by_id(p: &Particles, comps: [&Vec<f64>; 3]) -> Vec<f64> {

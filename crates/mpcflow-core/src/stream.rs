@@ -15,7 +15,8 @@
 //! Momentum given to the wall (m (v − v') per bounce) is summed over fixed blocks of particles in a
 //! fixed order, so the figure is the same for any thread count.
 
-use crate::colloid::{bounce_off_sphere, sphere_contact_time, Colloid, Impulse};
+use crate::colloid::{Colloid, Impulse};
+use crate::colloid_stream::{stream_near_colloid, NearOutcome, NearParticle};
 use crate::error::{Error, Result};
 use crate::fluid::Particles;
 use crate::geometry::{Cylinder, PeriodicBox, Wall};
@@ -175,20 +176,27 @@ pub fn stream_halves<W: Wall>(
 }
 
 /// What streaming gave to the wall and to the colloid.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default)]
 pub struct StreamTransfer {
     /// Momentum given to the wall.
     pub wall: [f64; 3],
     /// Momentum and angular momentum (about the centre) given to the colloid.
     pub colloid: Impulse,
+    /// The colloid's state at the end of streaming and what else happened near it.
+    pub near: Option<NearOutcome>,
+    /// Particles put out of the sphere without momentum exchange (see `put_out_of_sphere`).
+    pub reach_misses: u64,
 }
 
-/// The colloid as streaming sees it: its state at the start of the step and the periodic images.
+/// The colloid as streaming sees it: its state at the start of the step, the periodic images and
+/// the margin by which the set of particles streamed with it is widened beyond its start-of-step
+/// path (what its velocity may change within the step; see [`crate::colloid_stream`]).
 #[derive(Debug, Clone, Copy)]
 pub struct ColloidInStream {
     pub colloid: Colloid,
     pub periodic: [bool; 3],
     pub len: [f64; 3],
+    pub margin: f64,
 }
 
 impl ColloidInStream {
@@ -203,92 +211,6 @@ impl ColloidInStream {
         }
         d
     }
-}
-
-/// Stream one particle near the colloid for `dt`: wall and sphere bounces in time order (exact
-/// rule for both). Returns what the wall and the sphere received.
-#[inline]
-fn stream_near_colloid(
-    p: &mut [f64; 3],
-    v: &mut [f64; 3],
-    a: [f64; 3],
-    dt: f64,
-    wall: Option<&Cylinder>,
-    col: &ColloidInStream,
-    live: &mut Colloid,
-    m: f64,
-) -> ([f64; 3], Impulse) {
-    let c = &col.colloid;
-    let b = [0, 1, 2].map(|k| a[k] - c.acceleration()[k]);
-    let mut t = 0.0;
-    let mut wall_given = [0.0; 3];
-    let mut imp = Impulse::default();
-    for _ in 0..8 {
-        let left = dt - t;
-        if left <= 0.0 {
-            break;
-        }
-        let (xc, vc) = c.path(t);
-        let d = col.offset(*p, xc);
-        let w = [v[0] - vc[0], v[1] - vc[1], v[2] - vc[2]];
-        let ts = sphere_contact_time(d, w, b, c.radius, left);
-        let tw = wall.and_then(|wl| {
-            let mut q = *p;
-            let mut u = *v;
-            free_flight(&mut q, &mut u, a, left);
-            if wl.is_outside(q) {
-                Some(wl.exit_time(*p, *v).map_or(left, |t| t.min(left)))
-            } else {
-                None
-            }
-        });
-        match (ts, tw) {
-            (None, None) => {
-                free_flight(p, v, a, left);
-                t = dt;
-            }
-            (Some(ts), tw) if tw.is_none_or(|tw| ts <= tw) => {
-                free_flight(p, v, a, ts);
-                t += ts;
-                let (xc, _) = c.path(t);
-                let d = col.offset(*p, xc);
-                // The surface moves with the sphere's current velocity: the impulses of the earlier
-                // events of this step are already in `live` (sequential update, energy-conserving).
-                let acc = c.acceleration();
-                let vc = [0, 1, 2].map(|k| live.velocity[k] + acc[k] * t);
-                let (v_new, i) = bounce_off_sphere(live, vc, d, *v, m);
-                *v = v_new;
-                live.receive(&i);
-                imp.add(&i);
-            }
-            (_, Some(tw)) => {
-                free_flight(p, v, a, tw);
-                t += tw;
-                let wl = wall.expect("a wall event needs a wall");
-                let uw = wl.surface_velocity(*p);
-                for k in 0..3 {
-                    let reflected = 2.0 * uw[k] - v[k];
-                    wall_given[k] += m * (v[k] - reflected);
-                    v[k] = reflected;
-                }
-            }
-            _ => unreachable!("every case with an event is matched above"),
-        }
-    }
-    if t < dt {
-        free_flight(p, v, a, dt - t);
-    }
-    // Post-conditions (rounding level): outside the sphere at its end position, inside the wall.
-    let (xe, ve) = c.path(dt);
-    let d = col.offset(*p, xe);
-    let pushed = c.surface([0.0; 3], ve).project_inside(d);
-    for k in 0..3 {
-        p[k] += pushed[k] - d[k];
-    }
-    if let Some(wl) = wall {
-        *p = wl.project_inside(*p);
-    }
-    (wall_given, imp)
 }
 
 /// Stream every particle for `dt` in `domain`, wrap periodic directions, and record its cell of
@@ -321,6 +243,7 @@ pub fn stream_and_bin(
         c.colloid.radius
             + (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt() * dt
             + 0.5 * acc * dt * dt * 1.01
+            + c.margin
             + 1e-6
     };
     let near = move |p: [f64; 3], v: [f64; 3]| {
@@ -354,31 +277,34 @@ pub fn stream_and_bin(
             })?
         }
     };
-    // The particles that may reach the sphere, one after the other in storage order: each bounce
-    // updates the sphere's velocity before the next (see `colloid` module docs).
+    // The particles that may reach the sphere are streamed with it, events in time order.
     let mut wall_total = sums;
     let mut colloid_total = Impulse::default();
+    let mut near_outcome = None;
+    let mut misses = 0;
     if let Some(col) = colloid {
-        let mut live = col.colloid;
         let (wall, l) = match *domain {
             Domain::Box(bx) => (None, bx.len),
             Domain::Channel { wall, .. } => (Some(wall), [0.0, 0.0, wall.length]),
         };
+        let mut near: Vec<NearParticle> = deferred
+            .iter()
+            .map(|&i| {
+                let p = [parts.x[i], parts.y[i], parts.z[i]];
+                let v = [parts.vx[i], parts.vy[i], parts.vz[i]];
+                NearParticle::new(i, p, v, drive.acceleration(p[1]))
+            })
+            .collect();
+        let out = stream_near_colloid(&mut near, col, wall.as_ref(), dt, m);
         let len = CellSort::chunk_len(parts.len(), sort.chunk_hist.len());
-        for i in deferred {
-            let mut p = [parts.x[i], parts.y[i], parts.z[i]];
-            let mut v = [parts.vx[i], parts.vy[i], parts.vz[i]];
-            let a = drive.acceleration(p[1]);
-            let (g, imp) =
-                stream_near_colloid(&mut p, &mut v, a, dt, wall.as_ref(), col, &mut live, m);
+        for q in &near {
+            let (i, mut p, v) = (q.slot, q.p, q.v);
             for k in 0..3 {
                 if col.periodic[k] {
                     p[k] = PeriodicBox::wrap(p[k], l[k]);
                 }
-                wall_total[k] += g[k];
             }
-            colloid_total.add(&imp);
-            if !(p[0].is_finite() && p[1].is_finite() && p[2].is_finite()) {
+            if !(p.iter().chain(&v).all(|x| x.is_finite())) {
                 return Err(Error::NonFinite {
                     step: 0,
                     what: format!(
@@ -397,6 +323,14 @@ pub fn stream_and_bin(
             sort.cell_of[i] = c;
             sort.chunk_hist[i / len][c as usize] += 1;
         }
+        for k in 0..3 {
+            wall_total[k] += out.fluid_wall[k];
+        }
+        colloid_total = out.impulse;
+        if out.deviation > col.margin || !out.complete {
+            misses = put_out_of_sphere(parts, sort, grid, shift, col, &out.colloid, &near);
+        }
+        near_outcome = Some(out);
     }
     let sums = [
         wall_total[0],
@@ -415,7 +349,55 @@ pub fn stream_and_bin(
             momentum: [sums[3], sums[4], sums[5]],
             angular: [sums[6], sums[7], sums[8]],
         },
+        near: near_outcome,
+        reach_misses: misses,
     })
+}
+
+/// The rare case in which the sphere strayed from its start-of-step path by more than the margin
+/// of the near set (or a trapped particle exhausted the event budget): particles streamed without
+/// it may end inside it. They are put onto its surface (momentum not exchanged: a defect, counted
+/// and reported as `reach_misses`).
+fn put_out_of_sphere(
+    parts: &mut Particles,
+    sort: &mut CellSort,
+    grid: &Grid,
+    shift: [f64; 3],
+    col: &ColloidInStream,
+    end: &Colloid,
+    near: &[NearParticle],
+) -> u64 {
+    let len = CellSort::chunk_len(parts.len(), sort.chunk_hist.len());
+    let surface = end.surface([0.0; 3], end.velocity);
+    let mut with_sphere = vec![false; parts.len()];
+    for q in near {
+        with_sphere[q.slot] = true;
+    }
+    let mut misses = 0;
+    for i in 0..parts.len() {
+        let p = [parts.x[i], parts.y[i], parts.z[i]];
+        let d = col.offset(p, end.position);
+        if with_sphere[i] || !surface.is_outside(d) {
+            continue;
+        }
+        misses += 1;
+        let pushed = surface.surface_point(d);
+        let mut q = [0, 1, 2].map(|k| p[k] + pushed[k] - d[k]);
+        for k in 0..3 {
+            if col.periodic[k] {
+                q[k] = PeriodicBox::wrap(q[k], col.len[k]);
+            }
+        }
+        parts.x[i] = q[0];
+        parts.y[i] = q[1];
+        parts.z[i] = q[2];
+        let old = sort.cell_of[i] as usize;
+        let c = grid.locate(q, shift).cell;
+        sort.chunk_hist[i / len][old] -= 1;
+        sort.chunk_hist[i / len][c as usize] += 1;
+        sort.cell_of[i] = c;
+    }
+    misses
 }
 
 #[allow(clippy::too_many_arguments)]

@@ -1,0 +1,419 @@
+//! Streaming near the colloid (SPEC §4, paper sect. 2): the fluid particles that can reach the
+//! sphere within the step and the sphere itself are advanced together, event by event in time
+//! order.
+//!
+//! Events are the contacts of a fluid particle with the sphere (no-slip bounce-back with the
+//! sphere's recoil, [`bounce_off_sphere`]), of a fluid particle with the channel wall (exact
+//! bounce-back) and of the sphere's centre with the disc r⊥ = R − a it must stay in (specular
+//! reflection of its radial velocity; the colloid–wall contact rule). Between events every body
+//! flies ballistically: a fluid particle under the drive, the sphere under its external force,
+//! X(t) = X(t_e) + V(t_e)(t − t_e) + ½ A (t − t_e)², with V and ω as left by the last event at t_e.
+//! After each sphere event the contact times of all near particles are recomputed on the new path,
+//! so the sphere's trajectory within the step is the true one: no storage-order bias (the
+//! sequential update it replaces made a constrained sphere drift against z in a fluid at rest) and
+//! no lag of the position behind the impulses. Every event conserves momentum, angular momentum
+//! about any fixed point and kinetic energy (the wall takes the momentum of wall events).
+//!
+//! The cost is O(near particles × sphere events) per step: about 10⁵ contact tests per step for the
+//! paper's sphere of a/R = 0.3, against 2.5·10⁶ particles streamed in parallel.
+//!
+//! Which particles are "near" is decided by the caller from the sphere's start-of-step path and a
+//! margin; [`NearOutcome::deviation`] reports how far the centre actually strayed from that path, so
+//! that the caller can tell when the margin was not enough.
+
+use crate::colloid::{bounce_off_sphere, sphere_contact_time, Colloid, ColloidMode, Impulse};
+use crate::geometry::{Cylinder, Wall};
+use crate::stream::ColloidInStream;
+
+/// A fluid particle that may reach the sphere in this step, with its state at its own time `t`.
+#[derive(Debug, Clone, Copy)]
+pub struct NearParticle {
+    /// Its slot in the particle arrays.
+    pub slot: usize,
+    pub p: [f64; 3],
+    pub v: [f64; 3],
+    /// Its acceleration by the drive (constant within the step).
+    pub a: [f64; 3],
+    t: f64,
+    next_wall: f64,
+    next_sphere: f64,
+}
+
+impl NearParticle {
+    pub fn new(slot: usize, p: [f64; 3], v: [f64; 3], a: [f64; 3]) -> Self {
+        Self {
+            slot,
+            p,
+            v,
+            a,
+            t: 0.0,
+            next_wall: f64::INFINITY,
+            next_sphere: f64::INFINITY,
+        }
+    }
+
+    #[inline(always)]
+    fn at(&self, t: f64) -> ([f64; 3], [f64; 3]) {
+        let s = t - self.t;
+        let h = 0.5 * s * s;
+        (
+            [0, 1, 2].map(|k| self.p[k] + self.v[k] * s + self.a[k] * h),
+            [0, 1, 2].map(|k| self.v[k] + self.a[k] * s),
+        )
+    }
+
+    #[inline(always)]
+    fn advance(&mut self, t: f64) {
+        let (p, v) = self.at(t);
+        self.p = p;
+        self.v = v;
+        self.t = t;
+    }
+}
+
+/// The sphere's centre on its ballistic path from the last event at `t0`.
+#[derive(Debug, Clone, Copy)]
+struct Path {
+    t0: f64,
+    x0: [f64; 3],
+    v0: [f64; 3],
+    acc: [f64; 3],
+}
+
+impl Path {
+    #[inline(always)]
+    fn at(&self, t: f64) -> ([f64; 3], [f64; 3]) {
+        let s = t - self.t0;
+        let h = 0.5 * s * s;
+        (
+            [0, 1, 2].map(|k| self.x0[k] + self.v0[k] * s + self.acc[k] * h),
+            [0, 1, 2].map(|k| self.v0[k] + self.acc[k] * s),
+        )
+    }
+}
+
+/// What happened near the sphere in one step.
+#[derive(Debug, Clone, Copy)]
+pub struct NearOutcome {
+    /// The sphere at the end of the step (position not wrapped into a periodic box).
+    pub colloid: Colloid,
+    /// Momentum and angular momentum (about the centre) the fluid gave the sphere.
+    pub impulse: Impulse,
+    /// Momentum the near particles gave the channel wall.
+    pub fluid_wall: [f64; 3],
+    /// Momentum the sphere gave the channel wall (contacts of the centre with r⊥ = R − a).
+    pub sphere_wall: [f64; 3],
+    /// Largest distance of the centre from its start-of-step path (at the events and the end).
+    pub deviation: f64,
+    /// Number of events handled.
+    pub events: usize,
+    /// False if the event budget ran out (particles trapped in a closing gap); the rest of the step
+    /// was then flown without events and put back by projection.
+    pub complete: bool,
+}
+
+/// First time τ ∈ [0, horizon] at which the centre, at `x` with velocity `v` and acceleration
+/// `acc`, reaches the circle r⊥ = `limit` from inside.
+fn disc_exit_time(
+    x: [f64; 3],
+    v: [f64; 3],
+    acc: [f64; 3],
+    limit: f64,
+    horizon: f64,
+) -> Option<f64> {
+    let vv = v[0] * v[0] + v[1] * v[1];
+    let aa = acc[0] * acc[0] + acc[1] * acc[1];
+    let xv = x[0] * v[0] + x[1] * v[1];
+    let c = x[0] * x[0] + x[1] * x[1] - limit * limit;
+    if c >= 0.0 && xv > 0.0 {
+        return Some(0.0); // on or beyond the circle (rounding) and moving out
+    }
+    let mut tau = if vv > 0.0 {
+        let s = (xv * xv - vv * c).max(0.0).sqrt();
+        if xv > 0.0 {
+            -c / (xv + s)
+        } else {
+            (s - xv) / vv
+        }
+    } else if aa > 0.0 {
+        // At rest: the force alone carries it out, ½|A⊥|τ² = limit − r⊥.
+        (2.0 * (limit - (x[0] * x[0] + x[1] * x[1]).sqrt()).max(0.0) / aa.sqrt()).sqrt()
+    } else {
+        return None;
+    };
+    if aa > 0.0 {
+        // Newton on the exact path (the force is small against the flight in one step).
+        for _ in 0..4 {
+            let q = [0, 1].map(|k| x[k] + v[k] * tau + 0.5 * acc[k] * tau * tau);
+            let w = [0, 1].map(|k| v[k] + acc[k] * tau);
+            let f = q[0] * q[0] + q[1] * q[1] - limit * limit;
+            let fp = 2.0 * (q[0] * w[0] + q[1] * w[1]);
+            if fp == 0.0 {
+                break;
+            }
+            tau = (tau - f / fp).max(0.0);
+        }
+    }
+    (tau.is_finite() && tau <= horizon).then_some(tau)
+}
+
+/// Stream `near` and the sphere `view.colloid` through one step of length `dt`, events in time
+/// order (module docs). `wall` is the channel (None in a periodic box); `m` the fluid mass.
+pub fn stream_near_colloid(
+    near: &mut [NearParticle],
+    view: &ColloidInStream,
+    wall: Option<&Cylinder>,
+    dt: f64,
+    m: f64,
+) -> NearOutcome {
+    let start = view.colloid;
+    let mut live = start;
+    let acc = start.acceleration();
+    let planned = Path {
+        t0: 0.0,
+        x0: start.position,
+        v0: start.velocity,
+        acc,
+    };
+    let mut path = planned;
+    let radius = start.radius;
+    // Only a free sphere moves radially; the constrained and fixed ones stay where they are set.
+    let room = match (wall, start.mode) {
+        (Some(w), ColloidMode::Free) => Some(w.radius - radius),
+        _ => None,
+    };
+    let mut out = NearOutcome {
+        colloid: start,
+        impulse: Impulse::default(),
+        fluid_wall: [0.0; 3],
+        sphere_wall: [0.0; 3],
+        deviation: 0.0,
+        events: 0,
+        complete: true,
+    };
+
+    let wall_time = |q: &NearParticle| -> f64 {
+        let Some(wl) = wall else {
+            return f64::INFINITY;
+        };
+        let left = dt - q.t;
+        let (end, _) = q.at(dt);
+        if !wl.is_outside(end) {
+            return f64::INFINITY;
+        }
+        q.t + wl.exit_time(q.p, q.v).map_or(left, |t| t.min(left))
+    };
+    let sphere_time = |q: &NearParticle, path: &Path, now: f64| -> f64 {
+        let (p, v) = q.at(now);
+        let (x, vc) = path.at(now);
+        let d = view.offset(p, x);
+        let w = [0, 1, 2].map(|k| v[k] - vc[k]);
+        let b = [0, 1, 2].map(|k| q.a[k] - path.acc[k]);
+        sphere_contact_time(d, w, b, radius, dt - now).map_or(f64::INFINITY, |tau| now + tau)
+    };
+    let centre_time = |path: &Path, now: f64| -> f64 {
+        let Some(limit) = room else {
+            return f64::INFINITY;
+        };
+        let (x, v) = path.at(now);
+        disc_exit_time(x, v, path.acc, limit, dt - now).map_or(f64::INFINITY, |tau| now + tau)
+    };
+
+    for q in near.iter_mut() {
+        q.next_wall = wall_time(q);
+        q.next_sphere = sphere_time(q, &path, 0.0);
+    }
+    let mut next_centre = centre_time(&path, 0.0);
+    // A budget against particles caught in a closing sphere–wall gap (each bounce there is real,
+    // but their number grows without bound as the gap closes).
+    let budget = 1000 + 64 * near.len();
+    loop {
+        let mut first = f64::INFINITY;
+        let mut who = usize::MAX;
+        for (i, q) in near.iter().enumerate() {
+            let t = q.next_wall.min(q.next_sphere);
+            if t < first {
+                first = t;
+                who = i;
+            }
+        }
+        let now = first.min(next_centre);
+        if now > dt {
+            break;
+        }
+        if out.events == budget {
+            out.complete = false;
+            break;
+        }
+        out.events += 1;
+        if next_centre <= first {
+            // The centre reaches r⊥ = R − a: reverse its radial velocity.
+            let limit = room.expect("a centre event needs the channel");
+            let (mut x, mut v) = path.at(now);
+            let r = (x[0] * x[0] + x[1] * x[1]).sqrt();
+            let er = if r > 0.0 {
+                [x[0] / r, x[1] / r]
+            } else {
+                [1.0, 0.0]
+            };
+            let vr = v[0] * er[0] + v[1] * er[1];
+            if vr > 0.0 {
+                for k in 0..2 {
+                    v[k] -= 2.0 * vr * er[k];
+                    out.sphere_wall[k] += 2.0 * live.mass * vr * er[k];
+                }
+            }
+            if r > limit {
+                x[0] = er[0] * limit;
+                x[1] = er[1] * limit;
+            }
+            out.deviation = out.deviation.max(distance(x, planned.at(now).0));
+            live.position = x;
+            live.velocity = v;
+            path = Path {
+                t0: now,
+                x0: x,
+                v0: v,
+                acc,
+            };
+            for q in near.iter_mut() {
+                q.next_sphere = sphere_time(q, &path, now);
+            }
+            next_centre = centre_time(&path, now);
+            continue;
+        }
+        let q = &mut near[who];
+        if q.next_wall <= q.next_sphere {
+            let wl = wall.expect("a wall event needs the wall");
+            q.advance(now);
+            let uw = wl.surface_velocity(q.p);
+            for k in 0..3 {
+                let reflected = 2.0 * uw[k] - q.v[k];
+                out.fluid_wall[k] += m * (q.v[k] - reflected);
+                q.v[k] = reflected;
+            }
+            q.next_wall = wall_time(q);
+            q.next_sphere = sphere_time(q, &path, now);
+            continue;
+        }
+        // A bounce off the sphere: the sphere moves on from here with its new V and ω.
+        q.advance(now);
+        let (x, vc) = path.at(now);
+        live.position = x;
+        live.velocity = vc;
+        let d = view.offset(q.p, x);
+        let (v_new, imp) = bounce_off_sphere(&live, vc, d, q.v, m);
+        q.v = v_new;
+        live.receive(&imp);
+        out.impulse.add(&imp);
+        out.deviation = out.deviation.max(distance(x, planned.at(now).0));
+        path = Path {
+            t0: now,
+            x0: x,
+            v0: live.velocity,
+            acc,
+        };
+        q.next_wall = wall_time(q);
+        for q in near.iter_mut() {
+            q.next_sphere = sphere_time(q, &path, now);
+        }
+        next_centre = centre_time(&path, now);
+    }
+
+    // To the end of the step; post-conditions at rounding level (outside the sphere at its end
+    // position, inside the wall).
+    let (x, v) = path.at(dt);
+    live.position = x;
+    live.velocity = v;
+    out.deviation = out.deviation.max(distance(x, planned.at(dt).0));
+    let surface = live.surface([0.0; 3], v);
+    for q in near.iter_mut() {
+        q.advance(dt);
+        let d = view.offset(q.p, x);
+        let pushed = surface.project_inside(d);
+        for k in 0..3 {
+            q.p[k] += pushed[k] - d[k];
+        }
+        if let Some(wl) = wall {
+            q.p = wl.project_inside(q.p);
+        }
+    }
+    out.colloid = live;
+    out
+}
+
+#[inline(always)]
+fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
+    let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+    (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn view(c: Colloid) -> ColloidInStream {
+        ColloidInStream {
+            colloid: c,
+            periodic: [true; 3],
+            len: [100.0; 3],
+            margin: 0.0,
+        }
+    }
+
+    #[test]
+    fn head_on_particles_meet_the_sphere_in_time_order() {
+        // Two particles approach a free sphere at rest from −x and +x; the one from −x is closer and
+        // hits first, the sphere recoils towards +x and meets the second one earlier than it would
+        // at rest. Time order: the result is the sequence of two exact events.
+        let mut c = Colloid::new(1.0, 1.0, ColloidMode::Free, [0.0; 3]).unwrap();
+        c.velocity = [0.0; 3];
+        let mut near = vec![
+            NearParticle::new(0, [-1.05, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0; 3]),
+            NearParticle::new(1, [1.5, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0; 3]),
+        ];
+        let out = stream_near_colloid(&mut near, &view(c), None, 1.0, 1.0);
+        assert_eq!(out.events, 2);
+        // Momentum and energy over the step.
+        let m_s = c.mass;
+        let p = near[0].v[0] + near[1].v[0] + m_s * out.colloid.velocity[0];
+        assert!(p.abs() < 1e-13, "{p}");
+        let e = 0.5 * (near[0].v[0].powi(2) + near[1].v[0].powi(2))
+            + 0.5 * m_s * out.colloid.velocity[0].powi(2);
+        assert!((e - 1.0).abs() < 1e-13, "{e}");
+        // Nothing inside the sphere at the end.
+        for q in &near {
+            assert!(distance(q.p, out.colloid.position) >= 1.0 - 1e-12);
+        }
+    }
+
+    #[test]
+    fn the_centre_is_reflected_at_the_room_of_the_channel() {
+        let wall = Cylinder::new(3.0, 4.0, 1.0).unwrap();
+        let mut c = Colloid::new(1.0, 10.0, ColloidMode::Free, [1.9, 0.0, 2.0]).unwrap();
+        c.velocity = [0.5, 0.0, 0.1];
+        let v = ColloidInStream {
+            colloid: c,
+            periodic: [false, false, true],
+            len: [0.0, 0.0, 4.0],
+            margin: 0.0,
+        };
+        let out = stream_near_colloid(&mut [], &v, Some(&wall), 1.0, 1.0);
+        // Hits r = 2 at t = 0.2 and comes back to 1.6 at t = 1.
+        assert_eq!(out.events, 1);
+        assert!((out.colloid.position[0] - 1.6).abs() < 1e-12);
+        assert!((out.colloid.velocity[0] + 0.5).abs() < 1e-15);
+        assert!((out.sphere_wall[0] - 2.0 * c.mass * 0.5).abs() < 1e-9);
+        assert!((out.colloid.position[2] - 2.1).abs() < 1e-15);
+    }
+
+    #[test]
+    fn disc_exit_roots() {
+        let t = disc_exit_time([0.0; 3], [1.0, 0.0, 0.0], [0.0; 3], 2.0, 10.0).unwrap();
+        assert!((t - 2.0).abs() < 1e-15);
+        assert!(disc_exit_time([0.0; 3], [1.0, 0.0, 0.0], [0.0; 3], 2.0, 1.0).is_none());
+        assert!(disc_exit_time([0.0; 3], [0.0; 3], [0.0; 3], 2.0, 10.0).is_none());
+        let t = disc_exit_time([1.0, 0.0, 0.0], [0.0; 3], [2.0, 0.0, 0.0], 2.0, 10.0).unwrap();
+        assert!((t - 1.0).abs() < 1e-12);
+    }
+}
