@@ -7,6 +7,8 @@ Scenes (MPC-AT+a, n = 10, Δt = 0.1, about 2.5·10⁶ particles, the paper's cou
   box       periodic box of 40 × 40 × 156 cells, lc = 1
   channel   the paper's channel: R = 25, L = 250, lc = 1.25, exact bounce-back, wall ghosts
   channel-noghost  the same without ghost particles
+  channel-sphere-0.5, channel-sphere-0.3  the channel with a free sphere of a/R = 0.5 (0.3) at
+            r = 0.2 R (0.4 R), moving with the local flow
 Prints fluid particle-steps per second (best and median of repeats), the time per pass in ns per
 particle-step, the STREAM-style triad bandwidth, the bytes per particle-step the step would move at
 that bandwidth, and the ratios between scenes and thread counts.
@@ -18,7 +20,7 @@ import time
 import mpcflow
 from mpcflow import _core
 
-SCENES = ("box", "channel", "channel-noghost")
+SCENES = ("box", "channel", "channel-noghost", "channel-sphere-0.5", "channel-sphere-0.3")
 
 
 def build(scene, threads):
@@ -26,8 +28,14 @@ def build(scene, threads):
         p = mpcflow.Params(lc=1.0, n=10, dt=0.1)
         return mpcflow.Fluid.periodic_box(p, box=(40.0, 40.0, 156.0), seed=1, threads=threads)
     p = mpcflow.Params(lc=1.25, n=10, dt=0.1)
-    return mpcflow.Fluid.channel(p, radius=25.0, length=250.0, seed=1, g=1e-4,
-                                 ghosts=(scene == "channel"), threads=threads)
+    fl = mpcflow.Fluid.channel(p, radius=25.0, length=250.0, seed=1, g=1e-4,
+                               ghosts=(scene != "channel-noghost"), threads=threads)
+    if scene.startswith("channel-sphere-"):
+        a_over_R = float(scene.rsplit("-", 1)[1])
+        r = 0.2 if a_over_R >= 0.5 else 0.4
+        fl.add_colloid(a_over_R * 25.0, position=(r * 25.0, 0.0, 125.0), mode="free")
+        fl.set_colloid_motion((0.0, 0.0, 0.05))
+    return fl
 
 
 def measure(scene, steps, threads):
@@ -52,20 +60,33 @@ def main():
         bw = _core.triad_bandwidth(elements=25_000_000, repeats=5, threads=t)
         print(f"threads {t}: triad bandwidth {bw / 1e9:.1f} GB/s (f64 ceiling at ~200 B per particle-step: "
               f"{bw / 200 / 1e6:.0f} M/s)")
+        # Scenes interleaved within each repeat, so that a change of the machine's load hits all alike.
+        results = {scene: [] for scene in args.scenes}
+        for _ in range(args.repeats):
+            for scene in args.scenes:
+                results[scene].append(measure(scene, args.steps, t))
         for scene in args.scenes:
-            runs = sorted((measure(scene, args.steps, t) for _ in range(args.repeats)), key=lambda r: r[1])
+            runs = sorted(results[scene], key=lambda r: r[1])
             n, wall, tim = runs[0]
             rate = n * args.steps / wall
             median = n * args.steps / runs[len(runs) // 2][1]
             rates[(scene, t)] = rate
-            per = {k: 1e9 * tim[k] / (n * tim["steps"]) for k in ("stream_and_bin", "sort", "collide")}
-            print(f"  {scene:16s} {rate / 1e6:7.2f} M particle-steps/s best, {median / 1e6:.2f} median of "
+            keys = ("stream_and_bin", "sort", "collide") + (("colloid_stream", "colloid_collide")
+                                                            if scene.startswith("channel-sphere") else ())
+            per = {k: 1e9 * tim[k] / (n * tim["steps"]) for k in keys}
+            share = ""
+            if scene.startswith("channel-sphere"):
+                total = tim["stream_and_bin"] + tim["sort"] + tim["collide"]
+                share = f"; the sphere's own work {100 * (tim['colloid_stream'] + tim['colloid_collide']) / total:.1f} % of the step"
+            print(f"  {scene:18s} {rate / 1e6:7.2f} M particle-steps/s best, {median / 1e6:.2f} median of "
                   f"{args.repeats} ({n} particles, {args.steps} steps); "
                   + ", ".join(f"{k} {v:.1f} ns" for k, v in per.items())
-                  + f"; {bw / rate:.0f} B/particle-step at triad bandwidth")
+                  + f"; {bw / rate:.0f} B/particle-step at triad bandwidth" + share)
     for (scene, t), r in rates.items():
         if t != 1 and (scene, 1) in rates:
             print(f"speed-up {scene} {t} threads / 1 thread: {r / rates[(scene, 1)]:.2f}")
+        if scene.startswith("channel-sphere") and ("channel", t) in rates:
+            print(f"cost of {scene} over channel ({t} threads): {100 * (rates[('channel', t)] / r - 1):+.1f} %")
         if scene != "box" and (("box", t) in rates):
             print(f"cost of {scene} over box ({t} threads): {100 * (rates[('box', t)] / r - 1):+.1f} %")
 

@@ -88,11 +88,6 @@ def _line(name, value, error, expected):
 # 1. Equipartition
 # --------------------------------------------------------------------------------------------------
 
-@pytest.mark.xfail(strict=True, reason=(
-    "known defect (issue 4, open): a free sphere of radius 2 lc runs hot, <M V^2/2> +5 % and "
-    "<I w^2/2> +7 % above equipartition; the excess falls with the radius and is not removed by "
-    "switching the colloid ghosts off or by updating the sphere after every bounce (energy-conserving "
-    "bounce-back with recoil). Cause under investigation; remove this mark when fixed."))
 def test_equipartition_of_a_free_sphere():
     L, a, warmup, steps = 12, 2.0, 500, 50000
     p = mpcflow.Params(lc=1.0, n=10, dt=0.1)
@@ -171,10 +166,10 @@ def test_hasimoto_series_matches_zick_and_homsy():
 
 def test_drag_on_a_fixed_sphere_in_a_periodic_array():
     # The mean flow relaxes in τ = M_f/ζ ≈ 65 time units at L = 12 (≈ 30 at L = 10): 8000 time
-    # units are ≈ 120 τ.  The design Re is below 0.5 because the measured drag is lower than the
+    # units are ≈ 120 τ; 12000 make the windowed τ_int estimate robust.  The design Re is below 0.5 because the measured drag is lower than the
     # design value (a_h < a), so U comes out ≈ 10 % larger.
     L, a, reynolds = 12, 2.0, 0.42
-    warmup, steps, every = 2000, 80000, 10
+    warmup, steps, every = 2000, 120000, 10
     p = mpcflow.Params(lc=1.0, n=10, dt=0.1)
     with _Clock() as clock:
         cal = calibrate_viscosity(p, "at+a", seed=4, threads=THREADS)
@@ -308,3 +303,30 @@ def test_sphere_in_shear_rotates_at_half_the_shear_rate():
     assert col["position"][1] == 0.0 and col["velocity"][0] == 0.0 and col["velocity"][1] == 0.0
     assert ratio_err < 0.025
     assert abs(ratio - 1) < 0.05 + 2 * ratio_err, "rotation at half the shear rate"
+
+
+# --------------------------------------------------------------------------------------------------
+# 4. Lift force and axial velocity of a constrained sphere in the channel
+# --------------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("r_over_R, sign", [(0.2, +1), (0.65, -1)], ids=["near-axis", "near-wall"])
+def test_lift_changes_sign_across_the_channel_and_the_sphere_lags_the_flow(r_over_R, sign):
+    # A reduced channel (R = 12 lc, L = 2R) at Re = 20, a/R = 0.3 (Re = 20 needs R = 12 at lc = 1 to
+    # keep Ma = 0.26 < 0.3).  Paper Fig. 9: the inertial lift pushes a sphere near the axis outwards
+    # (f > 0) and one near the wall inwards (f < 0, diverging at contact).  Fig. 11: the sphere
+    # moves slower than the undisturbed flow at its centre, v_z < u_z(r) (Faxén's a²/6 ∇²u alone
+    # gives 1 − v_z/u_z = (2/3)(a/R)²/(1 − (r/R)²) ≥ 6 %).  Both must hold at >= 3 standard errors.
+    from mpcflow.colloid import run_constrained
+
+    res = run_constrained(reynolds=20, a_over_R=0.3, r_over_R=r_over_R, radius=12, length=24, lc=1.0,
+                          steps=40000, warmup=3000, sample_every=100, seed=5, threads=THREADS)
+    d = res.setup.design
+    u_local = d.max_velocity * (1 - r_over_R**2)
+    f, f_err = res.lift_force, res.lift_force_error
+    v, v_err = res.axial_velocity, res.axial_velocity_error
+    print("\n" + res.summary())
+    print(f"  lift / error = {f / f_err:+.1f} σ (expected sign {sign:+d}); "
+          f"(u(r) − v_z) / error = {(u_local - v) / v_err:+.1f} σ, u(r) = {u_local:.4f}")
+    assert sign * f > 3 * f_err, "sign of the lift force"
+    assert u_local - v > 3 * v_err, "the sphere lags the local flow"
+    assert v > 0.5 * u_local, "the sphere is carried by the flow"

@@ -155,6 +155,8 @@ pub struct CollisionTransfer {
     pub colloid: Impulse,
     /// The first particle (id, cell) whose velocity came out non-finite, if any (NaN watch).
     pub non_finite: Option<(u32, u32)>,
+    /// Wall seconds spent on the cells the colloid overlaps (part of the pass).
+    pub sphere_seconds: f64,
 }
 
 /// Whether the cube of edge `lc` at `corner` overlaps the sphere (nearest-image offsets).
@@ -378,6 +380,7 @@ pub fn collide_all(
         sphere_cells.extend(cells);
     }
     if let Some(col) = pass.colloid {
+        let clock = std::time::Instant::now();
         let t = crate::colloid_collide::collide_sphere_cells(
             parts,
             cell_start,
@@ -394,6 +397,7 @@ pub fn collide_all(
         if total.non_finite.is_none() {
             total.non_finite = t.non_finite;
         }
+        total.sphere_seconds = clock.elapsed().as_secs_f64();
     }
     total
 }

@@ -36,6 +36,10 @@ pub struct StepTimings {
     pub stream_and_bin: f64,
     pub sort: f64,
     pub collide: f64,
+    /// Parts of `stream_and_bin` and `collide` spent near the colloid (the event-driven streaming
+    /// and the overlapped cells).
+    pub colloid_stream: f64,
+    pub colloid_collide: f64,
     pub steps: u64,
 }
 
@@ -367,6 +371,8 @@ impl Simulation {
         self.timings.stream_and_bin += (t1 - t0).as_secs_f64();
         self.timings.sort += (t2 - t1).as_secs_f64();
         self.timings.collide += (t3 - t2).as_secs_f64();
+        self.timings.colloid_stream += streamed.near_seconds;
+        self.timings.colloid_collide += collided.sphere_seconds;
         self.timings.steps += 1;
         self.step += 1;
         let bad = self.colloid.filter(|c| {

@@ -186,6 +186,8 @@ pub struct StreamTransfer {
     pub near: Option<NearOutcome>,
     /// Particles put out of the sphere without momentum exchange (see `put_out_of_sphere`).
     pub reach_misses: u64,
+    /// Wall seconds spent streaming the particles near the colloid (part of the pass).
+    pub near_seconds: f64,
 }
 
 /// The colloid as streaming sees it: its state at the start of the step, the periodic images and
@@ -206,7 +208,17 @@ impl ColloidInStream {
         let mut d = [p[0] - x[0], p[1] - x[1], p[2] - x[2]];
         for k in 0..3 {
             if self.periodic[k] {
-                d[k] -= self.len[k] * (d[k] / self.len[k]).round();
+                // Points within 1.5 periods (every use: wrapped positions, shifted cells) need one
+                // comparison; `round` is a libm call on baseline x86-64.
+                let (l, half) = (self.len[k], 0.5 * self.len[k]);
+                if d[k] > half {
+                    d[k] -= l;
+                } else if d[k] < -half {
+                    d[k] += l;
+                }
+                if d[k].abs() > half {
+                    d[k] -= l * (d[k] / l).round();
+                }
             }
         }
         d
@@ -236,24 +248,33 @@ pub fn stream_and_bin(
         (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt()
             + drive.kolmogorov.map_or(0.0, |k| k.amplitude.abs())
     };
-    let reach = move |v: [f64; 3], c: &ColloidInStream| {
-        let w = [0, 1, 2].map(|k| v[k] - c.colloid.velocity[k]);
+    // Reach = r0 + |v − V| Δt with r0 = a + ½ |a_fluid − A| Δt² (with a margin) + the near set's
+    // margin. Most particles are far: a bound with the 1-norm of v − V rejects them cheaply.
+    let near_set = colloid.map(|c| {
         let a = c.colloid.acceleration();
         let acc = drive_bound + (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
-        c.colloid.radius
-            + (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt() * dt
-            + 0.5 * acc * dt * dt * 1.01
-            + c.margin
-            + 1e-6
-    };
+        let r0 = c.colloid.radius + 0.5 * acc * dt * dt * 1.01 + c.margin + 1e-6;
+        (c, r0, c.colloid.velocity, c.colloid.position)
+    });
     let near = move |p: [f64; 3], v: [f64; 3]| {
-        colloid.filter(|c| {
-            let d = c.offset(p, c.colloid.position);
-            let r = reach(v, c);
-            d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < r * r
+        near_set.is_some_and(|(c, r0, vc, xc)| {
+            let d = c.offset(p, xc);
+            let dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            let w = [v[0] - vc[0], v[1] - vc[1], v[2] - vc[2]];
+            let bound = r0 + (w[0].abs() + w[1].abs() + w[2].abs()) * dt;
+            if dd >= bound * bound {
+                return false;
+            }
+            // Closest approach to the start-of-step path within the step (relative motion straight;
+            // the accelerations are in r0): only particles passing within r0 can meet the sphere.
+            let ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
+            let dw = d[0] * w[0] + d[1] * w[1] + d[2] * w[2];
+            let t = if ww > 0.0 { (-dw / ww).clamp(0.0, dt) } else { 0.0 };
+            let e = [d[0] + w[0] * t, d[1] + w[1] * t, d[2] + w[2] * t];
+            e[0] * e[0] + e[1] * e[1] + e[2] * e[2] < r0 * r0
         })
     };
-    let is_near = |p: [f64; 3], v: [f64; 3]| near(p, v).is_some();
+    let is_near = near;
     let (sums, deferred) = match *domain {
         Domain::Box(bx) => {
             let l = bx.len;
@@ -282,6 +303,7 @@ pub fn stream_and_bin(
     let mut colloid_total = Impulse::default();
     let mut near_outcome = None;
     let mut misses = 0;
+    let near_clock = std::time::Instant::now();
     if let Some(col) = colloid {
         let (wall, l) = match *domain {
             Domain::Box(bx) => (None, bx.len),
@@ -351,6 +373,11 @@ pub fn stream_and_bin(
         },
         near: near_outcome,
         reach_misses: misses,
+        near_seconds: if colloid.is_some() {
+            near_clock.elapsed().as_secs_f64()
+        } else {
+            0.0
+        },
     })
 }
 

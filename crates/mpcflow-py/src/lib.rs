@@ -405,13 +405,16 @@ impl PySimulation {
         let [s, c] = self.sim.shear_mode(k);
         (s, c)
     }
-    /// Wall seconds spent per pass so far: {stream_and_bin, sort, collide, steps}.
+    /// Wall seconds spent per pass so far: {stream_and_bin, sort, collide, colloid_stream,
+    /// colloid_collide, steps} (the colloid parts are included in their passes).
     fn timings(&self) -> std::collections::HashMap<&'static str, f64> {
         let t = self.sim.timings();
         std::collections::HashMap::from([
             ("stream_and_bin", t.stream_and_bin),
             ("sort", t.sort),
             ("collide", t.collide),
+            ("colloid_stream", t.colloid_stream),
+            ("colloid_collide", t.colloid_collide),
             ("steps", t.steps as f64),
         ])
     }
