@@ -387,6 +387,65 @@ mod tests {
         }
     }
 
+    fn lcg(s: &mut u64) -> f64 {
+        *s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((*s >> 11) as f64) / (1u64 << 53) as f64
+    }
+
+    /// Regression (a constrained sphere in a fluid at rest drifted along −z at 3σ): the particles
+    /// near the sphere were bounced one after the other in storage order (sorted by cell, so by z),
+    /// each seeing the sphere's velocity after the earlier ones. In time order the outcome does not
+    /// depend on the storage order at all.
+    #[test]
+    fn the_outcome_does_not_depend_on_the_storage_order() {
+        for mode in [ColloidMode::Free, ColloidMode::Constrained] {
+            let mut c = Colloid::new(1.5, 10.0, mode, [5.0, 5.0, 5.0]).unwrap();
+            c.velocity = if mode == ColloidMode::Free {
+                [0.1, -0.05, 0.08]
+            } else {
+                [0.0, 0.0, 0.08]
+            };
+            c.omega = [0.2, -0.1, 0.3];
+            let mut s = 99u64;
+            let mut near = Vec::new();
+            while near.len() < 400 {
+                let p = [0, 1, 2].map(|_| 5.0 + 4.0 * (lcg(&mut s) - 0.5));
+                let d = [p[0] - 5.0, p[1] - 5.0, p[2] - 5.0];
+                let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                if r <= 1.5 || r > 1.8 {
+                    continue;
+                }
+                let v = [0, 1, 2].map(|_| 3.0 * (lcg(&mut s) - 0.5));
+                near.push(NearParticle::new(near.len(), p, v, [0.0; 3]));
+            }
+            let initial = near.clone();
+            let mut reversed: Vec<NearParticle> = near.iter().rev().copied().collect();
+            let a = stream_near_colloid(&mut near, &view(c), None, 0.1, 1.0);
+            let b = stream_near_colloid(&mut reversed, &view(c), None, 0.1, 1.0);
+            assert!(a.events > 20, "{} events", a.events);
+            assert_eq!(a.events, b.events);
+            assert_eq!(a.colloid, b.colloid, "{mode:?}: sphere");
+            for q in &reversed {
+                let r = &near[q.slot];
+                assert_eq!((q.p, q.v), (r.p, r.v), "{mode:?}: particle {}", q.slot);
+            }
+            // Energy over the step (no wall, no drive): conserved to rounding.
+            let energy = |parts: &[NearParticle], c: &Colloid| {
+                let sq = |v: [f64; 3]| v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+                let fluid: f64 = parts.iter().map(|q| 0.5 * sq(q.v)).sum();
+                fluid + 0.5 * c.mass * sq(c.velocity) + 0.5 * c.inertia * sq(c.omega)
+            };
+            let e0 = energy(&initial, &c);
+            let e1 = energy(&near, &a.colloid);
+            assert!(
+                (e1 - e0).abs() < 1e-12 * e0,
+                "{mode:?}: energy {e0} -> {e1}"
+            );
+        }
+    }
+
     #[test]
     fn the_centre_is_reflected_at_the_room_of_the_channel() {
         let wall = Cylinder::new(3.0, 4.0, 1.0).unwrap();

@@ -269,7 +269,11 @@ pub fn stream_and_bin(
             // the accelerations are in r0): only particles passing within r0 can meet the sphere.
             let ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
             let dw = d[0] * w[0] + d[1] * w[1] + d[2] * w[2];
-            let t = if ww > 0.0 { (-dw / ww).clamp(0.0, dt) } else { 0.0 };
+            let t = if ww > 0.0 {
+                (-dw / ww).clamp(0.0, dt)
+            } else {
+                0.0
+            };
             let e = [d[0] + w[0] * t, d[1] + w[1] * t, d[2] + w[2] * t];
             e[0] * e[0] + e[1] * e[1] + e[2] * e[2] < r0 * r0
         })

@@ -106,3 +106,124 @@ fn ghost_collisions_conserve_total_momentum_and_angular_momentum() {
     }
     assert!(tested > 50, "only {tested} cells had both fluid and ghosts");
 }
+
+/// The collision pass with the colloid (its overlapped cells collided implicitly in the sphere's
+/// motion, `colloid_collide`) conserves, over all those cells together, the momentum of fluid +
+/// sphere and their angular momentum about a fixed point, for each mode.
+#[test]
+fn implicit_sphere_collision_conserves_momentum_and_angular_momentum() {
+    use mpcflow_core::collide::{collide_all, CollisionPass};
+    use mpcflow_core::geometry::PeriodicBox;
+    use mpcflow_core::grid::{CellSort, Grid};
+    use mpcflow_core::par;
+    use mpcflow_core::stream::{stream_and_bin, ColloidInStream, Domain};
+    use mpcflow_core::{Drive, Params, Simulation};
+
+    let len = [10.0; 3];
+    for mode in [
+        ColloidMode::Free,
+        ColloidMode::Constrained,
+        ColloidMode::Fixed,
+    ] {
+        let params = Params::new(1.0, 10.0, 0.1, 1.0, 1.0).unwrap();
+        let mut sim =
+            Simulation::periodic_box(params, CollisionRule::AtPlusA, len, Drive::default(), 8)
+                .unwrap();
+        sim.add_colloid(2.0, [5.1, 4.9, 5.2], mode, [0.0; 3])
+            .unwrap();
+        if mode != ColloidMode::Fixed {
+            let v = if mode == ColloidMode::Free {
+                [0.05, -0.04, 0.03]
+            } else {
+                [0.0, 0.0, 0.03]
+            };
+            sim.set_colloid_motion(v, [0.04, 0.02, -0.05]).unwrap();
+        }
+        sim.run(2).unwrap();
+        let colloid = *sim.colloid().unwrap();
+        let mut parts = sim.particles().clone();
+        let grid = Grid::new(1.0, [10, 10, 10]);
+        let domain = Domain::Box(PeriodicBox::new(len, 1.0).unwrap());
+        let view = ColloidInStream {
+            colloid,
+            periodic: [true; 3],
+            len,
+            margin: 0.01,
+        };
+        let mut sort = CellSort::default();
+        sort.prepare(parts.len(), grid.cell_count(), par::threads());
+        let shift = grid.random_shift(8, 5);
+        let streamed = stream_and_bin(
+            &mut parts,
+            &mut sort,
+            &domain,
+            &grid,
+            shift,
+            &Drive::default(),
+            0.1,
+            1.0,
+            Some(&view),
+        )
+        .unwrap();
+        sort.sort(&mut parts);
+        let mut after_stream = streamed.near.unwrap().colloid;
+        after_stream.position = after_stream.position.map(|x| PeriodicBox::wrap(x, 10.0));
+        let view = ColloidInStream {
+            colloid: after_stream,
+            ..view
+        };
+        // Sums over the particles within 4.5 of the centre: every cell the sphere overlaps, and no
+        // cell that wraps around the box (the centre is ~5 from every face).
+        let moments = |p: &mpcflow_core::fluid::Particles| {
+            let (mut mom, mut ang) = ([0.0; 3], [0.0; 3]);
+            for c in 0..grid.cell_count() {
+                let (s, e) = (sort.cell_start[c] as usize, sort.cell_start[c + 1] as usize);
+                let corner = grid.cell_corner(grid.cell_coords(c), shift);
+                let mid = corner.map(|x| x + 0.5);
+                let d = [0, 1, 2].map(|k| mid[k] - after_stream.position[k]);
+                if (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() > 4.5 {
+                    continue;
+                }
+                for i in s..e {
+                    let rel = grid.locate([p.x[i], p.y[i], p.z[i]], shift).rel;
+                    let x = [0, 1, 2].map(|k| corner[k] + rel[k]);
+                    let v = [p.vx[i], p.vy[i], p.vz[i]];
+                    let l = cross(x, v);
+                    for k in 0..3 {
+                        mom[k] += v[k];
+                        ang[k] += l[k];
+                    }
+                }
+            }
+            (mom, ang)
+        };
+        let (p0, l0) = moments(&parts);
+        let took = collide_all(
+            &mut parts,
+            &sort.cell_start,
+            &CollisionPass {
+                grid: &grid,
+                shift,
+                params: &params,
+                rule: CollisionRule::AtPlusA,
+                seed: 8,
+                step: 5,
+                wall: None,
+                colloid: Some(&view),
+            },
+        );
+        let (p1, l1) = moments(&parts);
+        let dp = took.colloid.momentum;
+        assert!(
+            dp.iter().any(|x| x.abs() > 1e-3),
+            "the sphere took an impulse"
+        );
+        let orbital = cross(after_stream.position, dp);
+        for k in 0..3 {
+            let p_err = p1[k] - p0[k] + dp[k];
+            let l_err = l1[k] - l0[k] + orbital[k] + took.colloid.angular[k];
+            assert!(p_err.abs() < 1e-10, "{mode:?}: momentum {p_err}");
+            assert!(l_err.abs() < 1e-9, "{mode:?}: angular momentum {l_err}");
+        }
+    }
+}
