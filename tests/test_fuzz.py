@@ -594,8 +594,6 @@ def test_evaluate_parameters_with_extreme_lengths_raises_parameter_error(kw):
     assert all(math.isfinite(x) for x in (d.mach, d.body_force, d.particle_count))  # huge dt: Ma = NaN
 
 
-@pytest.mark.xfail(strict=True, reason="kde.bw_sj returns a bandwidth of 0.0 for samples whose spread is "
-                                       "subnormal ([5e-324, 0]) instead of raising ValueError")
 def test_bw_sj_of_a_subnormal_spread_is_positive_or_refused():
     try:
         h = kde.bw_sj(np.array([5e-324, 0.0]))
@@ -604,8 +602,6 @@ def test_bw_sj_of_a_subnormal_spread_is_positive_or_refused():
     assert h > 0
 
 
-@pytest.mark.xfail(strict=True, raises=OverflowError,
-                   reason="stats.fit_power_law raises OverflowError ('math range error') for a y of 1e-300")
 def test_fit_power_law_with_a_tiny_value_runs_or_raises_value_error():
     try:
         stats.fit_power_law([1e-300, 1.0, 1.0, 1.0], [0.125, 0.25, 0.25, 0.25])
@@ -613,9 +609,6 @@ def test_fit_power_law_with_a_tiny_value_runs_or_raises_value_error():
         pass
 
 
-@pytest.mark.xfail(strict=True, raises=OverflowError,
-                   reason="boltzmann.CrossSectionLangevin._drift squares r_wall as a Python float: OverflowError "
-                          "for r_wall > 1.34e154 instead of a ValueError at construction")
 def test_langevin_with_a_huge_wall_radius_runs_or_is_refused():
     table = bz.LiftForceTable([0.0, 1.0], [0.0, 0.0])
     try:
@@ -639,8 +632,6 @@ def test_external_force_on_a_free_sphere_keeps_the_fluid_out():
     assert worst >= 1.0 - 1e-12, worst
 
 
-@pytest.mark.xfail(strict=True, reason="kde.weighted_quantile interpolates between finite values near the float "
-                                       "limit and returns inf ([0, 0, 6e307, 6e307], q = 0.5)")
 def test_weighted_quantile_of_huge_finite_values_is_finite():
     q = kde.weighted_quantile([0.0, 0.0, 5.992310449541053e307, 5.992310449541053e307], 0.5)
     assert math.isfinite(float(q))

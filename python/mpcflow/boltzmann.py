@@ -938,6 +938,9 @@ class CrossSectionLangevin:
         self.dt = _positive("dt", dt)
         self.lift = LiftForceInterpolant(table, r_wall, method)
         self.r_wall = self.lift.r_wall
+        if not math.isfinite(self.r_wall * self.r_wall):
+            raise ValueError(f"r_wall (= R - a) = {r_wall!r} is too large: r_wall² overflows a float "
+                             f"(at most ~1.3e154)")
         force_scale = max(float(np.max(np.abs(table.f))), 1e-300)
         if abs(table.f[0]) > 1e-12 * force_scale:
             raise ValueError(

@@ -337,7 +337,24 @@ def _weighted_quantile(x: np.ndarray, q, p: np.ndarray):
         return np.full(np.shape(q), xs[0]) if np.ndim(q) else xs[0]
     cum = np.cumsum(ps)
     positions = (cum - 0.5 * ps - 0.5 * ps[0]) / (1.0 - 0.5 * ps[0] - 0.5 * ps[-1])
-    return np.interp(q, positions, xs)
+    return _interpolate(q, positions, xs)
+
+
+def _interpolate(q, positions, xs):
+    """Linear interpolation of xs at q in positions (increasing, from 0 to 1).  Unlike np.interp,
+    which forms the slope (x₁ − x₀)/(u₁ − u₀), it stays finite for finite data near the float limit."""
+    qa = np.asarray(q, dtype=float)
+    i = np.clip(np.searchsorted(positions, qa, side="right") - 1, 0, positions.size - 2)
+    u0, u1 = positions[i], positions[i + 1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.clip(np.where(u1 > u0, (qa - u0) / (u1 - u0), 0.0), 0.0, 1.0)
+    x0, x1 = xs[i], xs[i + 1]
+    with np.errstate(over="ignore", invalid="ignore"):
+        step = x0 + t * (x1 - x0)
+        convex = x0 * (1.0 - t) + x1 * t
+    out = np.where(np.isfinite(x1 - x0), step, convex)
+    out = np.where(x0 == x1, x0, out)
+    return out if out.ndim else out[()]
 
 
 def _sj_scale(x: np.ndarray, p: np.ndarray, iqr_factor: float) -> float:
@@ -498,7 +515,11 @@ def bw_sj(x, weights=None, method: str = "ste", pairwise: str = "auto") -> float
         if sums.resolves(smallest_g):
             break
         min_pilot = smallest_g  # refine the grid to resolve the pilot actually used
-    return h * unit
+    bandwidth = h * unit
+    if not (np.isfinite(bandwidth) and bandwidth >= np.finfo(float).tiny):
+        raise ValueError(f"the samples' spread ({unit!r}) is too close to the float limits for a bandwidth "
+                         f"(got {bandwidth!r}); rescale x")
+    return bandwidth
 
 
 def _solve_sj(sums: _PairSums, method, c1, n_eff, pilot_a, pilot_b, hmax):

@@ -465,6 +465,8 @@ def fit_power_law(
         exps[j] = float(aj)
     exps[free] = coef[1:]
     exps_err[free] = np.sqrt(np.diag(cov)[1:])
+    if not coef[0] < math.log(np.finfo(float).max):
+        raise ValueError(f"the fitted prefactor exp({coef[0]:.6g}) overflows a float; rescale y or x")
     prefactor = float(math.exp(coef[0]))
     return PowerLawFit(
         prefactor=prefactor,
