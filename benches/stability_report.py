@@ -830,40 +830,42 @@ def run_case(key, fn):
 
 
 ENGINE_FINDINGS = """\
-## Engine findings (crates/, not fixed here)
+## Engine findings and their fixes
 
-The engine changed while this matrix was being built; the table above is for the engine at commit
-8e86b66 (NaN watch after the collision, serial colloid streaming with recoil). Findings 1, 3 and the
-blow-up of 4 were seen with the engine of 09:30 (0d705ff) and are gone in 8e86b66; 5 is new in it.
+Every finding below was fixed in the engine and is pinned by a regression test named after it.
 
-1. *(fixed in 8e86b66)* A collision that overflowed left NaN velocities without an error; only
-   the next streaming raised. Now the step raises `NumericalError` naming step, particle and cell.
-2. **`temperature()` loses all precision under a large common drift** (one-pass Σv² − N v̄²):
-   adding 1e9 to every velocity of a fluid at kBT = 0.967 gives 547; a box under g = 1e10 for
-   5 steps gives a *negative* temperature.
-   ```python
-   fl = Fluid.periodic_box(Params(lc=1, n=10, dt=0.1), box=(4, 4, 4), seed=1)
-   fl.set_velocities(fl.velocities() + 1e9); fl.temperature()   # 546.99, expected 0.967
-   ```
-3. *(fixed in 8e86b66)* A fast free sphere (|V| Δt ≳ 2.5 lc) left the channel (r_c ~ 10³–10⁵)
-   and gained speed, without an error.
-4. **Sphere equipartition at a large λ/a.** With the engine of 09:30, a free sphere of a = 1.5 at
-   λ = Δt = 1 (λ/a = 0.67) blew up within 12–19 steps and left the channel, and at Δt = 0.1
-   I⟨ω²⟩ = 1.12 ± 0.03 kBT (a = 2). In 8e86b66 the blow-up is gone and Δt = 0.1, 0.5 pass, but at
-   λ/a = 0.33 (a = 3, Δt = 1) M⟨V²⟩ = 1.3 kBT per component (case `lambda-1`).
-5. **New in 8e86b66: the sphere at Re = 1 no longer follows the flow.** Constrained at r/R = 0.4
-   (R = 5, a/R = 0.3, 40 000 steps, seed 11) it moves at v_z = 0.0257 ± 0.0018 against
-   u(r) = 0.0355 (was 0.0363 ± 0.0015 with the engine of 09:30), with a lift of −0.86 ± 0.29
-   (was −0.26 ± 0.29); a free sphere (R = 4, a = 1.2, 120 000 steps) piles up at the wall
-   (fractions 0.12, 0.11, 0.16, 0.28, 0.33 in five equal-area bins instead of 0.2 each).
-   Reproduce: `python3 benches/stability_report.py --only re1-`.
-6. **External force on a free sphere lets fluid inside it**: F = (0, 0, 200) on a = 1, M = 20.9 in
-   a 6³ box (n = 5): after 5 steps a fluid particle is at 0.995 a from the centre (0.55 a at
-   F = 2000); F ≤ 50 is clean. (test_fuzz.py::test_external_force_on_a_free_sphere_keeps_the_fluid_out)
-7. **No memory bound on the particle count**: the engine accepts up to 2³² − 2 particles
-   (~250 GB); a request between the machine's memory and that bound aborts the process
-   ("memory allocation of 8000000000 bytes failed", SIGABRT) instead of raising
-   (test_fuzz.py::test_oversized_fluid_raises_instead_of_aborting).
+1. A collision that overflowed left NaN velocities without an error. Now the step raises
+   `NumericalError` naming step, particle and cell (8e86b66; tests/test_fuzz.py).
+2. `temperature()` lost all precision under a large common drift (one-pass Σv² − N v̄²; 547 instead
+   of 0.967 after adding 1e9 to every velocity, negative under g = 1e10). Now two passes (mean,
+   then deviations): case `nan-watch`.
+3. A fast free sphere (|V| Δt ≳ 2.5 lc) left the channel. Now the centre is reflected at r⊥ = R − a
+   as an event of the streaming, and a sphere that would cross its whole room in one step is an
+   error (tests/test_colloid.py::test_colloid_crossing_the_channel_in_one_step_is_an_error).
+4. A free sphere ran hot: ⟨M V²/2⟩ +4.5 %, ⟨I ω²/2⟩ +7.7 % at a = 2, Δt = 0.1, and M⟨V²⟩ = 1.3 kBT
+   at λ/a = 0.33. Cause: the ghosts of all overlapped cells pull on the sphere at once with its
+   velocity before the collision, an explicit (Euler) friction step with A = Σ μ_c/M ≈ 0.45, whose
+   stationary energy is (3/2) kBT/(1 − A/2). Now the ghosts move with the sphere's midpoint motion
+   (Crank–Nicolson; `colloid_collide`), exact for the linear collision rule: cases
+   `sphere-equipartition`, `lambda-1`, and the validation tests/test_colloid_validate.py.
+5. A constrained sphere drifted against z at rest (−0.005 ± 0.0015 over four seeds) and lagged the
+   flow at Re = 1 (v_z = 0.72 u(r)); a free one piled up at the wall. Cause: the particles near the
+   sphere were bounced one after the other in storage order (sorted by z), each seeing the
+   sphere's velocity after the earlier ones. Now the events run in time order (`colloid_stream`):
+   cases `re1-constrained`, `re1-free`; colloid_stream::tests::the_outcome_does_not_depend_on_the_
+   storage_order.
+6. An external force on a free sphere let fluid into it (the reach of the near test lacked the
+   accelerations; c728e24, tests/test_fuzz.py).
+7. Particles that bounce off the wall into the sphere–wall gap, and particles that pass half a
+   short period within a long step, were not streamed with the sphere and could end inside it
+   (−0.008 a at a sphere touching the wall, −1.1 at λ = lc in a period of 8). Now the near set
+   takes a wall-reflected particle's full reach and every image it can meet: cases
+   `touching-wall`, `gap-below-cell`, `lambda-1`; tests/test_colloid.py::test_fluid_reflected_by_
+   the_wall_never_ends_inside_the_sphere and ::test_fluid_meets_the_periodic_image_it_moves_towards.
+8. No memory bound on the particle count: a request between the machine's memory and 2³² − 2
+   particles aborted the process. Now the estimate (108 B per particle + 16 B per cell) is reserved
+   once and compared with MemAvailable; too large a count is a `ParameterError` that says how much
+   memory it needs (tests/test_fuzz.py::test_oversized_fluid_raises_instead_of_aborting).
 """
 
 

@@ -204,3 +204,39 @@ def test_colloid_crossing_the_channel_in_one_step_is_an_error():
         for _ in range(5):
             fl.step(1)
     assert np.hypot(*fl.colloid()["position"][:2]) <= 3.0 + 1e-12
+
+
+def _channel_in_flow(reynolds, R, L, a, r0, seed, dt=0.1):
+    from mpcflow import params as design
+    from mpcflow.poiseuille import design_params, parabolic_velocities
+
+    d = design.evaluate_parameters(reynolds, radius=R, lc=1.0, dt=dt, n=10, rule="at+a", length=L)
+    fl = Fluid.channel(design_params(d), radius=R, length=L, seed=seed, g=d.body_force)
+    fl.set_velocities(parabolic_velocities(fl, d.max_velocity))
+    fl.add_colloid(a, position=(r0, 0.0, 0.5 * L), mode="free")
+    return fl, d
+
+
+def test_fluid_reflected_by_the_wall_never_ends_inside_the_sphere():
+    # Regression (stability matrix, touching-wall): the particles streamed with the sphere were
+    # chosen by the closest approach of their straight path, which missed particles that bounce off
+    # the wall and come back into the gap (one ended 0.008 inside the sphere at step 39).
+    R, a = 6.0, 2.0
+    fl, d = _channel_in_flow(10, R, 8.0, a, R - a, seed=6)
+    fl.set_colloid_motion((0.2, 0.0, d.max_velocity * (1 - ((R - a) / R) ** 2)))
+    for _ in range(80):
+        fl.step(1)
+        assert nearest_distance(fl) >= a * (1 - 1e-12)
+    assert fl.colloid_record()["reach_misses"] == 0
+
+
+def test_fluid_meets_the_periodic_image_it_moves_towards():
+    # Regression (stability matrix, lambda-1): with Δt = 1 (λ = lc) and a sphere of diameter 6 in a
+    # period of 8, a particle could pass half a period within a step and meet the next image of the
+    # sphere, which was not looked at (one ended 1.1 inside).
+    a = 3.0
+    fl, d = _channel_in_flow(2, 6.0, 8.0, a, 0.5, seed=10, dt=1.0)
+    for _ in range(150):
+        fl.step(1)
+        assert nearest_distance(fl) >= a * (1 - 1e-12)
+    assert fl.colloid_record()["reach_misses"] == 0

@@ -535,8 +535,6 @@ def test_params_refuses_bool():
         Params(lc=1.0, n=True, dt=0.1)
 
 
-@pytest.mark.xfail(strict=True, reason="engine: no memory bound below MAX_PARTICLES = 2^32 - 2; an allocation "
-                                       "failure aborts the process (SIGABRT) instead of raising")
 def test_oversized_fluid_raises_instead_of_aborting():
     code = (
         "import resource\n"

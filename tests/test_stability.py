@@ -28,18 +28,9 @@ CASES = dict(report.all_cases())
 
 # (case key, check-name prefix): why it fails today (engine, crates/; see docs/stability.md)
 KNOWN = {
-    ("nan-watch", "temperature() after adding a uniform drift"):
-        "temperature() is a one-pass sum: no precision left under a drift of 1e9",
-    ("nan-watch", "temperature() under g = 1e10"):
-        "temperature() is a one-pass sum: negative under a large drift",
-    ("lambda-1", "a = 3 (λ/a = 0.33): sphere equipartition"):
-        "sphere overheated at λ/a = 0.33 (M<V²> = 1.3 kBT)",
-    ("re1-constrained", "lift zero within error"):
-        "engine 8e86b66: spurious lift -0.86 ± 0.29 at Re = 1 (zero within error with the engine of 09:30)",
-    ("re1-constrained", "axial velocity"):
-        "engine 8e86b66: constrained sphere lags the flow, v_z = 0.72 u(r) (1.02 u(r) with the engine of 09:30)",
-    ("re1-free", "free sphere: P(r) uniform"):
-        "engine 8e86b66: free sphere at Re = 1 drifts to the wall (uniform with the engine of 09:30)",
+    # Empty since engine a569b94+ (time-ordered colloid streaming, midpoint ghosts, two-pass
+    # temperature, near set with wall-reflected particles and periodic images): every finding of
+    # docs/stability.md is fixed and covered by a regression test named after it.
 }
 
 

@@ -269,8 +269,10 @@ class Fluid:
     def colloid_record(self):
         """What the colloid received since the last reset: momentum from streaming and from the
         collision, angular momentum about its centre, the momentum its constraint removed, the
-        radial and azimuthal parts of the fluid's momentum transfer, its unwrapped displacement and
-        the number of steps."""
+        radial and azimuthal parts of the fluid's momentum transfer, its unwrapped displacement, the
+        momentum its wall contacts gave the wall, ``reach_misses`` (fluid particles put out of the
+        sphere without momentum exchange because it strayed beyond the margin of the particles
+        streamed with it; zero in every test) and the number of steps."""
         d = self._sim.colloid_record()
         for k, v in d.items():
             if isinstance(v, (list, tuple)):

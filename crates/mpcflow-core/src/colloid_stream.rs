@@ -206,10 +206,25 @@ pub fn stream_near_colloid(
     let sphere_time = |q: &NearParticle, path: &Path, now: f64| -> f64 {
         let (p, v) = q.at(now);
         let (x, vc) = path.at(now);
-        let d = view.offset(p, x);
         let w = [0, 1, 2].map(|k| v[k] - vc[k]);
         let b = [0, 1, 2].map(|k| q.a[k] - path.acc[k]);
-        sphere_contact_time(d, w, b, radius, dt - now).map_or(f64::INFINITY, |tau| now + tau)
+        let horizon = dt - now;
+        let bb = (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt();
+        // The earliest contact with any image the particle can reach before the step ends.
+        let mut first = f64::INFINITY;
+        view.any_image(
+            view.offset(p, x),
+            w,
+            horizon,
+            radius + 0.5 * bb * horizon * horizon,
+            |d| {
+                if let Some(tau) = sphere_contact_time(d, w, b, radius, horizon) {
+                    first = first.min(now + tau);
+                }
+                false
+            },
+        );
+        first
     };
     let centre_time = |path: &Path, now: f64| -> f64 {
         let Some(limit) = room else {

@@ -34,19 +34,24 @@ pub fn momentum(p: &Particles, m: f64) -> [f64; 3] {
     ordered_sum(p.len(), |i| [p.vx[i], p.vy[i], p.vz[i]]).map(|s| s * m)
 }
 
-/// Kinetic temperature m Σ |v − v̄|² / (3 (N − 1)) relative to the mean velocity v̄.
+/// Kinetic temperature m Σ |v − v̄|² / (3 (N − 1)) relative to the mean velocity v̄. Two passes
+/// (mean first, then the deviations, with the residual of the mean removed), so that a common drift
+/// far larger than the thermal speed costs no precision (a one-pass Σv² − N v̄² lost all of it
+/// under a drift of 1e9 and went negative under g = 1e10).
 pub fn kinetic_temperature(p: &Particles, m: f64) -> f64 {
     let n = p.len();
     if n < 2 {
         return 0.0;
     }
-    let [sx, sy, sz, s2] = ordered_sum(p.len(), |i| {
-        let (x, y, z) = (p.vx[i], p.vy[i], p.vz[i]);
+    let nf = n as f64;
+    let [sx, sy, sz] = ordered_sum(n, |i| [p.vx[i], p.vy[i], p.vz[i]]);
+    let mean = [sx / nf, sy / nf, sz / nf];
+    let [dx, dy, dz, d2] = ordered_sum(n, |i| {
+        let (x, y, z) = (p.vx[i] - mean[0], p.vy[i] - mean[1], p.vz[i] - mean[2]);
         [x, y, z, x * x + y * y + z * z]
     });
-    let nf = n as f64;
-    let mean2 = (sx * sx + sy * sy + sz * sz) / nf;
-    m * (s2 - mean2) / (3.0 * (nf - 1.0))
+    let residual = (dx * dx + dy * dy + dz * dz) / nf;
+    m * (d2 - residual).max(0.0) / (3.0 * (nf - 1.0))
 }
 
 /// The x-velocity's Fourier mode along y: (2/N) Σ v_x sin(k y) and (2/N) Σ v_x cos(k y). For a flow

@@ -125,7 +125,51 @@ fn particle_count(params: &Params, volume: f64) -> Result<usize> {
             format!("between 2 and {MAX_PARTICLES}"),
         ));
     }
+    check_memory(count as usize, params.n)?;
     Ok(count as usize)
+}
+
+/// Bytes a simulation of `n` particles at `n_per_cell` per cell holds: the particle arrays twice
+/// (live and the counting sort's copy, 2 × 52 B), the cell of each particle (4 B) and the cell
+/// arrays (start and a few per-thread histograms, ~16 B per cell).
+pub fn memory_estimate(n: usize, n_per_cell: f64) -> usize {
+    let cells = (n as f64 / n_per_cell.max(1e-3)).min(u32::MAX as f64) as usize;
+    n.saturating_mul(108)
+        .saturating_add(cells.saturating_mul(16))
+}
+
+/// Refuse a particle count whose memory cannot be had, with an error instead of an abort when an
+/// allocation fails later: the whole estimate is reserved once (address space, not touched) and
+/// compared with the memory the system reports available.
+fn check_memory(n: usize, n_per_cell: f64) -> Result<()> {
+    let need = memory_estimate(n, n_per_cell);
+    let mut probe: Vec<u8> = Vec::new();
+    let reservable = probe.try_reserve_exact(need).is_ok();
+    drop(probe);
+    let available = available_memory();
+    if !reservable || available.is_some_and(|a| need > a) {
+        return Err(invalid(
+            "n × volume / lc³ (particle count)",
+            n,
+            format!(
+                "a count that fits in memory: it needs ~{:.1} GB{}",
+                need as f64 / 1e9,
+                available.map_or(String::new(), |a| format!(
+                    ", {:.1} GB are available",
+                    a as f64 / 1e9
+                ))
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// MemAvailable of /proc/meminfo in bytes (Linux), if readable.
+fn available_memory() -> Option<usize> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: usize = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb.saturating_mul(1024))
 }
 
 fn check_cells(grid: &Grid) -> Result<()> {

@@ -223,6 +223,51 @@ impl ColloidInStream {
         }
         d
     }
+
+    /// Calls `f` with the nearest-image offset `d` and, on each periodic axis where the relative
+    /// motion `w` over `horizon` (plus `reach`) can carry the particle past half a period, also with
+    /// the image it moves towards (all combinations, at most 8): a particle may meet an image of
+    /// the sphere other than the nearest one at the start (short periods, long steps). Returns
+    /// whether `f` returned true for any.
+    #[inline]
+    pub fn any_image(
+        &self,
+        d: [f64; 3],
+        w: [f64; 3],
+        horizon: f64,
+        reach: f64,
+        mut f: impl FnMut([f64; 3]) -> bool,
+    ) -> bool {
+        let mut flip = [0.0; 3];
+        let mut axes = 0usize;
+        for k in 0..3 {
+            if self.periodic[k] && d[k].abs() + w[k].abs() * horizon + reach >= 0.5 * self.len[k] {
+                let s = if w[k] != 0.0 {
+                    w[k].signum()
+                } else {
+                    d[k].signum()
+                };
+                flip[k] = -s * self.len[k];
+                axes |= 1 << k;
+            }
+        }
+        for mask in 0..8usize {
+            if mask & !axes != 0 {
+                continue;
+            }
+            let e = [0, 1, 2].map(|k| {
+                if mask & (1 << k) != 0 {
+                    d[k] + flip[k]
+                } else {
+                    d[k]
+                }
+            });
+            if f(e) {
+                return true;
+            }
+        }
+        false
+    }
 }
 
 /// Stream every particle for `dt` in `domain`, wrap periodic directions, and record its cell of
@@ -256,26 +301,48 @@ pub fn stream_and_bin(
         let r0 = c.colloid.radius + 0.5 * acc * dt * dt * 1.01 + c.margin + 1e-6;
         (c, r0, c.colloid.velocity, c.colloid.position)
     });
+    let wall_radius = match *domain {
+        Domain::Channel { wall, .. } => Some(wall.radius),
+        Domain::Box(_) => None,
+    };
     let near = move |p: [f64; 3], v: [f64; 3]| {
         near_set.is_some_and(|(c, r0, vc, xc)| {
-            let d = c.offset(p, xc);
-            let dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            let d0 = c.offset(p, xc);
             let w = [v[0] - vc[0], v[1] - vc[1], v[2] - vc[2]];
-            let bound = r0 + (w[0].abs() + w[1].abs() + w[2].abs()) * dt;
-            if dd >= bound * bound {
-                return false;
-            }
-            // Closest approach to the start-of-step path within the step (relative motion straight;
-            // the accelerations are in r0): only particles passing within r0 can meet the sphere.
-            let ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
-            let dw = d[0] * w[0] + d[1] * w[1] + d[2] * w[2];
-            let t = if ww > 0.0 {
-                (-dw / ww).clamp(0.0, dt)
+            // A particle that reaches the wall within the step comes back on another path: its
+            // distance to the sphere changes by at most (|v| + |V|) Δt (speeds in the 1-norm, an
+            // upper bound), whatever the direction.
+            let reflects = wall_radius.is_some_and(|rw| {
+                let q = [p[0] + v[0] * dt, p[1] + v[1] * dt];
+                (q[0] * q[0] + q[1] * q[1]).sqrt() + 0.5 * drive_bound * dt * dt >= rw
+            });
+            let speed = if reflects {
+                v[0].abs() + v[1].abs() + v[2].abs() + vc[0].abs() + vc[1].abs() + vc[2].abs()
             } else {
-                0.0
+                w[0].abs() + w[1].abs() + w[2].abs()
             };
-            let e = [d[0] + w[0] * t, d[1] + w[1] * t, d[2] + w[2] * t];
-            e[0] * e[0] + e[1] * e[1] + e[2] * e[2] < r0 * r0
+            let bound = r0 + speed * dt;
+            c.any_image(d0, w, dt, bound, |d| {
+                let dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                if dd >= bound * bound {
+                    return false;
+                }
+                if reflects {
+                    return true;
+                }
+                // Closest approach of the straight relative path to the start-of-step path within
+                // the step (the accelerations are in r0): only particles passing within r0 can
+                // meet it.
+                let ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
+                let dw = d[0] * w[0] + d[1] * w[1] + d[2] * w[2];
+                let t = if ww > 0.0 {
+                    (-dw / ww).clamp(0.0, dt)
+                } else {
+                    0.0
+                };
+                let e = [d[0] + w[0] * t, d[1] + w[1] * t, d[2] + w[2] * t];
+                e[0] * e[0] + e[1] * e[1] + e[2] * e[2] < r0 * r0
+            })
         })
     };
     let is_near = near;

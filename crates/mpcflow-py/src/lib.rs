@@ -364,6 +364,7 @@ impl PySimulation {
         d.set_item("azimuthal", r.azimuthal)?;
         d.set_item("displacement", r.displacement)?;
         d.set_item("wall_contact", r.wall_contact)?;
+        d.set_item("reach_misses", r.reach_misses)?;
         d.set_item("steps", r.steps)?;
         Ok(d)
     }
