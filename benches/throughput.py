@@ -2,6 +2,7 @@
 run (these machines are shared and noisy: compare the ratios, not an old figure).
 
     python benches/throughput.py [--scenes box channel channel-noghost] [--steps 20] [--threads 1 2]
+    python benches/throughput.py --memory --scenes channel-sphere-0.3 --threads 2 --repeats 1
 
 Scenes (MPC-AT+a, n = 10, Δt = 0.1, about 2.5·10⁶ particles, the paper's count):
   box       periodic box of 40 × 40 × 156 cells, lc = 1
@@ -15,6 +16,9 @@ that bandwidth, and the ratios between scenes and thread counts.
 """
 
 import argparse
+import json
+import subprocess
+import sys
 import time
 
 import mpcflow
@@ -48,13 +52,40 @@ def measure(scene, steps, threads):
     return fl.particle_count, wall, fl.timings()
 
 
+def peak_memory(scene, steps=3):
+    """Peak resident memory of a fresh process that builds `scene` and runs a few steps, in bytes
+    and per fluid particle (the interpreter's own ~20 MB included)."""
+    code = (
+        "import json, resource, sys\n"
+        f"sys.path.insert(0, {repr(__import__('os').path.dirname(__file__))})\n"
+        "from throughput import build\n"
+        f"fl = build({scene!r}, None)\n"
+        f"fl.step({steps})\n"
+        "print(json.dumps([fl.particle_count, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024]))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    n, rss = json.loads(out.stdout.strip().splitlines()[-1])
+    return n, rss
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--scenes", nargs="+", default=list(SCENES), choices=SCENES)
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--repeats", type=int, default=3, help="report the best and median of this many runs")
+    ap.add_argument("--memory", action="store_true",
+                    help="also report the peak resident memory of each scene (a fresh process each)")
     args = ap.parse_args()
+    if args.memory:
+        base = subprocess.run([sys.executable, "-c", "import json, resource, mpcflow; print(resource.getrusage("
+                               "resource.RUSAGE_SELF).ru_maxrss * 1024)"], capture_output=True, text=True, check=True)
+        base = int(base.stdout.strip())
+        print(f"peak RSS of the interpreter with mpcflow imported: {base / 1e6:.0f} MB")
+        for scene in args.scenes:
+            n, rss = peak_memory(scene)
+            print(f"  {scene:18s} peak RSS {rss / 1e6:.0f} MB = {rss / n:.0f} B per fluid particle "
+                  f"({(rss - base) / n:.0f} B without the interpreter; {n} particles)")
     rates = {}
     for t in args.threads:
         bw = _core.triad_bandwidth(elements=25_000_000, repeats=5, threads=t)
