@@ -633,3 +633,16 @@ def test_external_force_on_a_free_sphere_keeps_the_fluid_out():
 def test_weighted_quantile_of_huge_finite_values_is_finite():
     q = kde.weighted_quantile([0.0, 0.0, 5.992310449541053e307, 5.992310449541053e307], 0.5)
     assert math.isfinite(float(q))
+
+
+def test_boltzmann_distribution_at_a_vanishing_temperature_is_fast():
+    # Regression (fuzz_boltzmann_long): at kBT = 1e-300 the peak is far narrower than double
+    # precision resolves; the grid refinement ran all 40 rounds on a growing grid (26 s) instead of
+    # stopping at the resolution limit.
+    table = bz.LiftForceTable([0.0, 0.15, 0.26259944, 0.3, 1.17915532], [0.0, 160.21022256, -970.49806222, 0.0, 0.0])
+    dist = bz.boltzmann_distribution(table, 1e-300, 51.625930577304906, "linear")
+    r_max = dist.r_max
+    assert dist.r_grid.size < 100 * 2001  # was 2.1e6 points after 40 rounds of refinement
+    # The zero of the force between 0.15 and 0.26 (linear interpolation), where the peak sits.
+    r0 = 0.15 + 160.21022256 / (160.21022256 + 970.49806222) * (0.26259944 - 0.15)
+    assert abs(r_max - r0) < 1e-9

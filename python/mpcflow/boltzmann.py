@@ -541,10 +541,12 @@ class BoltzmannDistribution:
                 if end - start + 1 >= _MIN_POINTS_IN_PEAK:
                     continue
                 lo, hi = grid[start], grid[end]
-                if hi - lo <= 4.0 * np.finfo(float).eps * max(abs(hi), 1.0):
-                    continue  # peak at the resolution limit of double precision
+                if hi - lo <= 1e3 * np.finfo(float).eps * max(abs(hi), 1.0):
+                    # Peak at the resolution limit of double precision (a tiny kBT): U is known
+                    # there only to rounding, which kBT magnifies; finer points add nothing.
+                    continue
                 new_points.append(np.linspace(lo, hi, max(n_grid // 2, 4 * _MIN_POINTS_IN_PEAK)))
-            if not new_points:
+            if not new_points or grid.size > 50 * n_grid:
                 return grid, beta_u
             grid = np.unique(np.concatenate([grid] + new_points))
         return grid, self.lift.potential(grid) / self.kBT
