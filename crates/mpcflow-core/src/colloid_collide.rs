@@ -95,8 +95,14 @@ pub(crate) fn collide_sphere_cells(
     let range = |c: u32| cell_start[c as usize] as usize..cell_start[c as usize + 1] as usize;
     let jobs: Vec<&[u32]> = cells.chunks(CELLS_PER_JOB).collect();
 
-    // 1. The affine response of the sphere's impulse to the ghosts' rigid motion.
-    let responses = par::map(jobs.clone(), |chunk| {
+    // 1. The affine response of the sphere's impulse to the ghosts' rigid motion (not needed for
+    // a fixed sphere: it does not move, y* = y = 0).
+    let probe_jobs = if c.mode == ColloidMode::Fixed {
+        Vec::new()
+    } else {
+        jobs.clone()
+    };
+    let responses = par::map(probe_jobs, |chunk| {
         let (mut cell, mut offsets) = (CellScratch::default(), Vec::new());
         let mut d0 = Vector6::zeros();
         let mut g = Matrix6::zeros();
