@@ -54,12 +54,7 @@ impl NearParticle {
 
     #[inline(always)]
     fn at(&self, t: f64) -> ([f64; 3], [f64; 3]) {
-        let s = t - self.t;
-        let h = 0.5 * s * s;
-        (
-            [0, 1, 2].map(|k| self.p[k] + self.v[k] * s + self.a[k] * h),
-            [0, 1, 2].map(|k| self.v[k] + self.a[k] * s),
-        )
+        ballistic(self.p, self.v, self.a, t - self.t)
     }
 
     #[inline(always)]
@@ -69,6 +64,17 @@ impl NearParticle {
         self.v = v;
         self.t = t;
     }
+}
+
+/// Position and velocity after a flight of duration `s` from `x` with velocity `v` under a
+/// constant acceleration `a`.
+#[inline(always)]
+fn ballistic(x: [f64; 3], v: [f64; 3], a: [f64; 3], s: f64) -> ([f64; 3], [f64; 3]) {
+    let h = 0.5 * s * s;
+    (
+        [0, 1, 2].map(|k| x[k] + v[k] * s + a[k] * h),
+        [0, 1, 2].map(|k| v[k] + a[k] * s),
+    )
 }
 
 /// The sphere's centre on its ballistic path from the last event at `t0`.
@@ -83,12 +89,7 @@ struct Path {
 impl Path {
     #[inline(always)]
     fn at(&self, t: f64) -> ([f64; 3], [f64; 3]) {
-        let s = t - self.t0;
-        let h = 0.5 * s * s;
-        (
-            [0, 1, 2].map(|k| self.x0[k] + self.v0[k] * s + self.acc[k] * h),
-            [0, 1, 2].map(|k| self.v0[k] + self.acc[k] * s),
-        )
+        ballistic(self.x0, self.v0, self.acc, t - self.t0)
     }
 }
 
