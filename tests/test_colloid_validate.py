@@ -339,3 +339,21 @@ def test_lift_near_the_wall_points_inwards_and_the_sphere_lags_the_flow(r_over_R
         assert abs(f) < 3 * f_err and f_err < 1.0, "no spurious lift near the axis"
     assert u_local - v > 3 * v_err, "the sphere lags the local flow"
     assert v > 0.5 * u_local, "the sphere is carried by the flow"
+
+
+def test_lift_between_the_axis_and_the_equilibrium_points_outwards():
+    # The outward inertial lift inside the equilibrium radius, resolved with a long run: a/R = 0.3 at
+    # r/R = 0.3, R = 12, Re = 20, with the pressure-gradient force M g on the sphere (true neutral
+    # buoyancy: no lag-induced lift towards the axis mixed in), 400 000 steps (about 55 minutes on 2
+    # cores).  Measured on the benchmark machine: f = 0.53 ± 0.17 (+3.2 σ; the running estimate
+    # crossed 3 σ at 380 000 steps and stayed above), against the thermal noise of the held sphere.
+    # The run is deterministic (seed, any thread count), so it gives the same figures when repeated.
+    from mpcflow.colloid import run_constrained
+
+    res = run_constrained(reynolds=20, a_over_R=0.3, r_over_R=0.3, radius=12, length=24, lc=1.0,
+                          steps=400000, warmup=3000, sample_every=100, seed=5, neutral_buoyancy=True,
+                          threads=THREADS)
+    f, f_err = res.lift_force, res.lift_force_error
+    print("\n" + res.summary())
+    print(f"  lift / error = {f / f_err:+.2f} σ")
+    assert f > 3 * f_err, "the lift inside the equilibrium radius points outwards"
