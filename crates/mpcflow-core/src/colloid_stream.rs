@@ -122,25 +122,21 @@ fn disc_exit_time(
     limit: f64,
     horizon: f64,
 ) -> Option<f64> {
-    let vv = v[0] * v[0] + v[1] * v[1];
     let aa = acc[0] * acc[0] + acc[1] * acc[1];
-    let xv = x[0] * v[0] + x[1] * v[1];
-    let c = x[0] * x[0] + x[1] * x[1] - limit * limit;
-    if c >= 0.0 && xv > 0.0 {
-        return Some(0.0); // on or beyond the circle (rounding) and moving out
+    // The straight-path root is the cylinder wall's exit time for a cylinder of radius `limit`
+    // (0 for a centre on or beyond the circle moving out).
+    let straight = Cylinder {
+        radius: limit,
+        length: 0.0,
     }
-    let mut tau = if vv > 0.0 {
-        let s = (xv * xv - vv * c).max(0.0).sqrt();
-        if xv > 0.0 {
-            -c / (xv + s)
-        } else {
-            (s - xv) / vv
+    .exit_time(x, v);
+    let mut tau = match straight {
+        Some(t) => t,
+        None if aa > 0.0 && x[0] * x[0] + x[1] * x[1] <= limit * limit => {
+            // At rest: the force alone carries it out, ½|A⊥|τ² = limit − r⊥.
+            (2.0 * (limit - (x[0] * x[0] + x[1] * x[1]).sqrt()).max(0.0) / aa.sqrt()).sqrt()
         }
-    } else if aa > 0.0 {
-        // At rest: the force alone carries it out, ½|A⊥|τ² = limit − r⊥.
-        (2.0 * (limit - (x[0] * x[0] + x[1] * x[1]).sqrt()).max(0.0) / aa.sqrt()).sqrt()
-    } else {
-        return None;
+        None => return None,
     };
     if aa > 0.0 {
         // Newton on the exact path (the force is small against the flight in one step).
