@@ -95,38 +95,50 @@ pub(crate) fn collide_sphere_cells(
     let range = |c: u32| cell_start[c as usize] as usize..cell_start[c as usize + 1] as usize;
     let jobs: Vec<&[u32]> = cells.chunks(CELLS_PER_JOB).collect();
 
+    // The cells with the colloid's ghosts at rest, gathered once for the probes and the real
+    // collision (the same random numbers in both).
+    let gathered = par::map(jobs, |chunk| {
+        let (mut cell, mut offsets) = (CellScratch::default(), Vec::new());
+        chunk
+            .iter()
+            .map(|&k| {
+                let start = gather.cell(
+                    &mut cell,
+                    &mut offsets,
+                    k as usize,
+                    view,
+                    range(k),
+                    Some((col, &at_rest)),
+                );
+                (k, cell.clone(), offsets.clone(), start)
+            })
+            .collect::<Vec<_>>()
+    });
+
     // 1. The affine response of the sphere's impulse to the ghosts' rigid motion (not needed for
     // a fixed sphere: it does not move, y* = y = 0).
-    let probe_jobs = if c.mode == ColloidMode::Fixed {
+    let probe_jobs: Vec<&Vec<_>> = if c.mode == ColloidMode::Fixed {
         Vec::new()
     } else {
-        jobs.clone()
+        gathered.iter().collect()
     };
     let responses = par::map(probe_jobs, |chunk| {
-        let (mut cell, mut offsets) = (CellScratch::default(), Vec::new());
         let mut d0 = Vector6::zeros();
         let mut g = Matrix6::zeros();
-        for &k in chunk {
-            let start = gather.cell(
-                &mut cell,
-                &mut offsets,
-                k as usize,
-                view,
-                range(k),
-                Some((col, &at_rest)),
-            );
+        for (_, cell, offsets, start) in chunk {
+            let (cell, offsets, start) = (cell, offsets.as_slice(), *start);
             let mut out = cell.clone();
             collide_cell(rule, &mut out);
-            let base = ghost_impulse(&cell, &out, start, &offsets);
+            let base = ghost_impulse(cell, &out, start, offsets);
             d0 += base;
             for j in 0..6 {
                 let mut unit = Vector6::zeros();
                 unit[j] = 1.0;
                 let mut probe = cell.clone();
-                add_motion(&mut probe, start, &offsets, &unit);
+                add_motion(&mut probe, start, offsets, &unit);
                 let mut out = probe.clone();
                 collide_cell(rule, &mut out);
-                let col_j = ghost_impulse(&probe, &out, start, &offsets) - base;
+                let col_j = ghost_impulse(&probe, &out, start, offsets) - base;
                 g.set_column(j, &(g.column(j) + col_j));
             }
         }
@@ -170,21 +182,12 @@ pub(crate) fn collide_sphere_cells(
     let y_mid = lhs.lu().solve(&rhs).unwrap_or(y);
 
     // 3. The real collision with the ghosts about y*.
-    let results = par::map(jobs, |chunk| {
-        let (mut cell, mut offsets) = (CellScratch::default(), Vec::new());
+    let results = par::map(gathered, |chunk| {
         let mut took = CollisionTransfer::default();
         let mut velocities = Vec::new();
-        for &k in chunk {
+        for (k, mut cell, offsets, start) in chunk {
             let r = range(k);
             let real = r.len();
-            let start = gather.cell(
-                &mut cell,
-                &mut offsets,
-                k as usize,
-                view,
-                r.clone(),
-                Some((col, &at_rest)),
-            );
             add_motion(&mut cell, start, &offsets, &y_mid);
             let mut out = cell.clone();
             collide_cell(rule, &mut out);
