@@ -240,3 +240,34 @@ def test_fluid_meets_the_periodic_image_it_moves_towards():
         fl.step(1)
         assert nearest_distance(fl) >= a * (1 - 1e-12)
     assert fl.colloid_record()["reach_misses"] == 0
+
+
+def test_same_bits_with_and_without_the_vector_unit(tmp_path):
+    """The AVX-512 draws and the far-particle filter give the same numbers as the scalar code:
+    a channel with a sphere run in a subprocess with MPCFLOW_SIMD=0 ends in the same bits."""
+    import hashlib
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import hashlib, numpy as np, mpcflow\n"
+        "P = mpcflow.Params(lc=1.0, n=10, dt=0.1)\n"
+        "fl = mpcflow.Fluid.channel(P, radius=5.0, length=8.0, seed=4, g=1e-3)\n"
+        "fl.add_colloid(1.5, position=(1.0, 0.5, 3.0))\n"
+        "fl.step(40)\n"
+        "h = hashlib.sha256(fl.positions().tobytes() + fl.velocities().tobytes()"
+        " + np.asarray(fl.colloid()['velocity']).tobytes()).hexdigest()\n"
+        "print(h, mpcflow._core.simd_level())\n"
+    )
+    out = {}
+    for simd in ("0", None):
+        env = dict(os.environ)
+        env.pop("MPCFLOW_SIMD", None)
+        if simd is not None:
+            env["MPCFLOW_SIMD"] = simd
+        res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+        digest, level = res.stdout.split()
+        out[simd] = (digest, int(level))
+    assert out["0"][1] == 0
+    assert out["0"][0] == out[None][0]

@@ -5,6 +5,7 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Through
 use mpcflow_core::collide::{collide_all, CollisionPass};
 use mpcflow_core::grid::{CellSort, Grid};
 use mpcflow_core::par;
+use mpcflow_core::rng::{CounterRng, Stream};
 use mpcflow_core::stream::{stream_and_bin, Domain};
 use mpcflow_core::{CollisionRule, Drive, Params, Simulation};
 
@@ -85,5 +86,47 @@ fn whole_step(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, passes, whole_step);
+/// The thermal draws alone: three normals per particle id (the collision's random numbers).
+fn random_numbers(c: &mut Criterion) {
+    let mut g = c.benchmark_group("rng");
+    let n = 2_500_000u64;
+    g.throughput(Throughput::Elements(n));
+    g.sample_size(10);
+    let rng = CounterRng::new(1, 7, Stream::CollisionVelocity);
+    g.bench_function("normal3", |b| {
+        b.iter(|| {
+            let mut s = [0.0; 3];
+            for i in 0..n {
+                let v = rng.normal3(i);
+                s[0] += v[0];
+                s[1] += v[1];
+                s[2] += v[2];
+            }
+            s
+        })
+    });
+    let ids: Vec<u32> = (0..n as u32).collect();
+    let mut out = vec![[0.0; 3]; 1024];
+    g.bench_function("normal3_many", |b| {
+        b.iter(|| {
+            for c in ids.chunks(1024) {
+                rng.normal3_many(c, &mut out[..c.len()]);
+            }
+            out[0]
+        })
+    });
+    g.bench_function("philox_block", |b| {
+        b.iter(|| {
+            let mut s = 0u32;
+            for i in 0..n {
+                let w = rng.block(i, 0);
+                s ^= w[0] ^ w[1] ^ w[2];
+            }
+            s
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, passes, whole_step, random_numbers);
 criterion_main!(benches);

@@ -134,6 +134,166 @@ pub fn collide_cell(rule: CollisionRule, cell: &mut CellScratch) {
     }
 }
 
+/// Largest cell handled on the stack by [`collide_fluid_cell`]; larger cells (far above the mean
+/// n, only in extreme scenes) go through [`collide_cell`].
+const STACK_CELL: usize = 64;
+
+/// The collision rule for a cell of fluid particles only (no ghosts, 2 ≤ N_c ≤ [`STACK_CELL`]),
+/// read from and written to the sorted arrays directly: the same rule as [`collide_cell`] (same
+/// sums; positions relative to the cell corner computed as r − corner, with the periodic image
+/// taken on periodic axes). `vran` holds the cell's thermal draws. Returns whether every new
+/// velocity is finite.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn collide_fluid_cell(
+    rule: CollisionRule,
+    grid: &Grid,
+    corner: [f64; 3],
+    pos: [&[f64]; 3],
+    vel: [&mut [f64]; 3],
+    vran: &[[f64; 3]],
+) -> bool {
+    let n = pos[0].len();
+    debug_assert!((2..=STACK_CELL).contains(&n) && vran.len() == n);
+    let inv_n = 1.0 / n as f64;
+    let [vx, vy, vz] = vel;
+    let mut sv = [0.0; 3];
+    let mut sran = [0.0; 3];
+    for i in 0..n {
+        sv[0] += vx[i];
+        sv[1] += vy[i];
+        sv[2] += vz[i];
+        for k in 0..3 {
+            sran[k] += vran[i][k];
+        }
+    }
+    let base = [0, 1, 2].map(|k| (sv[k] - sran[k]) * inv_n);
+    match rule {
+        CollisionRule::AtMinusA => {
+            for i in 0..n {
+                vx[i] = base[0] + vran[i][0];
+                vy[i] = base[1] + vran[i][1];
+                vz[i] = base[2] + vran[i][2];
+            }
+        }
+        CollisionRule::AtPlusA => {
+            let mut rel = [[0.0; 3]; STACK_CELL];
+            for k in 0..3 {
+                let (len, half) = (grid.len[k], 0.5 * grid.len[k]);
+                let periodic = grid.periodic[k];
+                for i in 0..n {
+                    let mut r = pos[k][i] - corner[k];
+                    if periodic {
+                        if r > half {
+                            r -= len;
+                        } else if r < -half {
+                            r += len;
+                        }
+                    }
+                    rel[i][k] = r;
+                }
+            }
+            // Moments about the corner: Σ r, Σ r rᵀ (xx, xy, xz, yy, yz, zz), Σ r × (v − v_ran).
+            let mut sr = [0.0; 3];
+            let mut srr = [0.0; 6];
+            let mut srw = [0.0; 3];
+            for i in 0..n {
+                let r = rel[i];
+                let w = [vx[i] - vran[i][0], vy[i] - vran[i][1], vz[i] - vran[i][2]];
+                for k in 0..3 {
+                    sr[k] += r[k];
+                }
+                srr[0] += r[0] * r[0];
+                srr[1] += r[0] * r[1];
+                srr[2] += r[0] * r[2];
+                srr[3] += r[1] * r[1];
+                srr[4] += r[1] * r[2];
+                srr[5] += r[2] * r[2];
+                srw[0] += r[1] * w[2] - r[2] * w[1];
+                srw[1] += r[2] * w[0] - r[0] * w[2];
+                srw[2] += r[0] * w[1] - r[1] * w[0];
+            }
+            let nf = n as f64;
+            let rc = sr.map(|x| x * inv_n);
+            // Central second moments C = Σ r rᵀ − N r_c r_cᵀ; Θ = tr(C) 1 − C (paper eq. 3).
+            let c = [
+                srr[0] - nf * rc[0] * rc[0],
+                srr[1] - nf * rc[0] * rc[1],
+                srr[2] - nf * rc[0] * rc[2],
+                srr[3] - nf * rc[1] * rc[1],
+                srr[4] - nf * rc[1] * rc[2],
+                srr[5] - nf * rc[2] * rc[2],
+            ];
+            let tr = c[0] + c[3] + c[5];
+            let theta = Matrix3::new(
+                tr - c[0],
+                -c[1],
+                -c[2], //
+                -c[1],
+                tr - c[3],
+                -c[4], //
+                -c[2],
+                -c[4],
+                tr - c[5],
+            );
+            // L about r_c: Σ r × w − N r_c × w̄, with w̄ = (Σ v − Σ v_ran)/N.
+            let wm = [0, 1, 2].map(|k| (sv[k] - sran[k]) * inv_n);
+            let l = Vector3::new(
+                srw[0] - nf * (rc[1] * wm[2] - rc[2] * wm[1]),
+                srw[1] - nf * (rc[2] * wm[0] - rc[0] * wm[2]),
+                srw[2] - nf * (rc[0] * wm[1] - rc[1] * wm[0]),
+            );
+            let om = solve_inertia(&theta, &l, n);
+            let om = [om[0], om[1], om[2]];
+            for i in 0..n {
+                let d = [rel[i][0] - rc[0], rel[i][1] - rc[1], rel[i][2] - rc[2]];
+                vx[i] = base[0] + vran[i][0] + (om[1] * d[2] - om[2] * d[1]);
+                vy[i] = base[1] + vran[i][1] + (om[2] * d[0] - om[0] * d[2]);
+                vz[i] = base[2] + vran[i][2] + (om[0] * d[1] - om[1] * d[0]);
+            }
+        }
+    }
+    let mut finite = true;
+    for i in 0..n {
+        finite &= vx[i].is_finite() & vy[i].is_finite() & vz[i].is_finite();
+    }
+    finite
+}
+
+/// Thermal draws of a run of particles, computed [`RAN_WINDOW`] at a time so that the batched
+/// generator fills its vector lanes (cells hold ~10 particles).
+struct DrawWindow {
+    lo: usize,
+    hi: usize,
+    ran: Vec<[f64; 3]>,
+}
+
+const RAN_WINDOW: usize = 256;
+
+impl DrawWindow {
+    fn new() -> Self {
+        Self {
+            lo: 0,
+            hi: 0,
+            ran: Vec::with_capacity(RAN_WINDOW),
+        }
+    }
+    /// The draws (σ-scaled) of particles s..e of `id`; refills from s when e is past the window.
+    #[inline]
+    fn get(&mut self, rng: &CounterRng, sigma: f64, id: &[u32], s: usize, e: usize) -> &[[f64; 3]] {
+        if s < self.lo || e > self.hi {
+            self.lo = s;
+            self.hi = e.max((s + RAN_WINDOW).min(id.len()));
+            self.ran.resize(self.hi - self.lo, [0.0; 3]);
+            rng.normal3_many(&id[self.lo..self.hi], &mut self.ran);
+            for g in self.ran.iter_mut() {
+                *g = [sigma * g[0], sigma * g[1], sigma * g[2]];
+            }
+        }
+        &self.ran[s - self.lo..e - self.lo]
+    }
+}
+
 /// Everything a collision pass needs besides the particles.
 pub struct CollisionPass<'a> {
     pub grid: &'a Grid,
@@ -217,11 +377,16 @@ impl Gather<'_> {
         offsets.clear();
         let [x, y, z] = parts.pos;
         let [vx, vy, vz] = parts.vel;
-        for i in range {
-            let rel = self.grid.locate([x[i], y[i], z[i]], self.shift).rel;
-            let g = self.rng.normal3(parts.id[i] as u64);
-            let s = self.sigma;
-            cell.push(rel, [vx[i], vy[i], vz[i]], [s * g[0], s * g[1], s * g[2]]);
+        let mut draws = [[0.0; 3]; 16];
+        for lo in range.clone().step_by(16) {
+            let hi = (lo + 16).min(range.end);
+            let g = &mut draws[..hi - lo];
+            self.rng.normal3_many(&parts.id[lo..hi], g);
+            for (i, g) in (lo..hi).zip(g.iter()) {
+                let rel = self.grid.locate([x[i], y[i], z[i]], self.shift).rel;
+                let s = self.sigma;
+                cell.push(rel, [vx[i], vy[i], vz[i]], [s * g[0], s * g[1], s * g[2]]);
+            }
         }
         if let Some((wall, _)) = self
             .wall
@@ -321,14 +486,27 @@ pub fn collide_all(
         let mut offsets: Vec<[f64; 3]> = Vec::new();
         let mut took = CollisionTransfer::default();
         let mut sphere_cells = Vec::new();
+        let mut draws = DrawWindow::new();
+        // Cell coordinates counted along (no integer division per cell).
+        let mut next_coords = grid.cell_coords(c0);
         for c in c0..c1 {
+            let coords = next_coords;
+            next_coords[0] += 1;
+            if next_coords[0] == grid.dims[0] {
+                next_coords[0] = 0;
+                next_coords[1] += 1;
+                if next_coords[1] == grid.dims[1] {
+                    next_coords[1] = 0;
+                    next_coords[2] += 1;
+                }
+            }
             let s = cell_start[c] as usize - base;
             let e = cell_start[c + 1] as usize - base;
             let real = e - s;
             if real == 0 {
                 continue;
             }
-            let coords = grid.cell_coords(c);
+            debug_assert_eq!(coords, grid.cell_coords(c));
             if pass.colloid.is_some_and(|col| {
                 cell_overlaps_sphere(grid.cell_corner(coords, pass.shift), grid.lc, col)
             }) {
@@ -339,6 +517,25 @@ pub fn collide_all(
                 .wall
                 .is_some_and(|(_, cut)| cut.is_cut(coords[0], coords[1]));
             if real < 2 && !cut {
+                continue;
+            }
+            if !cut && real <= STACK_CELL {
+                let vran = draws.get(&gather.rng, gather.sigma, id, s, e);
+                let corner = grid.cell_corner(coords, pass.shift);
+                let finite = collide_fluid_cell(
+                    rule,
+                    grid,
+                    corner,
+                    [&x[s..e], &y[s..e], &z[s..e]],
+                    [&mut vx[s..e], &mut vy[s..e], &mut vz[s..e]],
+                    vran,
+                );
+                if !finite && took.non_finite.is_none() {
+                    let k = (s..e)
+                        .find(|&i| !(vx[i].is_finite() && vy[i].is_finite() && vz[i].is_finite()))
+                        .unwrap_or(s);
+                    took.non_finite = Some((id[k], c as u32));
+                }
                 continue;
             }
             let view = ParticleView {
@@ -410,6 +607,7 @@ pub(crate) fn ghost_sum(v: &[[f64; 3]]) -> [f64; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::PeriodicBox;
 
     fn lcg(state: &mut u64) -> f64 {
         *state = state
@@ -444,6 +642,77 @@ mod tests {
         (0..c.len())
             .map(|i| (Vector3::from(c.rel[i]) - rc).cross(&Vector3::from(c.v[i])))
             .sum()
+    }
+
+    #[test]
+    fn fluid_cell_kernel_equals_the_scratch_rule_and_conserves() {
+        // A periodic grid whose shifted cell wraps around the box end: positions near L and near
+        // 0 belong to the same cell; the kernel must take the nearest image as `locate` does.
+        let grid = Grid::new(1.0, [4, 4, 4]);
+        let shift = [0.3, -0.2, 0.45];
+        let corner = grid.cell_corner([3, 0, 3], shift);
+        for (n, seed) in [(2usize, 1u64), (3, 2), (10, 3), (STACK_CELL, 4)] {
+            for rule in [CollisionRule::AtPlusA, CollisionRule::AtMinusA] {
+                let scratch = random_cell(n, seed);
+                // Absolute wrapped positions of the relative ones.
+                let pos: [Vec<f64>; 3] = [0, 1, 2].map(|k| {
+                    scratch
+                        .rel
+                        .iter()
+                        .map(|r| PeriodicBox::wrap(corner[k] + r[k], grid.len[k]))
+                        .collect()
+                });
+                let mut vel: [Vec<f64>; 3] =
+                    [0, 1, 2].map(|k| scratch.v.iter().map(|v| v[k]).collect());
+                let mut reference = scratch.clone();
+                for i in 0..n {
+                    let p = [pos[0][i], pos[1][i], pos[2][i]];
+                    reference.rel[i] = grid.locate(p, shift).rel;
+                    assert_eq!(
+                        grid.locate(p, shift).cell,
+                        grid.locate(pos_of(&pos, 0), shift).cell
+                    );
+                }
+                collide_cell(rule, &mut reference);
+                let [vx, vy, vz] = &mut vel;
+                let finite = collide_fluid_cell(
+                    rule,
+                    &grid,
+                    corner,
+                    [&pos[0], &pos[1], &pos[2]],
+                    [vx, vy, vz],
+                    &scratch.vran,
+                );
+                assert!(finite);
+                for i in 0..n {
+                    for k in 0..3 {
+                        let d = (vel[k][i] - reference.v[i][k]).abs();
+                        assert!(d < 1e-12, "n {n} {rule:?} particle {i}: {d:e}");
+                    }
+                }
+                // Momentum and angular momentum (about the corner, relative positions) exactly.
+                let after = CellScratch {
+                    rel: reference.rel.clone(),
+                    v: (0..n).map(|i| [vel[0][i], vel[1][i], vel[2][i]]).collect(),
+                    vran: scratch.vran.clone(),
+                };
+                let dp = momentum(&after) - momentum(&scratch);
+                assert!(dp.norm() < 1e-12 * n as f64, "{dp}");
+                if rule == CollisionRule::AtPlusA {
+                    let before = CellScratch {
+                        rel: reference.rel.clone(),
+                        ..scratch.clone()
+                    };
+                    let dl =
+                        angular_momentum_about_com(&after) - angular_momentum_about_com(&before);
+                    assert!(dl.norm() < 1e-12 * n as f64, "{dl}");
+                }
+            }
+        }
+    }
+
+    fn pos_of(pos: &[Vec<f64>; 3], i: usize) -> [f64; 3] {
+        [pos[0][i], pos[1][i], pos[2][i]]
     }
 
     #[test]

@@ -136,6 +136,157 @@ impl CounterRng {
     }
 }
 
+impl CounterRng {
+    /// `out[i] = self.normal3(ids[i])` for every i, bit for bit. With AVX-512 (detected at run
+    /// time) Philox and the ziggurat's rectangle test run on 16 indices per instruction
+    /// ([`simd`]); the rare triples with a draw outside its rectangle, and processors without
+    /// AVX-512, take [`CounterRng::normal3`]. Ids are below 2³² (particle ids).
+    pub fn normal3_many(&self, ids: &[u32], out: &mut [[f64; 3]]) {
+        assert_eq!(ids.len(), out.len());
+        #[cfg(target_arch = "x86_64")]
+        if simd_level() >= 1 {
+            // SAFETY: the processor has AVX-512F (checked at run time).
+            return unsafe { simd::normal3_many_avx512(self, Ziggurat::get(), ids, out) };
+        }
+        self.normal3_many_scalar(ids, out)
+    }
+
+    /// The one-by-one twin of [`CounterRng::normal3_many`].
+    pub fn normal3_many_scalar(&self, ids: &[u32], out: &mut [[f64; 3]]) {
+        for (o, &id) in out.iter_mut().zip(ids) {
+            *o = self.normal3(id as u64);
+        }
+    }
+}
+
+/// 1 when AVX-512F is used for the batched draws, 0 otherwise (detected once). Both give the same
+/// numbers; only the speed differs. `MPCFLOW_SIMD=0` switches the vector code off.
+pub fn simd_level() -> u8 {
+    use std::sync::atomic::{AtomicU8, Ordering};
+    static LEVEL: AtomicU8 = AtomicU8::new(u8::MAX);
+    let l = LEVEL.load(Ordering::Relaxed);
+    if l != u8::MAX {
+        return l;
+    }
+    #[cfg(target_arch = "x86_64")]
+    let mut level = std::arch::is_x86_feature_detected!("avx512f") as u8;
+    #[cfg(not(target_arch = "x86_64"))]
+    let mut level = 0u8;
+    if std::env::var("MPCFLOW_SIMD").is_ok_and(|s| s.trim() == "0") {
+        level = 0;
+    }
+    LEVEL.store(level, Ordering::Relaxed);
+    level
+}
+
+/// AVX-512 versions of Philox4x32-10 and of the ziggurat's rectangle draw (the same integer and
+/// floating-point operations as the scalar code, so the same bits).
+#[cfg(target_arch = "x86_64")]
+mod simd {
+    use super::*;
+    use std::arch::x86_64::*;
+
+    /// The high and low 32-bit halves of m · c for 16 lanes of c (32 × 32 → 64-bit products).
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    fn mul_hi_lo(c: __m512i, m: __m512i) -> (__m512i, __m512i) {
+        let even = _mm512_mul_epu32(c, m); // lanes 0, 2, … as 64-bit products
+        let odd = _mm512_mul_epu32(_mm512_srli_epi64::<32>(c), m); // lanes 1, 3, …
+        let hi = _mm512_mask_blend_epi32(0xAAAA, _mm512_srli_epi64::<32>(even), odd);
+        let lo = _mm512_mask_blend_epi32(0xAAAA, even, _mm512_slli_epi64::<32>(odd));
+        (hi, lo)
+    }
+
+    /// Philox4x32-10 of 16 counters (word k of lane j in `c[k]`, lane j).
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    fn philox16(mut c: [__m512i; 4], key: [u32; 2]) -> [__m512i; 4] {
+        let m0 = _mm512_set1_epi32(PHILOX_M0 as i32);
+        let m1 = _mm512_set1_epi32(PHILOX_M1 as i32);
+        let mut k = key;
+        for round in 0..10 {
+            if round > 0 {
+                k[0] = k[0].wrapping_add(PHILOX_W0);
+                k[1] = k[1].wrapping_add(PHILOX_W1);
+            }
+            let (hi0, lo0) = mul_hi_lo(c[0], m0);
+            let (hi1, lo1) = mul_hi_lo(c[2], m1);
+            let k0 = _mm512_set1_epi32(k[0] as i32);
+            let k1 = _mm512_set1_epi32(k[1] as i32);
+            c = [
+                _mm512_xor_si512(_mm512_xor_si512(hi1, c[1]), k0),
+                lo1,
+                _mm512_xor_si512(_mm512_xor_si512(hi0, c[3]), k1),
+                lo0,
+            ];
+        }
+        c
+    }
+
+    /// The rectangle draws of 8 words (as `Ziggurat::rectangle_draw`) and the mask of accepted ones.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn rectangle8(zig: &Ziggurat, w: __m256i) -> (__m512d, __mmask8) {
+        let layer = _mm256_and_si256(w, _mm256_set1_epi32(0xff));
+        let j = _mm256_srli_epi32::<9>(w);
+        // SAFETY: layer < 256 indexes the 256-entry tables.
+        let scale = _mm512_i32gather_pd::<8>(layer, zig.scale.as_ptr());
+        let accept = _mm256_i32gather_epi32::<4>(zig.accept.as_ptr() as *const i32, layer);
+        let jf = _mm512_cvtepu32_pd(j);
+        let x = _mm512_mul_pd(_mm512_add_pd(jf, _mm512_set1_pd(0.5)), scale);
+        let sign = _mm512_slli_epi64::<55>(_mm512_cvtepu32_epi64(_mm256_and_si256(
+            w,
+            _mm256_set1_epi32(0x100),
+        )));
+        let signed = _mm512_castsi512_pd(_mm512_or_si512(_mm512_castpd_si512(x), sign));
+        // j < accept as unsigned 32-bit numbers (both below 2²⁴, so the signed compare is exact).
+        let inside = _mm256_cmpgt_epi32(accept, j);
+        let mask = _mm256_movemask_ps(_mm256_castsi256_ps(inside)) as u8;
+        (signed, mask)
+    }
+
+    /// See [`CounterRng::normal3_many`].
+    #[target_feature(enable = "avx512f,avx2")]
+    pub unsafe fn normal3_many_avx512(
+        rng: &CounterRng,
+        zig: &Ziggurat,
+        ids: &[u32],
+        out: &mut [[f64; 3]],
+    ) {
+        let step_lo = _mm512_set1_epi32(rng.step as u32 as i32);
+        let step_hi = _mm512_set1_epi32(((rng.step >> 32) as u32 ^ (rng.stream << 16)) as i32);
+        let mut lane_ids = [0u32; 16];
+        let mut x = [[0.0f64; 16]; 3];
+        for (idc, outc) in ids.chunks(16).zip(out.chunks_mut(16)) {
+            lane_ids[..idc.len()].copy_from_slice(idc);
+            // SAFETY: 16 u32 are read from a 16-element array.
+            let id_v = unsafe { _mm512_loadu_si512(lane_ids.as_ptr() as *const __m512i) };
+            let w = philox16([id_v, _mm512_setzero_si512(), step_lo, step_hi], rng.key);
+            let mut inside: u16 = 0xffff;
+            for k in 0..3 {
+                for half in 0..2 {
+                    let wh = if half == 0 {
+                        _mm512_castsi512_si256(w[k])
+                    } else {
+                        _mm512_extracti64x4_epi64::<1>(w[k])
+                    };
+                    let (v, m) = unsafe { rectangle8(zig, wh) };
+                    // SAFETY: 8 f64 are written into the 16-element row at 8 · half.
+                    unsafe { _mm512_storeu_pd(x[k].as_mut_ptr().add(8 * half), v) };
+                    inside &= !((!m as u16) << (8 * half));
+                }
+            }
+            for (j, o) in outc.iter_mut().enumerate() {
+                *o = if inside & (1 << j) != 0 {
+                    [x[0][j], x[1][j], x[2][j]]
+                } else {
+                    rng.normal3(idc[j] as u64)
+                };
+            }
+        }
+    }
+}
+
 /// Successive 32-bit words of the blocks of one (seed, step, stream, index): a sequential source
 /// for draws whose number is not known in advance (ghost particles, rejection sampling). It holds
 /// 2¹⁸ words; beyond that it repeats its last block (never reached: a cell needs a few hundred).
@@ -303,6 +454,27 @@ impl Ziggurat {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn batched_normals_equal_the_one_by_one_draws() {
+        let rng = CounterRng::new(0x1234_5678_9abc, 99, Stream::CollisionVelocity);
+        // Lengths that are not multiples of the lanes; ids with the high bits set; enough draws
+        // that the ziggurat's slow path (~3 % of triples) is taken many times.
+        for len in [0usize, 1, 7, 8, 9, 31, 4000] {
+            let ids: Vec<u32> = (0..len as u32)
+                .map(|i| i.wrapping_mul(2_654_435_761))
+                .collect();
+            let mut out = vec![[0.0; 3]; len];
+            rng.normal3_many(&ids, &mut out);
+            for (i, &id) in ids.iter().enumerate() {
+                let one = rng.normal3(id as u64);
+                assert_eq!(out[i].map(f64::to_bits), one.map(f64::to_bits), "id {id}");
+            }
+            let mut scalar = vec![[0.0; 3]; len];
+            rng.normal3_many_scalar(&ids, &mut scalar);
+            assert_eq!(out, scalar);
+        }
+    }
 
     #[test]
     fn philox_known_answer() {

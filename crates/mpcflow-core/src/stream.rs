@@ -270,6 +270,64 @@ impl ColloidInStream {
     }
 }
 
+/// Particles per block of the far-particle filter.
+const FAR_BLOCK: usize = 256;
+
+/// A cheap, vectorizable rejection of the particles that cannot reach the sphere within the step
+/// (nearly all of them), before the exact near-set test: that test needs |d_k| < r0 + s Δt on
+/// every axis for some image, with s ≤ |v|₁ + |V|₁; while that reach is below half the shortest
+/// period, the other images are farther still. min(|d|, L − |d|) is the nearest image's
+/// distance on a periodic axis (positions wrapped into [0, L); otherwise it is smaller, and the
+/// particle goes to the exact test). Non-finite numbers also go to the exact test.
+#[derive(Debug, Clone, Copy)]
+pub struct FarFilter {
+    centre: [f64; 3],
+    /// |V|₁ of the sphere.
+    sphere_speed: f64,
+    r0: f64,
+    dt: f64,
+    /// The period on periodic axes, +∞ on open ones.
+    period: [f64; 3],
+    half_period: f64,
+}
+
+impl FarFilter {
+    /// `out[i]` = whether particle i may be near (false: it certainly is not).
+    fn mark(&self, pos: [&[f64]; 3], vel: [&[f64]; 3], out: &mut [bool]) {
+        #[cfg(target_arch = "x86_64")]
+        if crate::rng::simd_level() >= 1 {
+            // SAFETY: AVX-512F is present (checked at run time).
+            return unsafe { self.mark_avx512(pos, vel, out) };
+        }
+        self.mark_generic(pos, vel, out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn mark_avx512(&self, pos: [&[f64]; 3], vel: [&[f64]; 3], out: &mut [bool]) {
+        self.mark_generic(pos, vel, out)
+    }
+
+    #[inline(always)]
+    fn mark_generic(&self, pos: [&[f64]; 3], vel: [&[f64]; 3], out: &mut [bool]) {
+        let n = out.len();
+        let [x, y, z] = pos.map(|a| &a[..n]);
+        let [vx, vy, vz] = vel.map(|a| &a[..n]);
+        for i in 0..n {
+            let s = vx[i].abs() + vy[i].abs() + vz[i].abs() + self.sphere_speed;
+            let reach = self.r0 + s * self.dt;
+            let mut far = false;
+            for (k, q) in [x[i], y[i], z[i]].into_iter().enumerate() {
+                let d = (q - self.centre[k]).abs();
+                let other = self.period[k] - d;
+                let d = if d < other { d } else { other };
+                far |= d >= reach;
+            }
+            out[i] = !(far && reach < self.half_period);
+        }
+    }
+}
+
 /// Stream every particle for `dt` in `domain`, wrap periodic directions, and record its cell of
 /// the grid shifted by `shift` in `sort.cell_of` together with per-chunk histograms for the
 /// counting sort. Returns what the wall and the colloid received.
@@ -305,6 +363,23 @@ pub fn stream_and_bin(
         Domain::Channel { wall, .. } => Some(wall.radius),
         Domain::Box(_) => None,
     };
+    let far_filter = near_set.map(|(c, r0, vc, xc)| FarFilter {
+        centre: xc,
+        sphere_speed: vc[0].abs() + vc[1].abs() + vc[2].abs(),
+        r0,
+        dt,
+        period: [0, 1, 2].map(|k| {
+            if c.periodic[k] {
+                c.len[k]
+            } else {
+                f64::INFINITY
+            }
+        }),
+        half_period: (0..3)
+            .filter(|&k| c.periodic[k])
+            .map(|k| 0.5 * c.len[k])
+            .fold(f64::INFINITY, f64::min),
+    });
     let near = move |p: [f64; 3], v: [f64; 3]| {
         near_set.is_some_and(|(c, r0, vc, xc)| {
             let d0 = c.offset(p, xc);
@@ -349,24 +424,42 @@ pub fn stream_and_bin(
     let (sums, deferred) = match *domain {
         Domain::Box(bx) => {
             let l = bx.len;
-            stream_chunks(parts, sort, grid, shift, drive, is_near, move |p, v, a| {
-                free_flight(p, v, a, dt);
-                for k in 0..3 {
-                    p[k] = PeriodicBox::wrap(p[k], l[k]);
-                }
-                None
-            })?
+            stream_chunks(
+                parts,
+                sort,
+                grid,
+                shift,
+                drive,
+                far_filter.as_ref(),
+                is_near,
+                move |p, v, a| {
+                    free_flight(p, v, a, dt);
+                    for k in 0..3 {
+                        p[k] = PeriodicBox::wrap(p[k], l[k]);
+                    }
+                    None
+                },
+            )?
         }
         Domain::Channel { wall, bounce } => {
             let lz = wall.length;
-            stream_chunks(parts, sort, grid, shift, drive, is_near, move |p, v, a| {
-                let given = match bounce {
-                    BounceBack::Exact => stream_exact(p, v, a, dt, &wall),
-                    BounceBack::Halves => stream_halves(p, v, a, dt, &wall),
-                };
-                p[2] = PeriodicBox::wrap(p[2], lz);
-                (given != [0.0; 3]).then(|| [given[0] * m, given[1] * m, given[2] * m])
-            })?
+            stream_chunks(
+                parts,
+                sort,
+                grid,
+                shift,
+                drive,
+                far_filter.as_ref(),
+                is_near,
+                move |p, v, a| {
+                    let given = match bounce {
+                        BounceBack::Exact => stream_exact(p, v, a, dt, &wall),
+                        BounceBack::Halves => stream_halves(p, v, a, dt, &wall),
+                    };
+                    p[2] = PeriodicBox::wrap(p[2], lz);
+                    (given != [0.0; 3]).then(|| [given[0] * m, given[1] * m, given[2] * m])
+                },
+            )?
         }
     };
     // The particles that may reach the sphere are streamed with it, events in time order.
@@ -505,6 +598,7 @@ fn stream_chunks(
     grid: &Grid,
     shift: [f64; 3],
     drive: &Drive,
+    far_filter: Option<&FarFilter>,
     defer: impl Fn([f64; 3], [f64; 3]) -> bool + Sync + Send,
     move_one: impl Fn(&mut [f64; 3], &mut [f64; 3], [f64; 3]) -> Option<[f64; 3]> + Sync + Send,
 ) -> Result<([f64; 3], Vec<usize>)> {
@@ -534,11 +628,20 @@ fn stream_chunks(
             let mut first_bad = None;
             let mut block_sums = vec![[0.0; 3]; x.len().div_ceil(IMPULSE_BLOCK)];
             let mut deferred = Vec::new();
+            let mut maybe_near = [false; FAR_BLOCK];
             for i in 0..x.len() {
+                if let Some(f) = far_filter.filter(|_| i % FAR_BLOCK == 0) {
+                    let e = (i + FAR_BLOCK).min(x.len());
+                    f.mark(
+                        [&x[i..e], &y[i..e], &z[i..e]],
+                        [&vx[i..e], &vy[i..e], &vz[i..e]],
+                        &mut maybe_near[..e - i],
+                    );
+                }
                 let a = drive.acceleration(y[i]);
                 let mut p = [x[i], y[i], z[i]];
                 let mut v = [vx[i], vy[i], vz[i]];
-                if defer(p, v) {
+                if far_filter.is_some() && maybe_near[i % FAR_BLOCK] && defer(p, v) {
                     deferred.push(k * len + i);
                     continue;
                 }

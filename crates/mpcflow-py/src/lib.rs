@@ -490,11 +490,19 @@ fn triad_bandwidth(
     })
 }
 
+/// The vector unit the engine uses for its batched random numbers and filters: 1 for AVX-512, 0
+/// for scalar code (`MPCFLOW_SIMD=0` forces 0). Results are the same bits either way.
+#[pyfunction]
+fn simd_level() -> u8 {
+    mpcflow_core::rng::simd_level()
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyParams>()?;
     m.add_class::<PySimulation>()?;
     m.add_function(wrap_pyfunction!(triad_bandwidth, m)?)?;
+    m.add_function(wrap_pyfunction!(simd_level, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -1,0 +1,53 @@
+//! Per-pass timing of the paper's channel (optionally with a sphere): `stepprof [sphere] [steps]`.
+use mpcflow_core::colloid::ColloidMode;
+use mpcflow_core::sim::WallOptions;
+use mpcflow_core::{CollisionRule, Drive, Params, Simulation};
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let sphere = args.iter().any(|a| a == "sphere");
+    let small = args.iter().any(|a| a == "small");
+    let steps: u64 = args
+        .iter()
+        .filter_map(|a| a.parse().ok())
+        .next()
+        .unwrap_or(10);
+    let p = Params::new(1.25, 10.0, 0.1, 1.0, 1.0).unwrap();
+    let (r, l) = if small { (10.0, 40.0) } else { (25.0, 250.0) };
+    let drive = Drive {
+        gravity: [0.0, 0.0, 1e-4],
+        kolmogorov: None,
+    };
+    let mut s = Simulation::channel(
+        p,
+        CollisionRule::AtPlusA,
+        r,
+        l,
+        drive,
+        1,
+        WallOptions::default(),
+    )
+    .unwrap();
+    if sphere {
+        s.add_colloid(
+            0.3 * r,
+            [0.4 * r, 0.0, 0.5 * l],
+            ColloidMode::Free,
+            [0.0; 3],
+        )
+        .unwrap();
+        s.set_colloid_motion([0.0, 0.0, 0.05], [0.0; 3]).unwrap();
+    }
+    s.run(3).unwrap();
+    s.reset_timings();
+    s.run(steps).unwrap();
+    let t = s.timings();
+    let n = s.particle_count() as f64 * steps as f64;
+    println!(
+        "{} particles: stream {:.1} ns, sort {:.1} ns, collide {:.1} ns, near {:.2} ns",
+        s.particle_count(),
+        1e9 * t.stream_and_bin / n,
+        1e9 * t.sort / n,
+        1e9 * t.collide / n,
+        1e9 * t.colloid_stream / n
+    );
+}
