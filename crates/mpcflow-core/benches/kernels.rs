@@ -50,7 +50,7 @@ fn passes(c: &mut Criterion) {
                     &mut parts, &mut sort, &domain, &grid, shift, &drive, 0.0, 1.0, None,
                 )
                 .unwrap();
-                sort.sort(&mut parts);
+                sort.index();
             })
         });
         let params = *sim.params();
@@ -66,7 +66,7 @@ fn passes(c: &mut Criterion) {
                     wall: None,
                     colloid: None,
                 };
-                collide_all(&mut parts, &sort.cell_start, &pass)
+                collide_all(&mut parts, &sort.cell_start, &sort.order, &pass)
             })
         });
     }

@@ -278,14 +278,27 @@ impl DrawWindow {
             ran: Vec::with_capacity(RAN_WINDOW),
         }
     }
-    /// The draws (σ-scaled) of particles s..e of `id`; refills from s when e is past the window.
+    /// The draws (σ-scaled) of the particles `order[s..e]`; refills from s when e is past the
+    /// window.
+    #[allow(clippy::too_many_arguments)]
     #[inline]
-    fn get(&mut self, rng: &CounterRng, sigma: f64, id: &[u32], s: usize, e: usize) -> &[[f64; 3]] {
+    fn get(
+        &mut self,
+        rng: &CounterRng,
+        sigma: f64,
+        ids: &mut Vec<u32>,
+        id: &[u32],
+        order: &[u32],
+        s: usize,
+        e: usize,
+    ) -> &[[f64; 3]] {
         if s < self.lo || e > self.hi {
             self.lo = s;
-            self.hi = e.max((s + RAN_WINDOW).min(id.len()));
+            self.hi = e.max((s + RAN_WINDOW).min(order.len()));
             self.ran.resize(self.hi - self.lo, [0.0; 3]);
-            rng.normal3_many(&id[self.lo..self.hi], &mut self.ran);
+            ids.clear();
+            ids.extend(order[self.lo..self.hi].iter().map(|&i| id[i as usize]));
+            rng.normal3_many(ids, &mut self.ran);
             for g in self.ran.iter_mut() {
                 *g = [sigma * g[0], sigma * g[1], sigma * g[2]];
             }
@@ -349,16 +362,17 @@ pub(crate) struct Gather<'a> {
     pub wall: Option<(&'a Cylinder, &'a WallCut)>,
 }
 
-/// A read-only view of the sorted particle arrays (or of one block of them).
+/// The particle arrays as the collision sees them: positions and ids read-only, velocities
+/// through [`par::SharedVelocities`] (each slot touched only by the job that owns its cell).
 #[derive(Clone, Copy)]
 pub(crate) struct ParticleView<'a> {
     pub pos: [&'a [f64]; 3],
-    pub vel: [&'a [f64]; 3],
+    pub vel: par::SharedVelocities,
     pub id: &'a [u32],
 }
 
 impl Gather<'_> {
-    /// Fill `cell` with the fluid particles `range` of cell `c` (their thermal draws included), the
+    /// Fill `cell` with the fluid particles in `slots` of cell `c` (their thermal draws included), the
     /// wall's ghosts if the wall cuts the cell, and the colloid's ghosts when `sphere` is given (its
     /// view and surface motion; their offsets from the centre go to `offsets`). Returns where the
     /// wall's ghosts end and the colloid's begin.
@@ -368,7 +382,7 @@ impl Gather<'_> {
         offsets: &mut Vec<[f64; 3]>,
         c: usize,
         parts: ParticleView,
-        range: std::ops::Range<usize>,
+        slots: &[u32],
         sphere: Option<(&ColloidInStream, &crate::colloid::SphereSurface)>,
     ) -> usize {
         let coords = self.grid.cell_coords(c);
@@ -376,16 +390,22 @@ impl Gather<'_> {
         cell.clear();
         offsets.clear();
         let [x, y, z] = parts.pos;
-        let [vx, vy, vz] = parts.vel;
+        let mut ids = [0u32; 16];
         let mut draws = [[0.0; 3]; 16];
-        for lo in range.clone().step_by(16) {
-            let hi = (lo + 16).min(range.end);
-            let g = &mut draws[..hi - lo];
-            self.rng.normal3_many(&parts.id[lo..hi], g);
-            for (i, g) in (lo..hi).zip(g.iter()) {
+        for group in slots.chunks(16) {
+            let m = group.len();
+            for (d, &i) in ids.iter_mut().zip(group) {
+                *d = parts.id[i as usize];
+            }
+            let g = &mut draws[..m];
+            self.rng.normal3_many(&ids[..m], g);
+            for (&i, g) in group.iter().zip(g.iter()) {
+                let i = i as usize;
                 let rel = self.grid.locate([x[i], y[i], z[i]], self.shift).rel;
                 let s = self.sigma;
-                cell.push(rel, [vx[i], vy[i], vz[i]], [s * g[0], s * g[1], s * g[2]]);
+                // SAFETY: the slots of this cell belong to the calling job alone.
+                let v = unsafe { parts.vel.get(i) };
+                cell.push(rel, v, [s * g[0], s * g[1], s * g[2]]);
             }
         }
         if let Some((wall, _)) = self
@@ -425,12 +445,14 @@ impl Gather<'_> {
     }
 }
 
-/// Collide all cells of the sorted particle arrays (`cell_start` delimits the cells). Returns what
-/// the ghost particles of the wall and of the colloid took up. The cells the colloid overlaps are
-/// collided after the others, together with the colloid ([`crate::colloid_collide`]).
+/// Collide all cells (`cell_start` and `order` list each cell's particle slots, see
+/// [`crate::grid::CellSort`]). Returns what the ghost particles of the wall and of the colloid
+/// took up. The cells the colloid overlaps are collided after the others, together with the
+/// colloid ([`crate::colloid_collide`]).
 pub fn collide_all(
     parts: &mut Particles,
     cell_start: &[u32],
+    order: &[u32],
     pass: &CollisionPass,
 ) -> CollisionTransfer {
     let ncell = cell_start.len() - 1;
@@ -445,48 +467,38 @@ pub fn collide_all(
         colloid_rng: colloid_ghost_rng(pass.seed, pass.step),
         wall: pass.wall,
     };
-    let mut cell_ends = Vec::new();
-    let mut particle_ends = Vec::new();
+    // Blocks of whole cells of about COLLIDE_BLOCK particles (fixed by the particle counts, not
+    // by the threads).
+    let mut jobs = Vec::new();
+    let mut first = 0;
     let mut next = COLLIDE_BLOCK;
     for c in 1..=ncell {
         let s = cell_start[c] as usize;
         if s >= next || c == ncell {
-            cell_ends.push(c);
-            particle_ends.push(s);
+            jobs.push((first, c));
+            first = c;
             next = s + COLLIDE_BLOCK;
         }
     }
-    let xs = par::split_at_ends(&mut parts.x, &particle_ends);
-    let ys = par::split_at_ends(&mut parts.y, &particle_ends);
-    let zs = par::split_at_ends(&mut parts.z, &particle_ends);
-    let vxs = par::split_at_ends(&mut parts.vx, &particle_ends);
-    let vys = par::split_at_ends(&mut parts.vy, &particle_ends);
-    let vzs = par::split_at_ends(&mut parts.vz, &particle_ends);
-    let ids = par::split_at_ends(&mut parts.id, &particle_ends);
-    let mut jobs = Vec::with_capacity(cell_ends.len());
-    let mut first_cell = 0;
-    for (k, (((((x, y), z), vx), vy), (vz, id))) in xs
-        .into_iter()
-        .zip(ys)
-        .zip(zs)
-        .zip(vxs)
-        .zip(vys)
-        .zip(vzs.into_iter().zip(ids))
-        .enumerate()
-    {
-        jobs.push((first_cell, cell_ends[k], x, y, z, vx, vy, vz, id));
-        first_cell = cell_ends[k];
-    }
+    let vel = par::SharedVelocities::new(parts);
+    let view = ParticleView {
+        pos: [&parts.x, &parts.y, &parts.z],
+        vel,
+        id: &parts.id,
+    };
     let grid = pass.grid;
     let rule = pass.rule;
     let m = params.m;
-    let blocks = par::map(jobs, |(c0, c1, x, y, z, vx, vy, vz, id)| {
-        let base = cell_start[c0] as usize;
+    let blocks = par::map(jobs, |(c0, c1)| {
+        let [x, y, z] = view.pos;
+        let id = view.id;
         let mut cell = CellScratch::default();
         let mut offsets: Vec<[f64; 3]> = Vec::new();
         let mut took = CollisionTransfer::default();
         let mut sphere_cells = Vec::new();
         let mut draws = DrawWindow::new();
+        let mut ids: Vec<u32> = Vec::with_capacity(RAN_WINDOW);
+        let mut local = LocalCell::default();
         // Cell coordinates counted along (no integer division per cell).
         let mut next_coords = grid.cell_coords(c0);
         for c in c0..c1 {
@@ -500,8 +512,8 @@ pub fn collide_all(
                     next_coords[2] += 1;
                 }
             }
-            let s = cell_start[c] as usize - base;
-            let e = cell_start[c + 1] as usize - base;
+            let s = cell_start[c] as usize;
+            let e = cell_start[c + 1] as usize;
             let real = e - s;
             if real == 0 {
                 continue;
@@ -519,31 +531,32 @@ pub fn collide_all(
             if real < 2 && !cut {
                 continue;
             }
+            let slots = &order[s..e];
             if !cut && real <= STACK_CELL {
-                let vran = draws.get(&gather.rng, gather.sigma, id, s, e);
+                let vran = draws.get(&gather.rng, gather.sigma, &mut ids, id, order, s, e);
                 let corner = grid.cell_corner(coords, pass.shift);
+                local.load(slots, [x, y, z], &vel);
+                let [lx, ly, lz] = &local.pos;
+                let [lvx, lvy, lvz] = &mut local.vel;
                 let finite = collide_fluid_cell(
                     rule,
                     grid,
                     corner,
-                    [&x[s..e], &y[s..e], &z[s..e]],
-                    [&mut vx[s..e], &mut vy[s..e], &mut vz[s..e]],
+                    [&lx[..real], &ly[..real], &lz[..real]],
+                    [&mut lvx[..real], &mut lvy[..real], &mut lvz[..real]],
                     vran,
                 );
+                // SAFETY: the slots of this cell belong to this job alone.
+                unsafe { local.store(slots, &vel) };
                 if !finite && took.non_finite.is_none() {
-                    let k = (s..e)
-                        .find(|&i| !(vx[i].is_finite() && vy[i].is_finite() && vz[i].is_finite()))
-                        .unwrap_or(s);
-                    took.non_finite = Some((id[k], c as u32));
+                    let k = (0..real)
+                        .find(|&j| !local.vel.iter().all(|a| a[j].is_finite()))
+                        .unwrap_or(0);
+                    took.non_finite = Some((id[slots[k] as usize], c as u32));
                 }
                 continue;
             }
-            let view = ParticleView {
-                pos: [&*x, &*y, &*z],
-                vel: [&*vx, &*vy, &*vz],
-                id: &*id,
-            };
-            let wall_end = gather.cell(&mut cell, &mut offsets, c, view, s..e, None);
+            let wall_end = gather.cell(&mut cell, &mut offsets, c, view, slots, None);
             if cell.len() == real {
                 collide_cell(rule, &mut cell);
             } else {
@@ -554,12 +567,11 @@ pub fn collide_all(
                     took.wall[k] += m * (after[k] - before[k]);
                 }
             }
-            for (k, i) in (s..e).enumerate() {
-                vx[i] = cell.v[k][0];
-                vy[i] = cell.v[k][1];
-                vz[i] = cell.v[k][2];
+            for (k, &i) in slots.iter().enumerate() {
+                // SAFETY: the slots of this cell belong to this job alone.
+                unsafe { vel.set(i as usize, cell.v[k]) };
                 if took.non_finite.is_none() && !cell.v[k].iter().all(|x| x.is_finite()) {
-                    took.non_finite = Some((id[i], c as u32));
+                    took.non_finite = Some((id[i as usize], c as u32));
                 }
             }
         }
@@ -581,6 +593,7 @@ pub fn collide_all(
         let t = crate::colloid_collide::collide_sphere_cells(
             parts,
             cell_start,
+            order,
             &sphere_cells,
             &gather,
             col,
@@ -597,6 +610,47 @@ pub fn collide_all(
         total.sphere_seconds = clock.elapsed().as_secs_f64();
     }
     total
+}
+
+/// A cell's particles copied out of the arrays (structure of arrays on the stack).
+struct LocalCell {
+    pos: [[f64; STACK_CELL]; 3],
+    vel: [[f64; STACK_CELL]; 3],
+}
+
+impl Default for LocalCell {
+    fn default() -> Self {
+        Self {
+            pos: [[0.0; STACK_CELL]; 3],
+            vel: [[0.0; STACK_CELL]; 3],
+        }
+    }
+}
+
+impl LocalCell {
+    #[inline(always)]
+    fn load(&mut self, slots: &[u32], pos: [&[f64]; 3], vel: &par::SharedVelocities) {
+        for (j, &i) in slots.iter().enumerate() {
+            let i = i as usize;
+            for k in 0..3 {
+                self.pos[k][j] = pos[k][i];
+            }
+            // SAFETY: the slots of this cell belong to the calling job alone.
+            let v = unsafe { vel.get(i) };
+            for k in 0..3 {
+                self.vel[k][j] = v[k];
+            }
+        }
+    }
+
+    /// # Safety
+    /// The slots must belong to the calling job alone.
+    #[inline(always)]
+    unsafe fn store(&self, slots: &[u32], vel: &par::SharedVelocities) {
+        for (j, &i) in slots.iter().enumerate() {
+            vel.set(i as usize, [self.vel[0][j], self.vel[1][j], self.vel[2][j]]);
+        }
+    }
 }
 
 pub(crate) fn ghost_sum(v: &[[f64; 3]]) -> [f64; 3] {

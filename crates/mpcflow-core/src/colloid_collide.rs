@@ -74,6 +74,7 @@ fn add_motion(cell: &mut CellScratch, start: usize, offsets: &[[f64; 3]], y: &Ve
 pub(crate) fn collide_sphere_cells(
     parts: &mut Particles,
     cell_start: &[u32],
+    order: &[u32],
     cells: &[u32],
     gather: &Gather,
     col: &ColloidInStream,
@@ -87,12 +88,14 @@ pub(crate) fn collide_sphere_cells(
         velocity: [0.0; 3],
         omega: [0.0; 3],
     };
+    let vel = crate::par::SharedVelocities::new(parts);
     let view = ParticleView {
         pos: [&parts.x, &parts.y, &parts.z],
-        vel: [&parts.vx, &parts.vy, &parts.vz],
+        vel,
         id: &parts.id,
     };
-    let range = |c: u32| cell_start[c as usize] as usize..cell_start[c as usize + 1] as usize;
+    let slots =
+        |c: u32| &order[cell_start[c as usize] as usize..cell_start[c as usize + 1] as usize];
     let jobs: Vec<&[u32]> = cells.chunks(CELLS_PER_JOB).collect();
 
     // The cells with the colloid's ghosts at rest, gathered once for the probes and the real
@@ -107,7 +110,7 @@ pub(crate) fn collide_sphere_cells(
                     &mut offsets,
                     k as usize,
                     view,
-                    range(k),
+                    slots(k),
                     Some((col, &at_rest)),
                 );
                 (k, cell.clone(), offsets.clone(), start)
@@ -186,7 +189,7 @@ pub(crate) fn collide_sphere_cells(
         let mut took = CollisionTransfer::default();
         let mut velocities = Vec::new();
         for (k, mut cell, offsets, start) in chunk {
-            let r = range(k);
+            let r = slots(k);
             let real = r.len();
             add_motion(&mut cell, start, &offsets, &y_mid);
             let mut out = cell.clone();
@@ -201,9 +204,9 @@ pub(crate) fn collide_sphere_cells(
                 took.colloid.momentum[q] += m * imp[q];
                 took.colloid.angular[q] += m * imp[q + 3];
             }
-            for (j, i) in r.enumerate() {
+            for (j, &i) in r.iter().enumerate() {
                 if took.non_finite.is_none() && !out.v[j].iter().all(|x| x.is_finite()) {
-                    took.non_finite = Some((parts.id[i], k));
+                    took.non_finite = Some((view.id[i as usize], k));
                 }
             }
             velocities.extend_from_slice(&out.v[..real]);
@@ -226,11 +229,10 @@ pub(crate) fn collide_sphere_cells(
         let mut v = velocities.iter();
         for _ in 0..CELLS_PER_JOB {
             let Some(&k) = next.next() else { break };
-            for i in range(k) {
+            for &i in slots(k) {
                 let u = v.next().expect("one velocity per particle of the cell");
-                parts.vx[i] = u[0];
-                parts.vy[i] = u[1];
-                parts.vz[i] = u[2];
+                // SAFETY: the parallel passes are over; this loop is the only user of `vel`.
+                unsafe { vel.set(i as usize, *u) };
             }
         }
     }

@@ -1,6 +1,6 @@
 //! Fluid particle storage: structure of arrays in f64, plus a persistent particle id.
 //!
-//! The arrays are reordered by cell every step (see [`crate::grid`]); `id` follows each particle so
+//! The arrays are reordered by cell every few steps (see [`crate::grid`]); `id` follows each particle so
 //! that random numbers (keyed on the id) and the user's view (rows ordered by id) do not depend on
 //! the storage order.
 

@@ -1,8 +1,17 @@
 //! The collision grid: random shift (SPEC §2 step 2), cell index of a position, and the counting
-//! sort that orders the particle arrays by cell so that every cell is a contiguous segment.
+//! sort that lists the particles of every cell.
+//!
+//! Every step, a counting sort of the particle *indices* by cell gives `order` (the storage slots
+//! in cell order) and `cell_start`; the particle data itself stays where it is. Every
+//! [`REORDER_EVERY`] steps the arrays are also permuted into that order, so that the slots of a
+//! cell stay close in memory (particles move a fraction of a cell per step) and the collision's
+//! reads through `order` hit cache lines that neighbouring cells also use. This moves 12 bytes
+//! per particle per step instead of the 100-odd of a full sort (the approach of LAMMPS'
+//! `atom_modify sort`).
 //!
 //! The sort is stable, so its result is unique: it does not depend on how the particle range was
-//! cut into chunks, hence not on the number of threads.
+//! cut into chunks, hence not on the number of threads; the reorder steps are fixed by the step
+//! number, so a resumed run reorders at the same steps as an uninterrupted one.
 
 use crate::fluid::Particles;
 use crate::par;
@@ -125,31 +134,38 @@ impl Grid {
 /// Alignment of the particle chunks of the streaming pass and the sort (see `chunk_len`).
 pub const CHUNK_ALIGN: usize = 4096;
 
+/// The particle arrays are permuted into cell order at every step that is a multiple of this.
+pub const REORDER_EVERY: u64 = 10;
+
 /// Buffers of the counting sort, kept between steps so that a step does not allocate.
 #[derive(Debug, Default, Clone)]
 pub struct CellSort {
-    /// Cell of every particle (in storage order before the sort).
+    /// Cell of every particle (in storage order).
     pub cell_of: Vec<u32>,
     /// One histogram over cells per chunk of the particle range.
     pub chunk_hist: Vec<Vec<u32>>,
-    /// Start of each cell's segment in the sorted arrays; `cell_start[ncell]` = particle count.
+    /// Start of each cell's run in `order`; `cell_start[ncell]` = particle count.
     pub cell_start: Vec<u32>,
-    /// The sorted copy being written (swapped with the live arrays after the sort).
-    pub spare: Particles,
+    /// Storage slots of the particles in cell order: cell c holds the slots
+    /// `order[cell_start[c]..cell_start[c + 1]]`, ascending.
+    pub order: Vec<u32>,
+    /// One array's worth of scratch for the reorder.
+    scratch: Vec<f64>,
 }
 
 impl CellSort {
     /// Make the buffers fit `n` particles, `ncell` cells and `chunks` chunks.
     pub fn prepare(&mut self, n: usize, ncell: usize, chunks: usize) {
         self.cell_of.resize(n, 0);
+        self.order.resize(n, 0);
         if self.chunk_hist.len() != chunks || self.chunk_hist.first().map(Vec::len) != Some(ncell) {
             self.chunk_hist = vec![vec![0; ncell]; chunks];
         }
         self.cell_start.resize(ncell + 1, 0);
-        if self.spare.len() != n {
-            self.spare = Particles::with_len(n);
-        }
     }
+
+    /// Bytes per particle the sort keeps (cell, slot, scratch).
+    pub const BYTES_PER_PARTICLE: usize = 4 + 4 + 8;
 
     /// Chunk length used to cut `n` particles into `chunks` pieces: a multiple of
     /// [`CHUNK_ALIGN`], so that fixed-size blocks of particles never straddle two chunks.
@@ -157,10 +173,10 @@ impl CellSort {
         n.div_ceil(chunks.max(1)).max(1).div_ceil(CHUNK_ALIGN) * CHUNK_ALIGN
     }
 
-    /// Stable counting sort of `parts` by `cell_of` (histograms already filled per chunk).
-    /// Afterwards `parts` is ordered by cell and `cell_start` delimits the cells.
-    pub fn sort(&mut self, parts: &mut Particles) {
-        let n = parts.len();
+    /// Stable counting sort of the slots by `cell_of` (histograms already filled per chunk):
+    /// fills `order` and `cell_start`.
+    pub fn index(&mut self) {
+        let n = self.cell_of.len();
         let chunks = self.chunk_hist.len();
         let ncell = self.cell_start.len() - 1;
         // Exclusive prefix over (cell, chunk): chunk k's particles of cell c start after all earlier
@@ -178,8 +194,7 @@ impl CellSort {
         debug_assert_eq!(running as usize, n);
 
         let len = Self::chunk_len(n, chunks);
-        let dst = par::SharedParticles::new(&mut self.spare);
-        let src = &*parts;
+        let dst = SharedSlots(self.order.as_mut_ptr(), n);
         let cell_of = &self.cell_of;
         let jobs: Vec<(usize, &mut Vec<u32>)> = self.chunk_hist.iter_mut().enumerate().collect();
         par::for_each(jobs, |(k, offsets)| {
@@ -191,10 +206,70 @@ impl CellSort {
                 offsets[c] += 1;
                 // SAFETY: the offsets of different (cell, chunk) pairs cover disjoint ranges of
                 // [0, n), and each slot is written once.
-                unsafe { dst.write(d, src, i) };
+                unsafe { dst.write(d, i as u32) };
             }
         });
-        std::mem::swap(parts, &mut self.spare);
+    }
+
+    /// Permute the particle arrays into the order of [`CellSort::index`] (one array at a time
+    /// through the scratch), after which `order` is the identity. `cell_of` is overwritten.
+    pub fn reorder(&mut self, parts: &mut Particles) {
+        let n = parts.len();
+        self.scratch.resize(n, 0.0);
+        let len = Self::chunk_len(n, par::threads()).min(1 << 16).max(1);
+        let order = &self.order;
+        for a in [
+            &mut parts.x,
+            &mut parts.y,
+            &mut parts.z,
+            &mut parts.vx,
+            &mut parts.vy,
+            &mut parts.vz,
+        ] {
+            let src = &*a;
+            let jobs: Vec<_> = self
+                .scratch
+                .chunks_mut(len)
+                .zip(order.chunks(len))
+                .collect();
+            par::for_each(jobs, |(dst, ord)| {
+                for (d, &i) in dst.iter_mut().zip(ord) {
+                    *d = src[i as usize];
+                }
+            });
+            std::mem::swap(a, &mut self.scratch);
+        }
+        let src = &parts.id;
+        let jobs: Vec<_> = self
+            .cell_of
+            .chunks_mut(len)
+            .zip(order.chunks(len))
+            .collect();
+        par::for_each(jobs, |(dst, ord)| {
+            for (d, &i) in dst.iter_mut().zip(ord) {
+                *d = src[i as usize];
+            }
+        });
+        std::mem::swap(&mut parts.id, &mut self.cell_of);
+        let jobs: Vec<_> = self.order.chunks_mut(len).enumerate().collect();
+        par::for_each(jobs, |(k, ord)| {
+            for (j, o) in ord.iter_mut().enumerate() {
+                *o = (k * len + j) as u32;
+            }
+        });
+    }
+}
+
+/// Raw writes into `order` for the parallel scatter of [`CellSort::index`].
+struct SharedSlots(*mut u32, usize);
+// SAFETY: used only for writes to disjoint slots (see the caller's SAFETY note).
+unsafe impl Send for SharedSlots {}
+unsafe impl Sync for SharedSlots {}
+impl SharedSlots {
+    #[inline(always)]
+    unsafe fn write(&self, d: usize, v: u32) {
+        assert!(d < self.1);
+        *self.0.add(d) = v;
     }
 }
 

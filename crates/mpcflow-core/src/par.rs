@@ -37,47 +37,51 @@ pub fn threads() -> usize {
     1
 }
 
-/// Raw write access to the arrays of a [`Particles`] for scatters whose targets are disjoint.
-pub struct SharedParticles {
-    ptr: [*mut f64; 6],
-    id: *mut u32,
+/// Shared read and write access to the velocity arrays for passes in which every slot belongs to
+/// exactly one job (the collision: each particle is in one cell, each cell in one job).
+#[derive(Clone, Copy)]
+pub struct SharedVelocities {
+    ptr: [*mut f64; 3],
     len: usize,
 }
 
-// SAFETY: used only for writes to disjoint slots (see the callers' SAFETY notes).
-unsafe impl Send for SharedParticles {}
-unsafe impl Sync for SharedParticles {}
+// SAFETY: used only for disjoint slots (see the callers' SAFETY notes).
+unsafe impl Send for SharedVelocities {}
+unsafe impl Sync for SharedVelocities {}
 
-impl SharedParticles {
+impl SharedVelocities {
     pub fn new(p: &mut Particles) -> Self {
         Self {
-            ptr: [
-                p.x.as_mut_ptr(),
-                p.y.as_mut_ptr(),
-                p.z.as_mut_ptr(),
-                p.vx.as_mut_ptr(),
-                p.vy.as_mut_ptr(),
-                p.vz.as_mut_ptr(),
-            ],
-            id: p.id.as_mut_ptr(),
+            ptr: [p.vx.as_mut_ptr(), p.vy.as_mut_ptr(), p.vz.as_mut_ptr()],
             len: p.len(),
         }
     }
 
-    /// Copy particle `i` of `src` into slot `d`.
+    /// Velocity of slot `i`.
     ///
     /// # Safety
-    /// No other thread may write or read slot `d` concurrently, and `d < len`.
+    /// No other thread may write slot `i` concurrently, and `i` is below the particle count.
     #[inline(always)]
-    pub unsafe fn write(&self, d: usize, src: &Particles, i: usize) {
-        assert!(d < self.len);
-        *self.ptr[0].add(d) = src.x[i];
-        *self.ptr[1].add(d) = src.y[i];
-        *self.ptr[2].add(d) = src.z[i];
-        *self.ptr[3].add(d) = src.vx[i];
-        *self.ptr[4].add(d) = src.vy[i];
-        *self.ptr[5].add(d) = src.vz[i];
-        *self.id.add(d) = src.id[i];
+    pub unsafe fn get(&self, i: usize) -> [f64; 3] {
+        debug_assert!(i < self.len);
+        [
+            *self.ptr[0].add(i),
+            *self.ptr[1].add(i),
+            *self.ptr[2].add(i),
+        ]
+    }
+
+    /// Set the velocity of slot `i`.
+    ///
+    /// # Safety
+    /// No other thread may read or write slot `i` concurrently, and `i` is below the particle
+    /// count.
+    #[inline(always)]
+    pub unsafe fn set(&self, i: usize, v: [f64; 3]) {
+        debug_assert!(i < self.len);
+        *self.ptr[0].add(i) = v[0];
+        *self.ptr[1].add(i) = v[1];
+        *self.ptr[2].add(i) = v[2];
     }
 }
 

@@ -20,7 +20,7 @@ use crate::error::{invalid, Error, Result};
 use crate::fluid::Particles;
 use crate::geometry::{Cylinder, PeriodicBox};
 use crate::ghosts::WallCut;
-use crate::grid::{CellSort, Grid};
+use crate::grid::{CellSort, Grid, REORDER_EVERY};
 use crate::observe;
 use crate::par;
 use crate::params::{CollisionRule, Params};
@@ -129,12 +129,12 @@ fn particle_count(params: &Params, volume: f64) -> Result<usize> {
     Ok(count as usize)
 }
 
-/// Bytes a simulation of `n` particles at `n_per_cell` per cell holds: the particle arrays twice
-/// (live and the counting sort's copy, 2 × 52 B), the cell of each particle (4 B) and the cell
-/// arrays (start and a few per-thread histograms, ~16 B per cell).
+/// Bytes a simulation of `n` particles at `n_per_cell` per cell holds: the particle arrays
+/// (52 B), the sort's cell, slot and reorder scratch (16 B) and the cell arrays (start and a few
+/// per-thread histograms, ~16 B per cell).
 pub fn memory_estimate(n: usize, n_per_cell: f64) -> usize {
     let cells = (n as f64 / n_per_cell.max(1e-3)).min(u32::MAX as f64) as usize;
-    n.saturating_mul(108)
+    n.saturating_mul(Particles::BYTES_PER_PARTICLE + CellSort::BYTES_PER_PARTICLE)
         .saturating_add(cells.saturating_mul(16))
 }
 
@@ -374,7 +374,10 @@ impl Simulation {
             self.colloid_record.reach_misses += streamed.reach_misses;
         }
         let t1 = Instant::now();
-        self.sort.sort(&mut self.parts);
+        self.sort.index();
+        if self.step % REORDER_EVERY == 0 {
+            self.sort.reorder(&mut self.parts);
+        }
         let t2 = Instant::now();
         let wall = match (&self.domain, self.ghosts) {
             (Domain::Channel { wall, .. }, true) => {
@@ -394,7 +397,12 @@ impl Simulation {
             wall,
             colloid: in_collide.as_ref(),
         };
-        let collided = collide::collide_all(&mut self.parts, &self.sort.cell_start, &pass);
+        let collided = collide::collide_all(
+            &mut self.parts,
+            &self.sort.cell_start,
+            &self.sort.order,
+            &pass,
+        );
         if let Some((id, cell)) = collided.non_finite {
             return Err(Error::NonFinite {
                 step: self.step,
@@ -900,7 +908,7 @@ impl Simulation {
     pub fn cell_count(&self) -> usize {
         self.grid.cell_count()
     }
-    /// The particle arrays in storage order (sorted by cell of the last collision).
+    /// The particle arrays in storage order (by cell as of the last reorder, see [`crate::grid`]).
     pub fn particles(&self) -> &Particles {
         &self.parts
     }

@@ -165,7 +165,8 @@ fn implicit_sphere_collision_conserves_momentum_and_angular_momentum() {
             Some(&view),
         )
         .unwrap();
-        sort.sort(&mut parts);
+        sort.index();
+        sort.reorder(&mut parts); // storage order = cell order: cell_start indexes the arrays
         let mut after_stream = streamed.near.unwrap().colloid;
         after_stream.position = after_stream.position.map(|x| PeriodicBox::wrap(x, 10.0));
         let view = ColloidInStream {
@@ -201,6 +202,7 @@ fn implicit_sphere_collision_conserves_momentum_and_angular_momentum() {
         let took = collide_all(
             &mut parts,
             &sort.cell_start,
+            &sort.order,
             &CollisionPass {
                 grid: &grid,
                 shift,

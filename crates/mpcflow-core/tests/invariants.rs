@@ -59,7 +59,8 @@ fn sorted_fluid(rule: CollisionRule, n: f64) -> (Simulation, Particles, CellSort
         None,
     )
     .unwrap();
-    sort.sort(&mut parts);
+    sort.index();
+    sort.reorder(&mut parts); // storage order = cell order: cell_start indexes the arrays
     (sim, parts, sort, grid, shift)
 }
 
@@ -72,6 +73,7 @@ fn each_cell_conserves_momentum_and_angular_momentum_with_at_plus_a() {
         collide_all(
             &mut parts,
             &sort.cell_start,
+            &sort.order,
             &CollisionPass {
                 grid: &grid,
                 shift,
@@ -105,6 +107,7 @@ fn at_minus_a_changes_cell_angular_momentum() {
     collide_all(
         &mut parts,
         &sort.cell_start,
+        &sort.order,
         &CollisionPass {
             grid: &grid,
             shift,
