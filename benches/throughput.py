@@ -1,8 +1,16 @@
-"""End-to-end throughput of the MPCD step, with the machine's memory bandwidth measured in the same
-run (these machines are shared and noisy: compare the ratios, not an old figure).
+"""End-to-end throughput of the MPCD step next to LAMMPS `fix srd` and the machine's memory bandwidth,
+all measured in the same run (these machines are shared and noisy: compare the ratios, not an old
+figure). Issue 8's benchmark:
 
+    python benches/throughput.py                    # box, channel, channel + sphere, LAMMPS, triad, ratios
     python benches/throughput.py [--scenes box channel channel-noghost] [--steps 20] [--threads 1 2]
     python benches/throughput.py --memory --scenes channel-sphere-0.3 --threads 2 --repeats 1
+    python benches/throughput.py --no-lammps        # mpcflow only
+
+LAMMPS (`pip install lammps mpich`, best in its own venv such as /tmp/lammpsenv; found as in
+benches/lammps_srd.py) runs the pure SRD fluid of the box scene's size (cell 1, n = 10, λ = 0.1,
+`atom_modify sort 10 1.0`) on as many MPI ranks as mpcflow has threads, interleaved with mpcflow's
+repeats; when it is not installed the script says so and goes on.
 
 Scenes (MPC-AT+a, n = 10, Δt = 0.1, about 2.5·10⁶ particles, the paper's count):
   box       periodic box of 40 × 40 × 156 cells, lc = 1
@@ -25,6 +33,7 @@ import mpcflow
 from mpcflow import _core
 
 SCENES = ("box", "channel", "channel-noghost", "channel-sphere-0.5", "channel-sphere-0.3")
+DEFAULT_SCENES = ("box", "channel", "channel-sphere-0.3")
 
 
 def build(scene, threads):
@@ -70,10 +79,12 @@ def peak_memory(scene, steps=3):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--scenes", nargs="+", default=list(SCENES), choices=SCENES)
+    ap.add_argument("--scenes", nargs="+", default=list(DEFAULT_SCENES), choices=SCENES)
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--repeats", type=int, default=3, help="report the best and median of this many runs")
+    ap.add_argument("--no-lammps", action="store_true", help="do not run LAMMPS fix srd")
+    ap.add_argument("--lammps-steps", type=int, default=50, help="timed LAMMPS steps per run (default 50)")
     ap.add_argument("--memory", action="store_true",
                     help="also report the peak resident memory of each scene (a fresh process each)")
     args = ap.parse_args()
@@ -86,16 +97,42 @@ def main():
             n, rss = peak_memory(scene)
             print(f"  {scene:18s} peak RSS {rss / 1e6:.0f} MB = {rss / n:.0f} B per fluid particle "
                   f"({(rss - base) / n:.0f} B without the interpreter; {n} particles)")
+    lmp = None
+    if not args.no_lammps:
+        sys.path.insert(0, __import__("os").path.dirname(__file__))
+        import lammps_srd
+
+        try:
+            lmp = lammps_srd.find_lammps(None, None)
+            print(f"LAMMPS: {lmp.version} ({lmp.lmp})")
+        except lammps_srd.NotInstalled as e:
+            print(f"LAMMPS not installed ({e}); mpcflow only")
     rates = {}
+    lammps_rates = {}
     for t in args.threads:
         bw = _core.triad_bandwidth(elements=25_000_000, repeats=5, threads=t)
         print(f"threads {t}: triad bandwidth {bw / 1e9:.1f} GB/s (f64 ceiling at ~200 B per particle-step: "
               f"{bw / 200 / 1e6:.0f} M/s)")
         # Scenes interleaved within each repeat, so that a change of the machine's load hits all alike.
         results = {scene: [] for scene in args.scenes}
+        lammps_runs = []
         for _ in range(args.repeats):
             for scene in args.scenes:
                 results[scene].append(measure(scene, args.steps, t))
+            if lmp is not None:
+                import tempfile
+                from pathlib import Path
+
+                with tempfile.TemporaryDirectory() as tmp:
+                    lammps_runs.append(lammps_srd.run_lammps(lmp, t, (40, 40, 156), 10, args.lammps_steps, 10,
+                                                             Path(tmp), 3600.0))
+        if lammps_runs:
+            runs = sorted(lammps_runs, key=lambda r: r["loop"])
+            r = runs[0]
+            lammps_rates[t] = r["rate"]
+            print(f"  {'LAMMPS fix srd':18s} {r['rate'] / 1e6:7.2f} M particle-steps/s best, "
+                  f"{runs[len(runs) // 2]['rate'] / 1e6:.2f} median of {len(runs)} ({r['atoms']} particles, "
+                  f"{r['steps']} steps, {t} MPI rank(s), {r['cpu_use']:.0f} % CPU use)")
         for scene in args.scenes:
             runs = sorted(results[scene], key=lambda r: r[1])
             n, wall, tim = runs[0]
@@ -113,6 +150,13 @@ def main():
                   f"{args.repeats} ({n} particles, {args.steps} steps); "
                   + ", ".join(f"{k} {v:.1f} ns" for k, v in per.items())
                   + f"; {bw / rate:.0f} B/particle-step at triad bandwidth" + share)
+    for t, lr in lammps_rates.items():
+        for scene in args.scenes:
+            if (scene, t) in rates:
+                print(f"ratio mpcflow {scene} / LAMMPS fix srd ({t} thread(s) / rank(s)): "
+                      f"{rates[(scene, t)] / lr:.2f}")
+        if t != 1 and 1 in lammps_rates:
+            print(f"LAMMPS speed-up {t} ranks / 1 rank: {lr / lammps_rates[1]:.2f}")
     for (scene, t), r in rates.items():
         if t != 1 and (scene, 1) in rates:
             print(f"speed-up {scene} {t} threads / 1 thread: {r / rates[(scene, 1)]:.2f}")
