@@ -13,6 +13,29 @@ fn main() {
         .unwrap_or(10);
     let p = Params::new(1.25, 10.0, 0.1, 1.0, 1.0).unwrap();
     let (r, l) = if small { (10.0, 40.0) } else { (25.0, 250.0) };
+    if args.iter().any(|a| a == "box") {
+        let p1 = Params::new(1.0, 10.0, 0.1, 1.0, 1.0).unwrap();
+        let dims = if small {
+            [20.0, 20.0, 20.0]
+        } else {
+            [40.0, 40.0, 156.0]
+        };
+        let mut s = Simulation::periodic_box(p1, CollisionRule::AtPlusA, dims, Drive::default(), 1)
+            .unwrap();
+        s.run(3).unwrap();
+        s.reset_timings();
+        s.run(steps).unwrap();
+        let t = s.timings();
+        let n = s.particle_count() as f64 * steps as f64;
+        println!(
+            "box {} particles: stream {:.1} ns, sort {:.1} ns, collide {:.1} ns",
+            s.particle_count(),
+            1e9 * t.stream_and_bin / n,
+            1e9 * t.sort / n,
+            1e9 * t.collide / n
+        );
+        return;
+    }
     let drive = Drive {
         gravity: [0.0, 0.0, 1e-4],
         kolmogorov: None,

@@ -95,6 +95,35 @@ impl Grid {
         [0, 1, 2].map(|a| self.lo[a] + shift[a] + coords[a] as f64 * self.lc)
     }
 
+    /// The cell of `p` in the grid shifted by `shift`: the same as `locate(p, shift).cell` for every
+    /// position streaming produces (the same floating-point expression), with a cheaper integer
+    /// conversion: the quotient is clamped into [0, n + 1] first (NaN to 0), so that the
+    /// conversion cannot overflow.
+    #[inline(always)]
+    pub fn cell_index(&self, p: [f64; 3], shift: [f64; 3]) -> u32 {
+        let mut idx = [0i32; 3];
+        for a in 0..3 {
+            let u = p[a] - self.lo[a] - shift[a];
+            let t = (u + self.lc) * self.inv_lc;
+            let n = self.dims[a] as i32;
+            let top = (n + 1) as f64;
+            let t = if t > 0.0 { t } else { 0.0 };
+            let t = if t < top { t } else { top };
+            // SAFETY: t is finite and in [0, n + 1], which i32 holds.
+            let mut i = unsafe { t.to_int_unchecked::<i32>() } - 1;
+            if self.periodic[a] {
+                if i < 0 {
+                    i += n;
+                } else if i >= n {
+                    i -= n;
+                }
+            }
+            idx[a] = i.clamp(0, n - 1);
+        }
+        (idx[0] as u32)
+            + self.dims[0] as u32 * (idx[1] as u32 + self.dims[1] as u32 * idx[2] as u32)
+    }
+
     /// Locate a position in the grid shifted by `shift`. Periodic axes: the position lies in
     /// [0, L) and shifted cells that stick out of the domain wrap around. Open axes: the position
     /// lies within the fluid, well inside the grid.
@@ -288,6 +317,43 @@ mod tests {
         assert!((loc.rel[0] - 0.8).abs() < 1e-12);
         assert_eq!(iz, 0);
         assert!((loc.rel[2] - 0.15).abs() < 1e-12);
+    }
+
+    #[test]
+    fn cell_index_equals_locate() {
+        let mut s = 12345u64;
+        let mut r = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for g in [Grid::new(1.0, [7, 5, 9]), Grid::channel(1.25, 6.0, 10.0)] {
+            for _ in 0..20_000 {
+                let shift = [0, 1, 2].map(|_| (r() - 0.5) * g.lc);
+                // What streaming produces: periodic coordinates wrapped into [0, L), open ones
+                // anywhere in the grid up to its spare cells.
+                let p = [0, 1, 2].map(|a| {
+                    if g.periodic[a] {
+                        r() * g.len[a]
+                    } else {
+                        g.lo[a] + g.lc + r() * (g.len[a] - 2.0 * g.lc)
+                    }
+                });
+                assert_eq!(
+                    g.cell_index(p, shift),
+                    g.locate(p, shift).cell,
+                    "{p:?} {shift:?}"
+                );
+            }
+            // Anything else (never streamed) still gives a valid cell.
+            for p in [
+                [f64::NAN, f64::INFINITY, -f64::INFINITY],
+                [-1e300, 1e300, 3.0 * g.len[2]],
+            ] {
+                assert!((g.cell_index(p, [0.0; 3]) as usize) < g.cell_count());
+            }
+        }
     }
 
     #[test]

@@ -662,7 +662,7 @@ fn stream_chunks(
                 vx[i] = v[0];
                 vy[i] = v[1];
                 vz[i] = v[2];
-                let c = grid.locate(p, shift).cell;
+                let c = grid.cell_index(p, shift);
                 cell[i] = c;
                 hist[c as usize] += 1;
             }
