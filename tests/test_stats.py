@@ -186,6 +186,35 @@ def test_power_law_fixed_exponent():
 
 
 # ----------------------------------------------------------------------------------------------
+# equilibration detection
+
+
+def test_equilibration_start_removes_an_initial_transient():
+    """AR(1) (φ = 0.8) plus a relaxing offset 10 e^(−t/200): the mean of the whole series is biased by
+    several standard errors; after dropping the detected start the bias is within the statistical error,
+    and on the stationary series alone (almost) nothing is dropped."""
+    n, phi, tau = 4000, 0.8, 200.0
+    z_full, z_kept, starts, starts_stationary = [], [], [], []
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        x = _ar1(rng, n, phi)
+        starts_stationary.append(stats.equilibration_start(x).start)
+        y = x + 10.0 * np.exp(-np.arange(n) / tau)
+        eq = stats.equilibration_start(y)
+        k = eq.start
+        z_full.append(y.mean() / _ar1_error_of_mean(n, phi))          # true mean 0
+        z_kept.append(y[k:].mean() / _ar1_error_of_mean(n - k, phi))
+        starts.append(k)
+        assert eq.n_effective == pytest.approx((n - k) / eq.inefficiency)
+        assert eq.n_effective == pytest.approx(eq.n_effective_curve.max())
+    assert min(z_full) > 3.0                       # the transient biases the plain mean
+    assert max(abs(z) for z in z_kept) < 3.0       # the detected start removes the bias ...
+    assert np.mean(z_kept) < 1.5                   # ... up to a fraction of the error on average
+    assert min(starts) > 1.5 * tau and max(starts) <= n // 2
+    assert np.median(starts_stationary) == 0 and max(starts_stationary) <= n // 10
+
+
+# ----------------------------------------------------------------------------------------------
 # bad input
 
 
@@ -205,6 +234,9 @@ def test_power_law_fixed_exponent():
         (lambda: stats.fit_power_law([1.0, 2.0], [1.0, 2.0]), "at least 3"),
         (lambda: stats.fit_power_law([1.0, 2.0, 3.0], [2.0, 2.0, 2.0]), "degenerate"),
         (lambda: stats.fit_power_law([1.0, 2.0, 3.0], [1.0, 2.0, 3.0], y_err=[1, 0, 1]), "y_err"),
+        (lambda: stats.equilibration_start(np.arange(40.0)), "at least 64"),
+        (lambda: stats.equilibration_start(np.arange(100.0), max_fraction=1.0), "max_fraction"),
+        (lambda: stats.equilibration_start(np.arange(100.0), candidates=1), "candidates"),
     ],
 )
 def test_bad_input_raises_clear_value_error(call, fragment):

@@ -41,6 +41,19 @@ autocorrelation function with the automatic window of A. D. Sokal, "Monte Carlo 
 mechanics" (1997), sect. 3 (the smallest window M with M ≥ c τ_int(M), c = 5), whose variance is
 var(τ_int) ≈ 2(2M + 1) τ_int²/N (Madras & Sokal, J. Stat. Phys. 50, 109 (1988), eq. 2.19).
 
+Start of the stationary part (equilibration detection)
+-------------------------------------------------------
+A run that starts away from its stationary state (a free colloid released at some r drifts to its
+annulus first) biases every average that includes its first part.  `equilibration_start` picks the
+number t₀ of initial samples to drop by the rule of J. D. Chodera, "A simple method for automated
+equilibration detection in molecular simulations", J. Chem. Theory Comput. 12, 1799 (2016): for each
+candidate t₀ the statistical inefficiency g(t₀) = 2 τ_int of the remaining series x[t₀:] is measured
+(Sokal window, above; g = 1 for uncorrelated data), and t₀ maximises the number of effectively
+uncorrelated samples N_eff(t₀) = (N − t₀)/g(t₀).  An initial transient inflates g (the drift looks
+like a long correlation), so dropping it raises N_eff; dropping stationary data only lowers it.
+Here t₀ is searched on a grid of at most ``candidates`` values in [0, max_fraction·N] (at most half
+the series by default, and at least 32 samples are always kept).
+
 Power-law fits
 --------------
 Scaling laws such as b/R = A (a/R)^α Re^β (paper sect. 3.1), f_lift ∝ Re² (a/R)^m near the axis
@@ -64,6 +77,8 @@ from typing import Dict, Optional
 import numpy as np
 from scipy import stats as _sstats
 
+from .errors import ParameterError
+
 __all__ = [
     "RunStatistics",
     "mean_over_runs",
@@ -73,6 +88,8 @@ __all__ = [
     "autocorrelation_time",
     "PowerLawFit",
     "fit_power_law",
+    "Equilibration",
+    "equilibration_start",
 ]
 
 
@@ -333,6 +350,69 @@ def autocorrelation_time(series, c: float = 5.0) -> AutocorrelationTime:
         error_of_mean=math.sqrt(max(2.0 * tau, 0.0) * var / n),
         acf=acf[: m + 1],
     )
+
+
+# ----------------------------------------------------------------------------------------------
+# equilibration detection
+
+
+@dataclass
+class Equilibration:
+    """Result of `equilibration_start`.
+
+    Attributes:
+        start: t₀, the number of initial samples to drop.
+        n_effective: N_eff(t₀) = (N − t₀)/g(t₀).
+        inefficiency: g(t₀) = 2 τ_int of x[t₀:] (at least 1).
+        candidates, n_effective_curve: the t₀ grid and N_eff on it.
+    """
+
+    start: int
+    n_effective: float
+    inefficiency: float
+    candidates: np.ndarray = field(repr=False)
+    n_effective_curve: np.ndarray = field(repr=False)
+
+
+def equilibration_start(series, max_fraction: float = 0.5, candidates: int = 100,
+                        min_keep: int = 32) -> Equilibration:
+    """The number of initial samples to drop so that the rest is stationary (module docstring).
+
+    Args:
+        series: the time series (at least 2·min_keep finite values).
+        max_fraction: the largest fraction of the series that may be dropped (0 < f < 1).
+        candidates: at most this many values of t₀ are tried (evenly spaced, including 0).
+        min_keep: at least this many samples are kept (>= 8).
+
+    Returns:
+        An `Equilibration`.
+    """
+    x = _as_finite(series, "series", min_size=16)
+    if not (isinstance(max_fraction, (int, float)) and 0 < max_fraction < 1):
+        raise ParameterError(f"invalid parameter max_fraction = {max_fraction!r}: a number in (0, 1)")
+    if isinstance(candidates, bool) or not isinstance(candidates, (int, np.integer)) or candidates < 2:
+        raise ParameterError(f"invalid parameter candidates = {candidates!r}: an integer >= 2")
+    if isinstance(min_keep, bool) or not isinstance(min_keep, (int, np.integer)) or min_keep < 8:
+        raise ParameterError(f"invalid parameter min_keep = {min_keep!r}: an integer >= 8")
+    n = x.size
+    if n < 2 * min_keep:
+        raise ParameterError(f"invalid parameter series: {n} values; equilibration detection needs at least "
+                         f"{2 * min_keep}")
+    last = min(int(max_fraction * n), n - min_keep)
+    grid = np.unique(np.linspace(0, last, min(int(candidates), last + 1)).astype(int))
+    neff = np.empty(grid.size)
+    ineff = np.empty(grid.size)
+    for i, t0 in enumerate(grid):
+        rest = x[t0:]
+        if np.all(rest == rest[0]):
+            g = 1.0
+        else:
+            g = max(2.0 * autocorrelation_time(rest).tau_int, 1.0)
+        ineff[i] = g
+        neff[i] = (n - t0) / g
+    best = int(np.argmax(neff))
+    return Equilibration(start=int(grid[best]), n_effective=float(neff[best]), inefficiency=float(ineff[best]),
+                         candidates=grid, n_effective_curve=neff)
 
 
 # ----------------------------------------------------------------------------------------------
