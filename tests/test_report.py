@@ -131,3 +131,147 @@ def test_cli_and_bad_input(runs, tmp_path, capsys):
     from mpcflow.cli import main as cli_main
 
     assert cli_main(["report", str(runs), "--out", str(tmp_path / "c")]) == 0
+
+
+# ----------------------------------------------------------------------------------------------
+# --discard: leaving the start of each run out of the analysis
+
+
+def _files(runs, prefix):
+    return sorted(str(runs / f) for f in os.listdir(runs) if f.startswith(prefix) and f.endswith(".h5"))
+
+
+def test_results_rebuilt_from_the_samples_match_the_run(runs):
+    """The analysis recomputes /results from the samples exactly as the run did at its end (every kind)."""
+    from mpcflow.run import analysis_results, load_run
+
+    for prefix in ("tiny-poiseuille", "lift-r0.2", "free-3"):
+        d = load_run(_files(runs, prefix)[0])
+        datasets, attrs, groups = analysis_results(d)
+        for k, v in d.results_attrs.items():
+            if isinstance(v, str):
+                assert attrs[k] == v
+            else:
+                np.testing.assert_allclose(np.asarray(attrs[k], float), np.asarray(v, float), rtol=1e-12,
+                                           err_msg=f"{prefix}: {k}")
+        for k, v in d.results.items():
+            np.testing.assert_allclose(datasets[k], v, rtol=1e-12, err_msg=f"{prefix}: {k}")
+        for g, values in d.results_groups.items():
+            for k, v in values.items():
+                if not isinstance(v, str):
+                    np.testing.assert_allclose(groups[g][k], v, rtol=1e-12, equal_nan=True, err_msg=f"{g}.{k}")
+
+
+def test_discard_steps_fraction_and_bad_values(runs):
+    from mpcflow.run import Discard, discard_initial, load_run
+
+    d = load_run(_files(runs, "lift-r0.2")[0])
+    n, every, warm = d.samples["step"].size, int(d.attrs["sample_every"]), int(d.attrs["warmup_steps"])
+    # counted from step 0: the warm-up alone drops nothing, each further block one sample
+    assert discard_initial(d, warm).attrs["discarded_samples"] == 0
+    t = discard_initial(d, warm + 10 * every)
+    assert t.attrs["discarded_samples"] == 10 and t.attrs["samples"] == n - 10
+    assert t.attrs["analysis_start_step"] == warm + 10 * every
+    assert discard_initial(d, warm + 10 * every + 1).attrs["discarded_samples"] == 11   # a partly dropped block
+    np.testing.assert_array_equal(t.samples["lift_force"], d.samples["lift_force"][10:])
+    # the results are those of the kept samples
+    assert t.results_attrs["lift_force"] == pytest.approx(d.samples["lift_force"][10:].mean(), rel=1e-12)
+    assert t.results_attrs["axial_velocity"] == pytest.approx(d.samples["axial_velocity"][10:].mean(), rel=1e-12)
+    h = discard_initial(d, "50%")
+    assert h.attrs["discarded_samples"] == n // 2
+    assert h.results_attrs["lift_force"] == pytest.approx(d.samples["lift_force"][n // 2:].mean(), rel=1e-12)
+    assert d.attrs.get("discarded_samples") is None and d.samples["step"].size == n      # input untouched
+    for bad in ("-5", -5, "100%", "-1%", "abc", "5e", True, 2.5):
+        with pytest.raises(ParameterError, match="--discard"):
+            Discard.parse(bad)
+    with pytest.raises(ParameterError, match=r"--discard .*at least 16 must remain.*at most"):
+        discard_initial(d, int(d.attrs["steps_done"]))
+
+
+def test_discarded_start_does_not_reach_the_free_analysis(runs, tmp_path):
+    """A free run whose first 40% is replaced by a sphere parked at the wall (an initial drift): without
+    --discard the peak of P(r) moves; with --discard the report's numbers are those of the untouched run,
+    and --discard auto finds the parked part."""
+    import shutil
+
+    import h5py
+
+    src = _files(runs, "free-3")[0]
+    orig = tmp_path / "orig" / "free.h5"
+    bad = tmp_path / "bad" / "free.h5"
+    for p in (orig, bad):
+        p.parent.mkdir()
+        shutil.copy(src, p)
+    with h5py.File(bad, "r+") as f:
+        r = f["samples/r"]
+        n = r.shape[0]
+        k = int(0.4 * n)
+        R, a = 4.0, 0.3 * 4.0
+        wall = (R - a) * (0.97 + 0.01 * np.sin(np.arange(k)))       # near contact with the wall
+        r[:k] = wall
+    n_keep = n - int(0.5 * n)
+
+    def numbers(path, discard):
+        rep = make_report([str(path)], str(path.parent / f"rep-{discard}"), discard=discard)
+        return {(row["figure"], row["quantity"]): row["value"] for row in rep.rows}, rep
+
+    plain_orig, _ = numbers(orig, None)
+    plain_bad, _ = numbers(bad, None)
+    cut_orig, rep_o = numbers(orig, "50%")
+    cut_bad, rep_b = numbers(bad, "50%")
+    key = ("fig06/07", "r_max/R")
+    assert plain_bad[key] > plain_orig[key] + 0.1          # the parked start pulls the peak to the wall
+    assert cut_bad == cut_orig                               # dropped samples have no influence at all
+    assert [r["discarded_samples"] for r in rep_b.runs] == [n - n_keep]
+    assert "trace_r" in rep_b.figures
+    md = open(rep_b.markdown).read()
+    assert "the first 50% of each run's samples" in md and "| free | free.h5 |" in md
+    # auto: the sphere parked at the wall for 40% of the run, then a stationary AR(1) wander about 0.4 R
+    # (the tiny run itself still migrates outwards over its whole length, so it has no stationary part)
+    rng = np.random.default_rng(2)
+    x = np.empty(n)
+    x[0] = 0.0
+    for i in range(1, n):
+        x[i] = 0.7 * x[i - 1] + rng.normal(0.0, 0.05 * R)
+    with h5py.File(bad, "r+") as f:
+        f["samples/r"][k:] = 0.4 * R + x[k:]
+    _, rep_auto = numbers(bad, "auto")
+    assert k <= rep_auto.runs[0]["discarded_samples"] <= k + n // 10   # all of the parked part, little more
+    assert rep_auto.runs[0]["stationary"]
+    assert main([str(bad), "--out", str(tmp_path / "cli"), "--discard", "120%"]) == 2
+    assert main([str(bad), "--out", str(tmp_path / "cli"), "--discard", "auto"]) == 0
+
+
+# ----------------------------------------------------------------------------------------------
+# Fig. 7: peak position and width against a/R and Re, and the fit b/R = A (a/R)^alpha Re^beta
+
+
+def test_fig07_power_law_fit_recovers_the_exponents_and_says_when_it_cannot(tmp_path):
+    """The fit of the report on points that follow b/R = 7.84 (a/R)^-1.75 Re^-0.92 with 3% noise returns
+    those exponents within errors (a swap of a/R and Re would fail); too few points give a note."""
+    from mpcflow.report import _Builder
+
+    rng = np.random.default_rng(5)
+    rows = []
+    for re_ in (10.0, 20.0, 40.0):
+        for a in (0.2, 0.3, 0.4, 0.5):
+            b = 7.84 * a**-1.75 * re_**-0.92
+            rm = 0.7 - 0.5 * a + 0.001 * re_
+            rows.append((re_, a, rm * (1 + 0.01 * rng.normal()), 0.01 * rm, b * (1 + 0.03 * rng.normal()), 0.03 * b))
+    d = np.array(rows)
+    bld = _Builder([], str(tmp_path), [])
+    fit = bld._fit_b(d, [])
+    assert fit is not None
+    got = {r["quantity"]: r for r in bld.rows}
+    alpha, beta = got["alpha"], got["beta"]
+    assert abs(alpha["value"] + 1.75) < 3 * alpha["error"] and alpha["error"] < 0.1
+    assert abs(beta["value"] + 0.92) < 3 * beta["error"] and beta["error"] < 0.1
+    A = got["b/R = A (a/R)^alpha Re^beta: A"]
+    assert abs(A["value"] - 7.84) < 3 * A["error"]
+    bld._fit_rmax(d, [])
+    slopes = [r for r in bld.rows if r["quantity"].endswith("c1 (slope)")]
+    assert len(slopes) == 3 and all(abs(r["value"] + 0.5) < 3 * r["error"] for r in slopes)
+    # one Re only: no fit, and a note that says what is missing
+    few = _Builder([], str(tmp_path), [])
+    assert few._fit_b(d[d[:, 0] == 10.0], []) is None
+    assert any("2 values of a/R and 2 of Re" in n and "1 of Re" in n for n in few.notes)

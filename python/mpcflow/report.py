@@ -269,6 +269,8 @@ class Report:
     fits: List[Dict[str, Any]]
     markdown: str
     csv: str
+    notes: List[str] = dataclasses.field(default_factory=list)
+    runs: List[Dict[str, Any]] = dataclasses.field(default_factory=list)
 
 
 def _pyplot():
@@ -283,10 +285,16 @@ def _pyplot():
 
 
 class _Builder:
-    def __init__(self, points: List[Point], out: str, targets: List[Target]):
+    def __init__(self, points: List[Point], out: str, targets: List[Target], discard=None, originals=None):
+        from .run import Discard
+
         self.points = points
         self.out = out
         self.targets = targets
+        self.discard = discard if discard is not None else Discard()
+        self.notes: List[str] = []
+        #: run path → the run as read (before --discard), for the trace figure
+        self.originals = originals or {}
         self.rows: List[Dict[str, Any]] = []
         self.figures: Dict[str, str] = {}
         self.figure_cpu: Dict[str, float] = {}
@@ -311,6 +319,10 @@ class _Builder:
         kind = "error of the mean over runs" if e.n > 1 else "blocking error (1 run)"
         if e.n == 1 and not math.isfinite(e.error):
             kind = "none (1 run)"
+        if e.n < len(p.runs):
+            # some runs have no value (e.g. b when P(r) stays above half its maximum at the wall or axis)
+            kind = (f"{kind.split(' (')[0]} ({e.n} of {len(p.runs)} runs have a value; "
+                    f"undefined in the others)") if e.n > 0 else f"undefined in all {len(p.runs)} runs"
         self.row(figure, quantity, p.label, e.mean * scale, abs(e.error * scale), abs(e.spread * scale), kind,
                  e.n, p.cpu_seconds)
         return e
@@ -401,6 +413,60 @@ class _Builder:
             ins.tick_params(labelsize="x-small")
         self.save(fig, "fig02_poiseuille", "Poiseuille profile, parabola fit, wall slip", pts)
 
+    def run_rows(self) -> List[Dict[str, Any]]:
+        """One row per run: samples kept and dropped, where the analysis starts, the drift check."""
+        rows = []
+        for p in self.points:
+            for d in p.runs:
+                r = d.results_attrs
+                k = int(d.attrs.get("discarded_samples", 0))
+                rows.append({"point": p.label, "file": os.path.basename(d.path), "seed": int(d.attrs["seed"]),
+                             "samples": int(d.attrs["samples"]) + k, "discarded_samples": k,
+                             "analysis_start_step": int(d.attrs.get("analysis_start_step", d.attrs["warmup_steps"])),
+                             "steps_done": int(d.attrs["steps_done"]), "observable": r.get("observable", ""),
+                             "drift_z": float(r.get("drift_z", math.nan)),
+                             "stationary": bool(r.get("stationary", False))})
+        return rows
+
+    def trace(self):
+        """r(t)/R of every free run against the engine step; the part left out by --discard in grey."""
+        pts = self.of_kind("free")
+        if not pts:
+            return
+        plt = self.plt
+        ncol = min(len(pts), 4)
+        nrow = -(-len(pts) // ncol)
+        fig, axes = plt.subplots(nrow, ncol, figsize=(3.2 * ncol + 0.6, 2.4 * nrow + 0.6), squeeze=False,
+                                 sharex=True, sharey=True)
+        for ax in axes.ravel()[len(pts):]:
+            ax.set_axis_off()
+        for ax, p in zip(axes.ravel(), pts):
+            R = self.R(p)
+            ax.set_title(f"{self.tag(p)}, {len(p.runs)} run(s)", fontsize="x-small")
+            for i, d in enumerate(p.runs):
+                full = self.originals.get(d.path, d)
+                step = np.asarray(full.samples["step"], float)
+                r = np.asarray(full.samples["r"], float) / R
+                k = int(d.attrs.get("discarded_samples", 0))
+                start_r = d.colloid.get("start_r")
+                if start_r is not None and step.size:
+                    # the release point (step 0); the warm-up is never part of the analysis
+                    ax.plot([0.0, step[0]], [start_r / R, r[0]], ":", lw=0.7, color="0.6")
+                line = ax.plot(step[k:], r[k:], "-", lw=0.7)[0]
+                if k:
+                    ax.plot(step[:k + 1], r[:k + 1], "-", lw=0.7, color="0.7")
+                    ax.axvline(d.attrs["analysis_start_step"], color=line.get_color(), lw=0.5, ls=":")
+            ax.set_ylim(0, 1)
+            ax.tick_params(labelsize="x-small")
+        for ax in axes[-1]:
+            ax.set_xlabel("engine step (0 = release)", fontsize="small")
+        for ax in axes[:, 0]:
+            ax.set_ylabel("r / R", fontsize="small")
+        what = f"grey: discarded, {self.discard.describe()}" if self.discard.mode != "none" else \
+            "all samples after the warm-up used (mpcflow report --discard to drop an initial drift)"
+        fig.suptitle(f"Radial position of the free sphere, one line per run; {what}", fontsize="small")
+        self.save(fig, "trace_r", "r(t) of every free run, the discarded start in grey", pts)
+
     def _most_sampled_free(self):
         pts = self.of_kind("free")
         return max(pts, key=lambda p: sum(d.samples["r"].size for d in p.runs)) if pts else None
@@ -456,17 +522,22 @@ class _Builder:
         ax.set_title("Figs. 5-6: radial distribution P(r)", fontsize="small")
         self.save(fig, "fig06_P_of_r", "P(r) of every free point", pts)
         if len(pts) < 2:
+            self.notes.append(f"fig07 (r_max and b against a/R and Re) needs at least 2 free points (scenes that "
+                              f"differ in a/R or Re); there is {len(pts)}")
             return
         data = []
         for p in pts:
             e = self.est[id(p)]
             rm, b = e.get("r_max_over_R"), e.get("b_over_R")
-            if rm is None or b is None:
+            if rm is None or b is None or not (math.isfinite(rm.mean) and math.isfinite(b.mean)):
                 continue
             data.append((p.scene.flow.reynolds, p.scene.colloid.a_over_R, rm.mean, rm.error, b.mean, b.error))
         if len(data) < 2:
+            self.notes.append("fig07 needs r_max and b of at least 2 free points; the KDE peak was found for "
+                              f"{len(data)}")
             return
         d = np.array(data, dtype=float)
+        fit = self._fit_b(d, pts)
         fig, axes = plt.subplots(2, 2, figsize=(8, 6), sharey="row")
         for col, (xi, gi, xl, gl) in enumerate(((1, 0, "a/R", "Re"), (0, 1, "Re", "a/R"))):
             for gv in np.unique(d[:, gi]):
@@ -477,31 +548,99 @@ class _Builder:
                     axes[row, col].errorbar(sel[:, xi], sel[:, vi], yerr=yerr, fmt="o-", ms=3,
                                             label=f"{gl} = {gv:g}")
                     axes[row, col].set_ylabel(yl)
+                if fit is not None and sel.shape[0]:
+                    # the fitted law b/R = A (a/R)^alpha Re^beta along this curve (dashed)
+                    xs = np.linspace(sel[:, xi].min(), sel[:, xi].max(), 50) if sel.shape[0] > 1 else sel[:, xi]
+                    ar, re_ = (xs, np.full_like(xs, gv)) if xi == 1 else (np.full_like(xs, gv), xs)
+                    axes[1, col].plot(xs, fit.predict(ar, re_), "--", lw=0.8, color="grey")
             axes[1, col].set_xlabel(xl)
             axes[0, col].legend(frameon=False, fontsize="x-small")
-        fig.suptitle("Fig. 7: peak position r_max and width b (FWHM)", fontsize="small")
-        self._fit_b(d, pts)
+        no_err = int(np.sum(~np.all(np.isfinite(d[:, [3, 5]]), axis=1)))
+        if no_err:
+            self.notes.append(f"fig07: {no_err} of {d.shape[0]} points have no error bar on r_max or b: the error "
+                              "is the spread over independent runs, and fewer than 2 of their runs have a value "
+                              "(run more: --runs N; b is undefined in a run whose P(r) stays above half its "
+                              "maximum at the axis or the wall)")
+        law = "" if fit is None else (f"; dashed: b/R = {fit.prefactor:.3g} (a/R)^{fit.exponents[0]:.2f} "
+                                      f"Re^{fit.exponents[1]:.2f}")
+        fig.suptitle(f"Fig. 7: peak position r_max and width b (FWHM), ± error of the mean over runs{law}",
+                     fontsize="small")
+        self._fit_rmax(d, pts)
         self.save(fig, "fig07_peak", "r_max and b against a/R and Re", pts)
 
     def _fit_b(self, d, pts):
         from .stats import fit_power_law
 
-        ok = np.isfinite(d[:, 4]) & (d[:, 4] > 0)
+        ok = np.isfinite(d[:, 4]) & (d[:, 4] > 0) & (d[:, 0] > 0)
         d = d[ok]
-        if d.shape[0] < 3 or np.unique(d[:, 0]).size < 2 or np.unique(d[:, 1]).size < 2 or d[:, 0].min() <= 0:
-            return
-        err = d[:, 5] if np.all(np.isfinite(d[:, 5]) & (d[:, 5] > 0)) else None
+        # a weighted fit on the points that have an error, if they still span 2 x 2 values; else unweighted
+        has_err = np.isfinite(d[:, 5]) & (d[:, 5] > 0)
+        left_out = 0
+        if 0 < has_err.sum() < d.shape[0]:
+            w = d[has_err]
+            if w.shape[0] >= 3 and np.unique(w[:, 0]).size >= 2 and np.unique(w[:, 1]).size >= 2:
+                left_out = int(d.shape[0] - w.shape[0])
+                d = w
+        n_re, n_a = np.unique(d[:, 0]).size, np.unique(d[:, 1]).size
+        err = d[:, 5] if d.shape[0] and np.all(np.isfinite(d[:, 5]) & (d[:, 5] > 0)) else None
+        need = 3 if err is not None else 4
+        if d.shape[0] < need or n_re < 2 or n_a < 2:
+            why = "3 parameters; with errors of the points" if err is not None else \
+                "3 parameters and one degree of freedom for the error, as the points have no errors (1 run each)"
+            self.notes.append(
+                f"fig07: no fit of b/R = A (a/R)^alpha Re^beta: it needs at least {need} free points ({why}) "
+                f"with at least 2 values of a/R and 2 of Re (Re > 0); there are {d.shape[0]} point(s) with "
+                f"{n_a} value(s) of a/R and {n_re} of Re")
+            return None
         try:
             f = fit_power_law(d[:, 4], d[:, 1], d[:, 0], y_err=err, absolute_sigma=err is not None)
-        except ValueError:
-            return
+        except ValueError as e:
+            self.notes.append(f"fig07: the fit of b/R failed: {e}")
+            return None
+        red = f.chi2 / f.dof if f.dof > 0 else math.nan
+        scale = math.sqrt(red) if err is not None and math.isfinite(red) and red > 1 else 1.0
+        if scale > 1:
+            # the points scatter more than their errors say (PDG practice: inflate by sqrt(chi2/dof))
+            f.prefactor_err *= scale
+            f.exponents_err = f.exponents_err * scale
         cpu = sum(p.cpu_seconds for p in pts)
         self.row("fig07", "b/R = A (a/R)^alpha Re^beta: A", "fit", f.prefactor, f.prefactor_err, math.nan,
-                 "fit (paper: 7.84)", len(pts), cpu)
+                 "fit (paper: 7.84)", sum(len(p.runs) for p in pts), cpu)
         self.row("fig07", "alpha", "fit", f.exponents[0], f.exponents_err[0], math.nan, "fit (paper: -1.75)",
-                 len(pts), cpu)
+                 sum(len(p.runs) for p in pts), cpu)
         self.row("fig07", "beta", "fit", f.exponents[1], f.exponents_err[1], math.nan, "fit (paper: -0.92)",
-                 len(pts), cpu)
+                 sum(len(p.runs) for p in pts), cpu)
+        kind = f"{d.shape[0]} points, {f.dof} dof; " + (
+            "unweighted, error from the scatter (the points have no errors)" if err is None else
+            f"weighted by the points' errors{'; errors scaled by sqrt(chi2/dof)' if scale > 1 else ''}") + (
+            f"; {left_out} point(s) without an error left out" if left_out else "")
+        self.row("fig07", "b/R fit: chi2/dof", "fit", red if err is not None else math.nan, math.nan, math.nan,
+                 kind, sum(len(p.runs) for p in pts), cpu)
+        return f
+
+    def _fit_rmax(self, d, pts):
+        """r_max/R = c0 + c1 a/R per Re (weighted least squares; the paper: about linear in a/R)."""
+        cpu = sum(p.cpu_seconds for p in pts)
+        for re_ in np.unique(d[:, 0]):
+            sel = d[(d[:, 0] == re_) & np.isfinite(d[:, 2])]
+            if np.unique(sel[:, 1]).size < 2:
+                continue
+            err = sel[:, 3]
+            weighted = bool(np.all(np.isfinite(err) & (err > 0)))
+            w = 1.0 / err**2 if weighted else np.ones(sel.shape[0])
+            X = np.column_stack([np.ones(sel.shape[0]), sel[:, 1]])
+            cov = np.linalg.inv(X.T @ (w[:, None] * X))
+            c = cov @ (X.T @ (w * sel[:, 2]))
+            dof = sel.shape[0] - 2
+            chi2 = float(np.sum(w * (sel[:, 2] - X @ c) ** 2))
+            if not weighted:
+                cov = cov * (chi2 / dof) if dof > 0 else np.full((2, 2), math.nan)
+            kind = ("weighted least squares, errors from the points" if weighted
+                    else "unweighted least squares" + ("" if dof > 0 else " through 2 points: no error"))
+            self.row("fig07", "r_max/R = c0 + c1 a/R: c1 (slope)", f"Re={re_:g}", c[1], math.sqrt(cov[1, 1]),
+                     math.nan, kind, sum(len(p.runs) for p in pts), cpu)
+            self.row("fig07", "r_max/R = c0 + c1 a/R: c0", f"Re={re_:g}", c[0], math.sqrt(cov[0, 0]),
+                     math.nan, kind, sum(len(p.runs) for p in pts), cpu)
 
     def fig08(self):
         from . import kde
@@ -658,7 +797,8 @@ class _Builder:
                 except ParameterError:
                     continue
                 mean = float(np.mean(np.concatenate(series)))
-                warm = float(np.mean([d.attrs["warmup_steps"] for d in p.runs]))
+                # steps before the first analysed sample: the warm-up plus what --discard dropped
+                warm = float(np.mean([d.attrs.get("analysis_start_step", d.attrs["warmup_steps"]) for d in p.runs]))
                 for i in range(sw.samples.size):
                     self.prefix_rows.append({"point": p.label, "observable": name, "samples": int(sw.samples[i]),
                                              "steps": int(sw.steps[i]), "wall_seconds": float(sw.seconds[i]),
@@ -714,10 +854,25 @@ class _Builder:
                     "exponent_error", "warmup_wall_seconds", "target", "steps_to_target",
                     "wall_seconds_to_target", "cpu_seconds_to_target", "note"]
         _write_csv(os.path.join(self.out, "error_fits.csv"), fit_cols, self.fits)
+        runs = self.run_rows()
+        run_cols = ["point", "file", "seed", "samples", "discarded_samples", "analysis_start_step", "steps_done",
+                    "observable", "drift_z", "stationary"]
+        _write_csv(os.path.join(self.out, "runs.csv"), run_cols, runs)
+        drifting = [r for r in runs if not r["stationary"] and math.isfinite(r["drift_z"])]
+        if drifting:
+            self.notes.append(
+                f"{len(drifting)} of {len(runs)} runs fail the drift check (the means of the second and first "
+                f"halves of the analysed samples differ by 3 sigma or more: "
+                + ", ".join(f"{r['file']} {r['drift_z']:+.1f}" for r in drifting[:6])
+                + (", ..." if len(drifting) > 6 else "") + "); their start may not be stationary: drop it with "
+                "--discard STEPS|X%|auto, or run longer")
         lines = ["# mpcflow report", "",
                  f"{sum(len(p.runs) for p in self.points)} complete runs in {len(self.points)} points; "
-                 f"{sum(p.cpu_seconds for p in self.points):.1f} s CPU in total.", "", "## Figures", "",
-                 "| figure | content | CPU s of its inputs |", "|---|---|---|"]
+                 f"{sum(p.cpu_seconds for p in self.points):.1f} s CPU in total. Discarded at the start of each "
+                 f"run: {self.discard.describe()}.", ""]
+        if self.notes:
+            lines += ["## Notes", ""] + [f"- {n}" for n in self.notes] + [""]
+        lines += ["## Figures", "", "| figure | content | CPU s of its inputs |", "|---|---|---|"]
         for name, fpath in self.figures.items():
             lines.append(f"| [{name}]({os.path.basename(fpath)}) | {self.figure_what[name]} | "
                          f"{self.figure_cpu[name]:.1f} |")
@@ -736,6 +891,16 @@ class _Builder:
                          f"{_g(f['A_wall'])} ± {_g(f['A_wall_error'])} | {_g(f['exponent'])} ± {_g(f['exponent_error'])} | "
                          f"{_g(f['target'])} | {_g(f['steps_to_target'])} | {_g(f['wall_seconds_to_target'])} | "
                          f"{_g(f['cpu_seconds_to_target'])} | {f['note']} |")
+        lines += ["", "## Runs", "",
+                  "Samples analysed per run (`runs.csv`): the analysis starts at `start step` (the warm-up plus "
+                  "what `--discard` dropped); drift z = (mean of the second half − mean of the first half) / "
+                  "error, of the analysed samples.", "",
+                  "| point | file | seed | samples | discarded | start step | steps | drift z | stationary |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        for r in runs:
+            lines.append(f"| {r['point']} | {r['file']} | {r['seed']} | {r['samples']} | {r['discarded_samples']} | "
+                         f"{r['analysis_start_step']} | {r['steps_done']} | {_g(r['drift_z'])} | "
+                         f"{'yes' if r['stationary'] else 'NO'} |")
         md = os.path.join(self.out, "report.md")
         with open(md, "w", encoding="utf-8") as fh:
             fh.write("\n".join(lines) + "\n")
@@ -798,19 +963,26 @@ def _expand_inputs(inputs) -> List[str]:
     return sorted(set(os.path.abspath(f) for f in files))
 
 
-def make_report(inputs, out, target_error=None) -> Report:
+def make_report(inputs, out, target_error=None, discard=None) -> Report:
     """Write the figures and tables of the module docstring to folder `out`.
 
     Args:
         inputs: run files, folders or sweep summaries.
         out: the report folder (created).
         target_error: ``--target-error`` values (module docstring), or None.
+        discard: the initial part of every run to leave out of the analysis (``--discard``):
+            None or 0 (nothing), an integer number of engine steps from the start of the run
+            (warm-up included), ``"X%"`` of each run's samples, or ``"auto"``
+            (:class:`mpcflow.run.Discard`).
 
     Raises:
         ParameterError: bad inputs or targets (named), before any figure is drawn.
         StateError: no complete runs among the inputs.
     """
+    from .run import Discard, discard_initial
+
     targets = parse_targets(target_error)
+    disc = Discard.parse(discard)
     files = _expand_inputs(inputs)
     if not files:
         raise StateError(f"no mpcflow run files in {inputs!r}")
@@ -823,14 +995,17 @@ def make_report(inputs, out, target_error=None) -> Report:
             raise ParameterError(f"invalid option --target-error {t.name}=...: no observable {t.name!r} in these "
                                  f"runs; they have {', '.join(sorted(observables))}")
     os.makedirs(out, exist_ok=True)
-    b = _Builder(points, out, targets)
+    originals = {d.path: d for p in points for d in p.runs}
+    for p in points:
+        p.runs = [discard_initial(d, disc) for d in p.runs]
+    b = _Builder(points, out, targets, disc, originals)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        for step in (b.fig02, b.fig04, b.fig06_07, b.fig08, b.fig09_11, b.fig12, b.error_time):
+        for step in (b.fig02, b.trace, b.fig04, b.fig06_07, b.fig08, b.fig09_11, b.fig12, b.error_time):
             step()
     md, csv_path = b.write_tables()
     return Report(out=out, figures=b.figures, figure_cpu=b.figure_cpu, rows=b.rows, fits=b.fits, markdown=md,
-                  csv=csv_path)
+                  csv=csv_path, notes=b.notes, runs=b.run_rows())
 
 
 def main(argv=None) -> int:
@@ -841,9 +1016,14 @@ def main(argv=None) -> int:
     parser.add_argument("--out", required=True, metavar="REPORTDIR", help="folder for the PNGs and tables")
     parser.add_argument("--target-error", action="append", default=None, metavar="[NAME=]X[%]",
                         help="predict the run time to reach this error (absolute, or X%% relative; repeatable)")
+    parser.add_argument("--discard", default=None, metavar="STEPS|X%|auto",
+                        help="leave the start of every run out of the analysis: the samples of the first STEPS "
+                             "engine steps (counted from the release at step 0, warm-up included), the first X%% "
+                             "of each run's samples, or auto (per run, the start of the stationary part of its "
+                             "main observable); default: none")
     args = parser.parse_args(argv)
     try:
-        rep = make_report(args.inputs, args.out, args.target_error)
+        rep = make_report(args.inputs, args.out, args.target_error, discard=args.discard)
     except MpcflowError as e:
         print(f"mpcflow report: error: {e}", file=sys.stderr)
         return 2
@@ -851,6 +1031,12 @@ def main(argv=None) -> int:
     for name, path in rep.figures.items():
         print(f"  {path}  ({rep.figure_cpu[name]:.1f} s CPU behind it)")
     print(f"  {rep.markdown}, {rep.csv}")
+    dropped = [r for r in rep.runs if r["discarded_samples"]]
+    if dropped:
+        print(f"  discarded: {sum(r['discarded_samples'] for r in dropped)} samples of {len(dropped)} run(s) "
+              f"(per run in runs.csv)")
+    for n in rep.notes:
+        print(f"  note: {n}")
     for f in rep.fits:
         if math.isfinite(f["target"]):
             print(f"  {f['point']} {f['observable']}: error {f['error_now']:.3g} now; {f['target']:.3g} after "

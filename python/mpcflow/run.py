@@ -1187,3 +1187,151 @@ def summarize(data: RunData) -> str:
     else:
         lines.append(f"  stationarity ({r['observable']}): too few samples to check (< 32)")
     return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------------------------
+# dropping the initial part of a run in the analysis
+
+
+@dataclasses.dataclass(frozen=True)
+class Discard:
+    """Which initial part of each run the analysis drops (``mpcflow report --discard``).
+
+    ``mode`` is ``"none"``, ``"steps"`` (``value`` engine steps counted from the start of the run,
+    step 0, when the colloid is released; the warm-up counts towards them), ``"fraction"``
+    (``value`` in [0, 1) of each run's samples) or ``"auto"`` (per run, the start of the stationary
+    part of its main observable by :func:`mpcflow.stats.equilibration_start`, at most half the
+    samples). A sample is dropped when its block of ``sample_every`` steps begins before the cut.
+    """
+
+    mode: str = "none"
+    value: float = 0.0
+
+    #: at least this many samples of every run are kept
+    MIN_KEEP = 16
+
+    @classmethod
+    def parse(cls, spec, option: str = "--discard") -> "Discard":
+        """``None``/``0`` → none; an integer or ``"5000"`` → steps; ``"20%"`` → fraction; ``"auto"``.
+
+        Raises:
+            ParameterError: anything else (naming `option`, the value and the valid forms).
+        """
+        if isinstance(spec, Discard):
+            return spec
+        valid = ("STEPS (an integer >= 0, engine steps from the start of the run), X% (0 <= X < 100, "
+                 "of each run's samples) or auto")
+        if spec is None:
+            return cls()
+        if isinstance(spec, bool):
+            raise ParameterError(f"invalid option {option} {spec!r}: {valid}")
+        if isinstance(spec, (int, np.integer)):
+            text = str(int(spec))
+        elif isinstance(spec, str):
+            text = spec.strip()
+        else:
+            raise ParameterError(f"invalid option {option} {spec!r}: {valid}")
+        if text.lower() == "auto":
+            return cls("auto", math.nan)
+        if text.endswith("%"):
+            try:
+                x = float(text[:-1])
+            except ValueError:
+                x = math.nan
+            if not (math.isfinite(x) and 0 <= x < 100):
+                raise ParameterError(f"invalid option {option} {spec!r}: {valid}")
+            return cls("fraction", x / 100.0) if x > 0 else cls()
+        try:
+            steps = int(text)
+        except ValueError:
+            raise ParameterError(f"invalid option {option} {spec!r}: {valid}") from None
+        if steps < 0:
+            raise ParameterError(f"invalid option {option} {spec!r}: {valid}")
+        return cls("steps", float(steps)) if steps > 0 else cls()
+
+    def describe(self) -> str:
+        if self.mode == "none":
+            return "none"
+        if self.mode == "steps":
+            return f"the first {int(self.value)} steps of each run (from its start, warm-up included)"
+        if self.mode == "fraction":
+            return f"the first {100 * self.value:g}% of each run's samples"
+        return "auto (per run: start of the stationary part, Chodera 2016)"
+
+    def samples_of(self, data: "RunData", option: str = "--discard") -> int:
+        """How many initial samples of the run `data` to drop.
+
+        Raises:
+            ParameterError: fewer than MIN_KEEP samples would remain (naming `option` and the run).
+        """
+        n = int(np.asarray(data.samples["step"]).size)
+        if self.mode == "none" or n == 0:
+            return 0
+        every = int(data.attrs["sample_every"])
+        if self.mode == "steps":
+            block_start = np.asarray(data.samples["step"], dtype=np.int64) - every
+            k = int(np.count_nonzero(block_start < self.value))
+        elif self.mode == "fraction":
+            k = int(math.floor(self.value * n))
+        else:
+            from .stats import equilibration_start
+
+            name, series = _observer_for(data).observable(data.samples)
+            series = np.asarray(series, dtype=float)
+            if series.size < 2 * 32 or not np.all(np.isfinite(series)) or np.ptp(series) == 0:
+                return 0
+            return equilibration_start(series).start
+        if n - k < self.MIN_KEEP:
+            steps_done = int(data.attrs["steps_done"])
+            start = int(data.attrs["sampling_start_step"])
+            most = start + (n - self.MIN_KEEP) * every
+            raise ParameterError(
+                f"invalid option {option} {self.describe() if self.mode != 'steps' else int(self.value)}: "
+                f"it would leave {n - k} of the {n} samples of {data.path} (steps {start}-{steps_done}); "
+                f"at least {self.MIN_KEEP} must remain, i.e. at most {most} steps or "
+                f"{100 * (n - self.MIN_KEEP) / n:.0f}% for this run")
+        return k
+
+
+def _observer_for(data: "RunData"):
+    """The sampler of the run's kind, rebuilt from a run file (for the analysis of its samples)."""
+    from types import SimpleNamespace
+
+    fluid = SimpleNamespace(particle_count=int(data.attrs["particle_count"]))
+    design = SimpleNamespace(**data.design) if data.design else None
+    return OBSERVERS[data.scene.kind](data.scene, design, fluid)
+
+
+def analysis_results(data: "RunData", samples=None):
+    """``/results`` computed from `samples` (default: all of the run's) exactly as the run computes
+    them at its end: (datasets, attributes with the drift check, subgroups)."""
+    samples = data.samples if samples is None else samples
+    obs = _observer_for(data)
+    datasets, attrs, groups = obs.results(samples)
+    name, series = obs.observable(samples)
+    z = drift_check(series)
+    attrs.update(observable=name, drift_z=z, drift_checked=bool(math.isfinite(z)),
+                 stationary=bool(math.isfinite(z) and abs(z) < 3.0))
+    return datasets, attrs, groups
+
+
+def discard_initial(data: "RunData", discard, option: str = "--discard") -> "RunData":
+    """The run `data` without its initial part (:class:`Discard`): samples cut, ``/results``
+    recomputed from the kept samples (:func:`analysis_results`), and the root attributes
+    ``discarded_samples``, ``analysis_start_step`` (the engine step at which the block of the first
+    kept sample begins; the warm-up when nothing is dropped) and ``samples`` (kept) set. A run that is
+    not complete, or nothing to drop, is returned as it is (with ``discarded_samples = 0``)."""
+    d = Discard.parse(discard, option)
+    k = d.samples_of(data, option) if data.complete else 0
+    attrs = dict(data.attrs)
+    start = int(attrs.get("sampling_start_step", 0))
+    if k == 0:
+        attrs.update(discarded_samples=0, analysis_start_step=start)
+        return dataclasses.replace(data, attrs=attrs)
+    samples = {name: np.asarray(v)[k:] for name, v in data.samples.items()}
+    datasets, res_attrs, groups = analysis_results(data, samples)
+    datasets = {n: np.asarray(v) for n, v in datasets.items()}
+    every = int(attrs["sample_every"])
+    attrs.update(discarded_samples=k, analysis_start_step=start + k * every, samples=int(samples["step"].size))
+    return dataclasses.replace(data, attrs=attrs, samples=samples, results_attrs=res_attrs, results=datasets,
+                               results_groups=groups)
