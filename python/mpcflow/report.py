@@ -826,7 +826,8 @@ class _Builder:
             for p, n, sw, fit in curves:
                 if n != name:
                     continue
-                line = ax.errorbar(sw.seconds, sw.errors, yerr=sw.errors_err, fmt="o", ms=3, label=p.label)
+                lab = p.label if fit["note"] == "ok" else f"{p.label} (not yet ∝ t^-1/2: unreliable)"
+                line = ax.errorbar(sw.seconds, sw.errors, yerr=sw.errors_err, fmt="o", ms=3, label=lab)
                 tt = np.geomspace(sw.seconds.min(), max(sw.seconds.max(), fit["wall_seconds_to_target"]
                                                         if math.isfinite(fit["wall_seconds_to_target"]) else 0), 50)
                 ax.plot(tt, sw.prefactor / np.sqrt(tt), "-", lw=1, color=line[0].get_color())
@@ -834,6 +835,10 @@ class _Builder:
                     ax.plot([fit["wall_seconds_to_target"]], [fit["target"]], "*", ms=8, color=line[0].get_color())
             ax.set_xscale("log")
             ax.set_yscale("log")
+            # no labels on the minor ticks of a log axis spanning less than a decade (they overlap)
+            from matplotlib.ticker import NullFormatter
+
+            ax.xaxis.set_minor_formatter(NullFormatter())
             ax.set_xlabel("sampled wall time [s]")
             ax.set_ylabel(f"standard error of {name}")
             ax.legend(frameon=False, fontsize="x-small")
