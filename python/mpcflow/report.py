@@ -2,9 +2,10 @@
 time, from saved run files (:mod:`mpcflow.run`, :mod:`mpcflow.sweep`).
 
     mpcflow report DIR_OR_FILES... --out REPORTDIR [--target-error X] [--target-error NAME=X] ...
+                   [--discard STEPS|X%|auto]
 
     >>> from mpcflow.report import make_report                     # doctest: +SKIP
-    >>> rep = make_report(["lift", "free"], "report", target_error=["lift_force=0.5", "5%"])
+    >>> rep = make_report(["lift", "free"], "report", target_error=["lift_force=0.5", "5%"], discard="auto")
 
 Inputs are run files (format "mpcflow.run"), folders (searched recursively; checkpoint folders and
 other HDF5 files are ignored) and sweep summaries (``summary.h5``: the run files it lists are used).
@@ -13,11 +14,22 @@ to name, seed and output), and every number of a point is combined over its runs
 :func:`mpcflow.sweep.combine`: mean, error of the mean σ/√N (reported) and the paper's eq. (11)
 spread σ (in the CSV); with one run the run's own blocking error is used (``error_kind``).
 
+The start of each run can be left out of the whole analysis (``--discard``, :class:`mpcflow.run.Discard`):
+``STEPS`` drops the samples whose block of ``sample_every`` steps begins before engine step STEPS
+(counted from step 0, the release of the sphere; the warm-up counts towards it), ``X%`` the first X %
+of each run's samples, ``auto`` per run the start found by :func:`mpcflow.stats.equilibration_start`
+on the run's main observable (the one of its drift check: r, the lift force, the temperature, the
+mean axial velocity), at most half the run. The ``/results`` of each run are then recomputed from the
+kept samples by the run's own code (:func:`mpcflow.run.discard_initial`), so every figure and number
+below uses only them; at least 16 samples of every run must remain (else a ParameterError).
+
 Figures (PNG, matplotlib with the Agg backend; each only when its inputs exist; r in units of R)
 -----------------------------------------------------------------------------------------------
 =================  ========================================================================  ============
 file               content                                                                   needs
 =================  ========================================================================  ============
+trace_r            r(t)/R of every free run against the engine step, one panel per point;    free
+                   the part dropped by ``--discard`` in grey
 fig02_poiseuille   u(r)/u_max per radial bin (± error) and the fit u = A − B r²              poiseuille
                    (:func:`mpcflow.profile.fit_parabolic_profile` with the design g, so
                    ν_eff = g/4B); inset: wall slip u(R)/u_max against Re
@@ -25,7 +37,10 @@ fig04_histogram    P(r) R² of the most-sampled free point: histogram (± multin
                    error) and the weighted reflected KDE (:func:`mpcflow.kde.radial_kde`)
 fig06_P_of_r       P(r) R² (KDE of the pooled runs) of every free point                      free
 fig07_peak         r_max/R and b/R (FWHM) against a/R and against Re, ± error over runs;     2 free pts
-                   with ≥ 3 points varying both, the fit b/R = A (a/R)^α Re^β
+                   with ≥ 3 points (≥ 4 without errors) spanning 2 values of a/R and 2 of
+                   Re, the fit b/R = A (a/R)^α Re^β (weighted by the points' errors, scaled
+                   by √(χ²/dof) when > 1; dashed), and r_max/R = c0 + c1 a/R per Re; when a
+                   fit is impossible a note says why
 fig08_joint        joint P(r, v_z) (:func:`mpcflow.kde.joint_radial_velocity_kde`) of the     free
                    most-sampled free point, its conditional mean v̄_z(r) and u(r)
 fig09_lift         f_lift/(ρν²) against r/R, one curve per (Re, a/R), ± error; the zero      constrained
@@ -43,7 +58,10 @@ Tables
 ------
 ``table.csv`` and ``report.md``: one row per number: ``figure, quantity, point, value, error,
 spread, error_kind, n_runs, cpu_seconds`` (cpu_seconds = the CPU time of the runs behind the number,
-summed over them). ``report.md`` also lists every figure with the CPU time of its inputs.
+summed over them). ``report.md`` also lists every figure with the CPU time of its inputs, notes (figures or fits that
+could not be made and why; runs that fail the drift check) and one row per run (also ``runs.csv``:
+point, file, seed, samples, discarded_samples, analysis_start_step, steps_done, observable, drift_z,
+stationary; the drift check is recomputed on the kept samples).
 
 Error against run time
 ----------------------
@@ -57,7 +75,8 @@ t = n · sample_every · τ_step, with τ_step the run's wall (or CPU) seconds p
 blocking errors' errors), and also with a free exponent, reported as a check (−0.5 for a stationary
 series whose correlation time is resolved). The predicted time to reach a target error σ* is then
 
-    t* = (A / σ*)²      (sampling wall time of one run; + the warm-up, reported separately),
+    t* = (A / σ*)²      (sampling wall time of one run; + the warm-up and any discarded start, reported
+                         separately as warmup_wall_seconds),
 
 which N independent runs reach together with t*/N each (σ_mean = σ/√N). ``--target-error X``
 takes ``X`` (absolute, every observable, in its units), ``X%`` (relative to |mean|), ``NAME=X`` or
