@@ -275,3 +275,37 @@ def test_fig07_power_law_fit_recovers_the_exponents_and_says_when_it_cannot(tmp_
     few = _Builder([], str(tmp_path), [])
     assert few._fit_b(d[d[:, 0] == 10.0], []) is None
     assert any("2 values of a/R and 2 of Re" in n and "1 of Re" in n for n in few.notes)
+
+
+def test_fig07_from_free_runs_of_four_points(runs, tmp_path):
+    """End to end on real (tiny) free runs: 2 values of a/R x 2 of Re, 2 runs each: Fig. 7 is drawn, the
+    points carry errors over their runs, and the power-law fit and the r_max lines are in the table."""
+    out = tmp_path / "free4"
+    out.mkdir()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for re_ in (2.0, 4.0):
+            for a in (0.2, 0.3):
+                if re_ == 2.0 and a == 0.3:
+                    continue                                   # the fixture's free runs are this point
+                for seed in (3, 4):
+                    s = _scene("free", run__steps=2560, run__sample_every=20, colloid__a_over_R=a,
+                               flow__reynolds=re_).with_overrides({"run.seed": seed, "name": f"f-{re_}-{a}-{seed}"})
+                    run_scene(s, out=str(out / f"{s.name}.h5"), progress=False, keep_checkpoint=False)
+    rep = make_report([str(out)] + _files(runs, "free-"), str(tmp_path / "rep"))
+    assert "fig07_peak" in rep.figures
+    rows = {(r["figure"], r["quantity"], r["point"]): r for r in rep.rows}
+    rmax = [r for k, r in rows.items() if k[:2] == ("fig06/07", "r_max/R")]
+    assert len(rmax) == 4 and all(r["n_runs"] == 2 and r["error"] > 0 for r in rmax)
+    fit = [r for k, r in rows.items() if k[0] == "fig07"]
+    names = {r["quantity"] for r in fit}
+    if "alpha" in names:
+        for q in ("b/R = A (a/R)^alpha Re^beta: A", "alpha", "beta"):
+            r = next(r for r in fit if r["quantity"] == q)
+            assert math.isfinite(r["value"]) and r["error"] > 0 and r["n_runs"] == 8
+    else:                                 # b undefined in too many of these short runs: said so
+        assert any("fig07" in n and "b/R" in n for n in rep.notes)
+    # r_max lines for both Re, also where b is undefined in every run of a point (regression: such a
+    # point was dropped from Fig. 7 and from the r_max fit)
+    slopes = [r for r in fit if r["quantity"].endswith("c1 (slope)")]
+    assert len(slopes) == 2 and all(math.isfinite(r["value"]) and r["error"] > 0 for r in slopes)

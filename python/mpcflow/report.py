@@ -548,7 +548,9 @@ class _Builder:
         for p in pts:
             e = self.est[id(p)]
             rm, b = e.get("r_max_over_R"), e.get("b_over_R")
-            if rm is None or b is None or not (math.isfinite(rm.mean) and math.isfinite(b.mean)):
+            # a point stays when one of the two is defined (b is undefined when P(r) stays above half
+            # its maximum at the axis or the wall; r_max is still meaningful)
+            if rm is None or b is None or not (math.isfinite(rm.mean) or math.isfinite(b.mean)):
                 continue
             data.append((p.scene.flow.reynolds, p.scene.colloid.a_over_R, rm.mean, rm.error, b.mean, b.error))
         if len(data) < 2:
@@ -786,7 +788,8 @@ class _Builder:
             self.row("fig12", "L1 distance Boltzmann vs simulated", tag, cmp_.l1, cmp_.l1_error, math.nan,
                      f"bootstrap; sampling noise alone: {cmp_.l1_null_mean:.3f} +- {cmp_.l1_null_std:.3f}",
                      len(fp.runs), cpu)
-            self.row("fig12", "Boltzmann r_max/R", tag, dist.r_max / R, math.nan, math.nan, "", len(cps), cpu)
+            self.row("fig12", "Boltzmann r_max/R", tag, dist.r_max / R, math.nan, math.nan,
+                     f"from the lift force at {len(cps)} positions (kBT = 1)", sum(len(p.runs) for p in cps), cpu)
             dists.append(dist)
             sims.append(r)
             labels.append(tag)
