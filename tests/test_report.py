@@ -181,11 +181,15 @@ def test_discard_steps_fraction_and_bad_values(runs):
     assert h.attrs["discarded_samples"] == n // 2
     assert h.results_attrs["lift_force"] == pytest.approx(d.samples["lift_force"][n // 2:].mean(), rel=1e-12)
     assert d.attrs.get("discarded_samples") is None and d.samples["step"].size == n      # input untouched
-    for bad in ("-5", -5, "100%", "-1%", "abc", "5e", True, 2.5):
+    assert Discard.parse("1e3") == Discard.parse(1000) == Discard("steps", 1000.0)
+    assert Discard.parse("0") == Discard.parse("0%") == Discard.parse(None) == Discard()
+    for bad in ("-5", -5, "100%", "-1%", "abc", "5e", "2.5", True, 2.5):
         with pytest.raises(ParameterError, match="--discard"):
             Discard.parse(bad)
     with pytest.raises(ParameterError, match=r"--discard .*at least 16 must remain.*at most"):
         discard_initial(d, int(d.attrs["steps_done"]))
+    with pytest.raises(ParameterError, match=r"--discard 99%: it would leave"):
+        discard_initial(d, "99%")
 
 
 def test_discarded_start_does_not_reach_the_free_analysis(runs, tmp_path):

@@ -120,6 +120,8 @@ BAD = {
                                                                     "'formula', 'calibrate'"]),
     "out of range: a/R": (_with("colloid.a_over_R", 1.2), ["colloid.a_over_R = 1.2", "(0, 1)"]),
     "out of range: r/R past the wall": (_with("colloid.r_over_R", 0.8), ["colloid.r_over_R = 0.8", "[0, 0.7]"]),
+    "out of range: a/R so large that the start r/R is past the wall": (
+        _with("colloid.a_over_R", 0.95), ["colloid.r_over_R = 0.4", "colloid.a_over_R = 0.95", "[0, 0.05]"]),
     "out of range: negative Re": (_with("flow.reynolds", -1.0), ["flow.reynolds = -1.0", "[0, 1000]"]),
     "out of range: seed": (_with("run.seed", -1), ["run.seed = -1", "[0, 2^64)"]),
     "out of range: zero time step": (_with("fluid.dt", 0.0), ["fluid.dt = 0.0", "(0, 10]"]),

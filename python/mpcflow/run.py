@@ -1242,9 +1242,12 @@ class Discard:
                 raise ParameterError(f"invalid option {option} {spec!r}: {valid}")
             return cls("fraction", x / 100.0) if x > 0 else cls()
         try:
-            steps = int(text)
+            x = float(text)                       # "5000", "1e5", "2.5e4"
         except ValueError:
-            raise ParameterError(f"invalid option {option} {spec!r}: {valid}") from None
+            x = math.nan
+        if not (math.isfinite(x) and x == int(x)):
+            raise ParameterError(f"invalid option {option} {spec!r}: {valid}")
+        steps = int(x)
         if steps < 0:
             raise ParameterError(f"invalid option {option} {spec!r}: {valid}")
         return cls("steps", float(steps)) if steps > 0 else cls()
@@ -1286,7 +1289,7 @@ class Discard:
             start = int(data.attrs["sampling_start_step"])
             most = start + (n - self.MIN_KEEP) * every
             raise ParameterError(
-                f"invalid option {option} {self.describe() if self.mode != 'steps' else int(self.value)}: "
+                f"invalid option {option} {int(self.value) if self.mode == 'steps' else f'{100 * self.value:g}%'}: "
                 f"it would leave {n - k} of the {n} samples of {data.path} (steps {start}-{steps_done}); "
                 f"at least {self.MIN_KEEP} must remain, i.e. at most {most} steps or "
                 f"{100 * (n - self.MIN_KEEP) / n:.0f}% for this run")

@@ -418,7 +418,13 @@ class Scene:
                 t = sections["colloid"]
                 a = _number("colloid.a_over_R", _take("colloid", "a/R", t, "a_over_R"), 0.0, 1.0,
                             lo_open=True, hi_open=True)
-                r = _number("colloid.r_over_R", _take("colloid", "r/R", t, "r_over_R"), 0.0, 1.0 - a)
+                r_given = _take("colloid", "r/R", t, "r_over_R")
+                if isinstance(r_given, numbers.Real) and not isinstance(r_given, bool) and math.isfinite(r_given) \
+                        and 0.0 <= r_given <= 1.0 and r_given > 1.0 - a:
+                    # the sphere would cross the wall: name both keys, the range depends on a/R
+                    _fail("colloid.r_over_R", r_given, f"a number in [0, 1 - colloid.a_over_R] = [0, {1.0 - a:g}] "
+                          f"with colloid.a_over_R = {a:g} (the sphere must stay inside the channel)")
+                r = _number("colloid.r_over_R", r_given, 0.0, 1.0 - a)
                 mode = t.pop("mode", kind)
                 if mode != kind:
                     _fail("colloid.mode", mode, f"{kind!r} in a {kind!r} scene (the kind decides the mode)")
