@@ -187,3 +187,42 @@ def test_cli(pool_sweep, tmp_path, capsys):
 def test_merge_empty_folder_is_an_error(tmp_path):
     with pytest.raises(StateError, match="no complete"):
         merge_sweep(tmp_path)
+
+
+def test_single_run_error_of_r_max_and_b_by_block_bootstrap():
+    """One free run has no spread over runs; its r_max and b errors come from a block bootstrap of its own
+    correlated series (AR(1), phi = 0.9, 2 tau_int ~ 19 samples). They must match the true run-to-run
+    spread of r_max and b (from 80 independent series at the same fixed bandwidth) -- an iid bootstrap
+    would be about sqrt(19) ~ 4 times too small -- and a run spanning too few correlation times gets none."""
+    from types import SimpleNamespace
+
+    from scipy import signal
+
+    from mpcflow import kde
+    from mpcflow.sweep import free_peak_bootstrap
+
+    def series(rng, n, phi):
+        eps = rng.normal(size=n) * math.sqrt(1 - phi * phi)
+        x = signal.lfilter([1.0], [1.0, -phi], eps, zi=[phi * rng.normal()])[0]
+        return np.clip(0.45 + 0.06 * x, 1e-3, 0.7)
+
+    def run(r):
+        return SimpleNamespace(scene=SimpleNamespace(channel=SimpleNamespace(radius=1.0),
+                                                     colloid=SimpleNamespace(a_over_R=0.3)), samples={"r": r})
+
+    rng = np.random.default_rng(1)
+    n, phi = 1000, 0.9
+    est = [free_peak_bootstrap(run(series(rng, n, phi))) for _ in range(6)]
+    assert all(e["reason"] == "" and e["blocks"] >= 8 for e in est)
+    h = kde.radial_kde(series(rng, n, phi), 0.7).bandwidth
+    truth = []
+    for _ in range(80):
+        P = kde.radial_kde(series(rng, n, phi), 0.7, bandwidth=h)
+        s = kde.peak_features(P.r, P.P)
+        truth.append((s.r_max, s.b))
+    true_err = np.std(truth, axis=0, ddof=1)
+    for j, name in enumerate(("r_max_error", "b_error")):
+        ratio = np.mean([e[name] for e in est]) / true_err[j]
+        assert 0.65 < ratio < 1.5, (name, ratio)
+    short = free_peak_bootstrap(run(series(rng, 200, 0.995)))
+    assert math.isnan(short["r_max_error"]) and "correlation times" in short["reason"]

@@ -338,6 +338,8 @@ class _Builder:
         kind = "error of the mean over runs" if e.n > 1 else "blocking error (1 run)"
         if e.n == 1 and not math.isfinite(e.error):
             kind = "none (1 run)"
+        if e.kind:
+            kind = e.kind
         if e.n < len(p.runs):
             # some runs have no value (e.g. b when P(r) stays above half its maximum at the wall or axis)
             kind = (f"{kind.split(' (')[0]} ({e.n} of {len(p.runs)} runs have a value; "

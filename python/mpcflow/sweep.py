@@ -79,7 +79,9 @@ sweep's). Only complete runs are used. Per point the group ``/points/<label>`` h
   ``y_error``, ``y_spread`` by the same rules, elementwise;
 * free runs: derived per-run ``r_max``, ``b`` (peak position and FWHM of the weighted-KDE P(r),
   :func:`mpcflow.kde.radial_kde` and :func:`mpcflow.kde.peak_features`), ``r_max_over_R`` and
-  ``b_over_R``; constrained runs additionally ``axial_velocity_ratio`` = v̄_z / u(r).
+  ``b_over_R``; constrained runs additionally ``axial_velocity_ratio`` = v̄_z / u(r). A free point
+  with a single run has no spread over runs; its ``r_max_error`` etc. are then the block-bootstrap
+  errors of :func:`free_peak_bootstrap` (NaN when the run spans fewer than 8 correlation times).
 
 Root attributes: ``format``, ``format_version``, ``mpcflow_version``, ``keys`` (the varying keys),
 ``n_points``, ``cpu_seconds``, ``wall_seconds``, ``created_utc``.
@@ -539,6 +541,64 @@ def _free_derived(data) -> Dict[str, float]:
     return out
 
 
+#: block bootstrap of a single free run: replicates, and the least number of blocks for an error
+BOOTSTRAP_RESAMPLES = 100
+BOOTSTRAP_MIN_BLOCKS = 8
+
+
+def free_peak_bootstrap(data, n_resamples: int = BOOTSTRAP_RESAMPLES, seed: int = 0) -> Dict[str, Any]:
+    """Errors of r_max and b of ONE free run from its own correlated r series, by a circular
+    moving-block bootstrap: blocks of L = ceil(2 τ_int) samples (τ_int of r by Sokal's window,
+    :func:`mpcflow.stats.autocorrelation_time`, in samples), ceil(N/L) random blocks per replicate,
+    the KDE bandwidth of the whole run kept fixed; error = spread of the replicates. With fewer than
+    BOOTSTRAP_MIN_BLOCKS blocks (the run spans too few correlation times) the errors are NaN and
+    ``reason`` says so. Returns ``{"r_max_error", "b_error", "blocks", "block_length", "reason"}``.
+    """
+    from . import kde
+    from .stats import autocorrelation_time
+
+    R = data.scene.channel.radius
+    r_outer = R - data.scene.colloid.a_over_R * R
+    r = np.asarray(data.samples["r"], dtype=float)
+    r = np.clip(r[r > 0], None, r_outer)
+    out = {"r_max_error": math.nan, "b_error": math.nan, "blocks": 0, "block_length": 0, "reason": ""}
+    if r.size < 16 or np.ptp(r) == 0:
+        out["reason"] = "too few samples"
+        return out
+    tau = autocorrelation_time(r).tau_int
+    L = max(1, int(math.ceil(2.0 * tau)))
+    blocks = r.size // L
+    out.update(blocks=blocks, block_length=L)
+    if blocks < BOOTSTRAP_MIN_BLOCKS:
+        out["reason"] = (f"the run spans {blocks} correlation times of r (2 tau_int = {L} samples); an error "
+                         f"needs at least {BOOTSTRAP_MIN_BLOCKS}")
+        return out
+    try:
+        h = kde.radial_kde(r, r_outer=r_outer).bandwidth
+    except (ValueError, ArithmeticError):
+        out["reason"] = "no KDE of the run"
+        return out
+    rng = np.random.default_rng(seed)
+    n, k = r.size, int(math.ceil(r.size / L))
+    reps = np.full((int(n_resamples), 2), np.nan)
+    for i in range(reps.shape[0]):
+        starts = rng.integers(0, n, k)
+        idx = (starts[:, None] + np.arange(L)[None, :]).ravel()[:n] % n
+        try:
+            P = kde.radial_kde(r[idx], r_outer=r_outer, bandwidth=h)
+            shape = kde.peak_features(P.r, P.P)
+            reps[i] = shape.r_max, shape.b
+        except (ValueError, ArithmeticError):
+            continue
+    for j, name in enumerate(("r_max_error", "b_error")):
+        ok = np.isfinite(reps[:, j])
+        if ok.sum() >= 0.8 * reps.shape[0]:
+            out[name] = float(np.std(reps[ok, j], ddof=1))
+        elif not out["reason"]:
+            out["reason"] = f"{name[:-6]} undefined in {int((~ok).sum())} of {reps.shape[0]} replicates"
+    return out
+
+
 def run_values(data) -> Dict[str, Any]:
     """Numeric scalar results of one complete run, with the derived ones (module docstring)."""
     vals = {}
@@ -569,6 +629,8 @@ class Estimate:
     error: Any
     spread: Any
     n: int
+    #: how `error` was obtained when it is not the error of the mean over runs ("" = the default rules)
+    kind: str = ""
 
 
 def combine(values, own_errors=None) -> Estimate:
@@ -621,6 +683,17 @@ def point_estimates(point: Point) -> Dict[str, Estimate]:
         own = [r.results[k + "_error"] for r in point.runs] if all(k + "_error" in r.results
                                                                     for r in point.runs) else None
         out[k] = combine([r.results[k] for r in point.runs], own)
+    if point.kind == "free" and len(point.runs) == 1 and "r_max" in out:
+        # one run: no spread over runs; the error of r_max and b from the run's own series
+        bs = free_peak_bootstrap(point.runs[0])
+        R = point.scene.channel.radius
+        kind = (f"block bootstrap within the run (1 run, {bs['blocks']} blocks of {bs['block_length']} samples)"
+                if not bs["reason"] else f"none (1 run; {bs['reason']})")
+        for name, err in (("r_max", bs["r_max_error"]), ("b", bs["b_error"]),
+                          ("r_max_over_R", bs["r_max_error"] / R), ("b_over_R", bs["b_error"] / R)):
+            if name in out:
+                e = out[name]
+                out[name] = Estimate(e.mean, err if math.isfinite(e.mean) else math.nan, e.spread, e.n, kind)
     return out
 
 
