@@ -108,6 +108,30 @@ def test_merge_mean_error_spread(pool_sweep):
         assert math.isfinite(g["axial_velocity_ratio"])
 
 
+def test_merge_with_discard_uses_the_kept_samples(tmp_path, capsys):
+    from mpcflow.sweep import merge_runs
+
+    # 32 samples per run (the pool's runs have 16, the least a run may keep)
+    sw = Sweep(tiny_constrained(sample_every=25), GRID, runs=2, out=tmp_path / "sw")
+    run_sweep(sw, workers=1, threads=1)
+    files = [t.path for t in sw.tasks]
+    out = merge_runs(files, str(tmp_path / "summary.h5"), discard="50%")
+    s = load_summary(out)
+    for label, g in s.items():
+        runs = [load_run(t.path) for t in sw.tasks if t.label == label]
+        n = runs[0].samples["lift_force"].size
+        kept = np.array([d.samples["lift_force"][n // 2:].mean() for d in runs])
+        np.testing.assert_allclose(g["runs"]["lift_force"], kept, rtol=1e-12)
+        assert g["lift_force"] == pytest.approx(kept.mean(), rel=1e-12)
+        assert n == 32 and g["discarded_samples"] == 2 * (n // 2)
+    with h5py.File(out) as f:
+        assert "50%" in f.attrs["discard"]
+    assert main(["--merge-only", str(sw.out), "--discard", "half"]) == 2
+    assert "--discard" in capsys.readouterr().err
+    assert main([str(tmp_path / "x.toml"), "--out", str(tmp_path / "o"), "--discard", "10%"]) == 2
+    assert "applies to the merge" in capsys.readouterr().err
+
+
 def test_dask_local_cluster_equals_pool(pool_sweep, tmp_path):
     distributed = pytest.importorskip("dask.distributed", reason="dask[distributed] is not installed "
                                       "(pip install \"mpcflow[dask]\")")

@@ -10,7 +10,7 @@ or from the shell::
 
     mpcflow sweep SCENE --set KEY=V1,V2,... [--set KEY2=...] --runs N --out DIR
                   [--workers W] [--threads T] [--dask ADDRESS] [--merge] [--keep-checkpoints]
-    mpcflow sweep --merge-only DIR
+    mpcflow sweep --merge-only DIR [--discard STEPS|X%|auto]
 
 What a sweep is
 ---------------
@@ -324,7 +324,7 @@ def _dask_client(client, address):
 
 def run_sweep(sweep: Sweep, *, workers: Optional[int] = None, threads: Optional[int] = None,
               dask=None, merge: bool = False, keep_checkpoint: bool = False,
-              log=None) -> SweepReport:
+              log=None, discard=None) -> SweepReport:
     """Run every task of `sweep` that is not complete yet (module docstring).
 
     Args:
@@ -337,10 +337,15 @@ def run_sweep(sweep: Sweep, *, workers: Optional[int] = None, threads: Optional[
         keep_checkpoint: keep the final checkpoint of finished runs (lets them be extended later;
             costs a full fluid state per run on disk).
         log: a text stream for one line per task (default: none).
+        discard: for the merge, the start of every run to leave out (:func:`merge_runs`); checked
+            before anything runs.
 
     Returns:
         A :class:`SweepReport`. Failed tasks are reported, not raised (the others still run).
     """
+    from .run import Discard
+
+    Discard.parse(discard)                  # a bad value is refused before anything runs
     ncpu = os.cpu_count() or 1
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise ParameterError(f"invalid parameter workers = {workers!r}: an integer >= 1 (--workers)")
@@ -415,7 +420,7 @@ def run_sweep(sweep: Sweep, *, workers: Optional[int] = None, threads: Optional[
     report = SweepReport(out=sweep.out, tasks=sweep.tasks, outcome=outcome, details=details,
                          wall_seconds=time.perf_counter() - t0)
     if merge:
-        report.summary_path = merge_sweep(sweep.out)
+        report.summary_path = merge_sweep(sweep.out, discard=discard)
     return report
 
 
@@ -697,20 +702,30 @@ def point_estimates(point: Point) -> Dict[str, Estimate]:
     return out
 
 
-def merge_runs(files, out: str) -> str:
-    """Merge complete run files (any collection) into a summary HDF5 file (module docstring)."""
-    from . import __version__
+def merge_runs(files, out: str, discard=None) -> str:
+    """Merge complete run files (any collection) into a summary HDF5 file (module docstring).
 
+    `discard` leaves the start of every run out, as ``mpcflow report --discard``
+    (:class:`mpcflow.run.Discard`: None, STEPS, ``"X%"`` or ``"auto"``); the root attribute
+    ``discard`` records it and each point's ``discarded_samples`` the samples left out of its runs."""
+    from . import __version__
+    from .run import Discard, discard_initial
+
+    disc = Discard.parse(discard)
+    files = list(files)
     points = group_runs(files)
     if not points:
-        raise StateError(f"no complete mpcflow run files to merge (looked at {len(list(files))} file(s))")
+        raise StateError(f"no complete mpcflow run files to merge (looked at {len(files)} file(s))")
+    for p in points:
+        p.runs = [discard_initial(d, disc) for d in p.runs]
     tmp = out + ".tmp"
     with _h5open(tmp, "w") as f:
         f.attrs.update(format=SUMMARY_FORMAT, format_version=FORMAT_VERSION, mpcflow_version=__version__,
                        keys=json.dumps(list(points[0].overrides)), n_points=len(points),
                        cpu_seconds=sum(p.cpu_seconds for p in points),
                        wall_seconds=sum(p.wall_seconds for p in points),
-                       created_utc=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"))
+                       created_utc=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+                       discard=disc.describe())
         grp = f.create_group("points")
         for p in points:
             g = grp.create_group(p.label)
@@ -720,7 +735,8 @@ def merge_runs(files, out: str) -> str:
                                              for r in p.runs]),
                            cpu_seconds=p.cpu_seconds, wall_seconds=p.wall_seconds,
                            steps=int(sum(int(r.attrs["steps_done"]) for r in p.runs)),
-                           samples=int(sum(int(r.attrs["samples"]) for r in p.runs)))
+                           samples=int(sum(int(r.attrs["samples"]) for r in p.runs)),
+                           discarded_samples=int(sum(int(r.attrs.get("discarded_samples", 0)) for r in p.runs)))
             for k, v in p.overrides.items():
                 g.attrs[f"override.{k}"] = v if not isinstance(v, (list, tuple)) else json.dumps(v)
             runs_g = g.create_group("runs")
@@ -741,12 +757,13 @@ def merge_runs(files, out: str) -> str:
     return out
 
 
-def merge_sweep(directory) -> str:
-    """Merge the complete runs under `directory` into ``directory/summary.h5``; returns its path."""
+def merge_sweep(directory, discard=None) -> str:
+    """Merge the complete runs under `directory` into ``directory/summary.h5``; returns its path.
+    `discard`: as in :func:`merge_runs`."""
     directory = os.fspath(directory)
     if not os.path.isdir(directory):
         raise ParameterError(f"invalid sweep folder {directory}: it does not exist")
-    return merge_runs(find_run_files(directory), os.path.join(directory, SUMMARY))
+    return merge_runs(find_run_files(directory), os.path.join(directory, SUMMARY), discard=discard)
 
 
 def load_summary(path) -> Dict[str, Dict[str, Any]]:
@@ -812,13 +829,19 @@ def main(argv=None) -> int:
                         help="run on this Dask scheduler (tcp://host:8786) instead of the local pool")
     parser.add_argument("--merge", action="store_true", help="write DIR/summary.h5 afterwards")
     parser.add_argument("--merge-only", metavar="DIR", default=None, help="only merge the runs in DIR")
+    parser.add_argument("--discard", default=None, metavar="STEPS|X%|auto",
+                        help="for --merge/--merge-only: leave the start of every run out, as mpcflow report "
+                             "--discard")
     parser.add_argument("--keep-checkpoints", action="store_true",
                         help="keep final checkpoints (runs can then be extended with more steps)")
     parser.add_argument("--quiet", action="store_true", help="no per-run lines")
     args = parser.parse_args(argv)
     try:
+        if args.discard is not None and not (args.merge or args.merge_only):
+            raise ParameterError(f"invalid option --discard {args.discard}: it applies to the merge; add --merge "
+                                 "(or use --merge-only DIR), or give it to mpcflow report")
         if args.merge_only:
-            path = merge_sweep(args.merge_only)
+            path = merge_sweep(args.merge_only, discard=args.discard)
             print(f"mpcflow sweep: merged into {path}")
             return 0
         if not args.scene:
@@ -834,7 +857,7 @@ def main(argv=None) -> int:
         sweep = Sweep(args.scene, parse_set(args.set), runs=args.runs, out=args.out)
         rep = run_sweep(sweep, workers=args.workers, threads=args.threads, dask=args.dask,
                         merge=args.merge, keep_checkpoint=args.keep_checkpoints,
-                        log=None if args.quiet else sys.stderr)
+                        log=None if args.quiet else sys.stderr, discard=args.discard)
     except MpcflowError as e:
         print(f"mpcflow sweep: error: {e}", file=sys.stderr)
         return 2
