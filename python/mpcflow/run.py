@@ -1182,8 +1182,9 @@ def summarize(data: RunData) -> str:
         R = data.scene.channel.radius
         lines.append(f"  <r>/R = {r['mean_r'] / R:.4f}, r/R in [{r['min_r'] / R:.3f}, {r['max_r'] / R:.3f}]")
     if r.get("drift_checked"):
-        lines.append(f"  stationarity ({r['observable']}): second - first half = {r['drift_z']:+.2f} sigma"
-                     f"{'' if r['stationary'] else '  (NOT stationary: drop the start with mpcflow report --discard, or run longer)'}")
+        hint = "" if r["stationary"] else \
+            "  (NOT stationary: drop the start with mpcflow report --discard, or run longer)"
+        lines.append(f"  stationarity ({r['observable']}): second - first half = {r['drift_z']:+.2f} sigma{hint}")
     else:
         lines.append(f"  stationarity ({r['observable']}): too few samples to check (< 32)")
     return "\n".join(lines)
