@@ -313,3 +313,40 @@ def test_fig07_from_free_runs_of_four_points(runs, tmp_path):
     # point was dropped from Fig. 7 and from the r_max fit)
     slopes = [r for r in fit if r["quantity"].endswith("c1 (slope)")]
     assert len(slopes) == 2 and all(math.isfinite(r["value"]) and r["error"] > 0 for r in slopes)
+
+
+def test_fig04_histogram_errors_account_for_correlated_samples():
+    """The histogram's error bars on a correlated series (AR(1), phi = 0.9, 2 tau_int ~ 19) match the true
+    spread of the bins over independent series; the multinomial error (independent samples) is too small."""
+    from scipy import signal
+
+    from mpcflow import kde
+    from mpcflow.report import _histogram_errors
+
+    def series(rng, n=2000, phi=0.9):
+        eps = rng.normal(size=n) * math.sqrt(1 - phi * phi)
+        x = signal.lfilter([1.0], [1.0, -phi], eps, zi=[phi * rng.normal()])[0]
+        return np.clip(0.45 + 0.06 * x, 1e-3, 0.7)
+
+    rng = np.random.default_rng(4)
+    hists = [kde.radial_histogram(series(rng), 0.7, bins=20) for _ in range(150)]
+    P = np.array([h.P for h in hists])
+    central = (P.mean(axis=0) > 0.5 * P.mean(axis=0).max())           # bins well inside the peak
+    true_err = P.std(axis=0, ddof=1)[central]
+    est, multi = [], []
+    for _ in range(6):
+        x = series(rng)
+        h = kde.radial_histogram(x, 0.7, bins=20)
+        err, how = _histogram_errors([x], h, 0.7)
+        assert how.startswith("batch means")
+        est.append(err[central])
+        multi.append(h.P_err[central])
+    ratio = np.mean(est, axis=0) / true_err
+    assert np.all((ratio > 0.6) & (ratio < 1.6)) and 0.75 < np.median(ratio) < 1.3, ratio
+    assert np.median(np.mean(multi, axis=0) / true_err) < 0.65          # independent-sample errors: too small
+    assert np.median(np.mean(est, axis=0) / np.mean(multi, axis=0)) > 1.4
+    # too few blocks: the multinomial error inflated by sqrt(2 tau_int)
+    x = series(rng, n=400)
+    h = kde.radial_histogram(x, 0.7, bins=10)
+    err, how = _histogram_errors([x], h, 0.7, min_batches=50)
+    assert how.startswith("multinomial") and np.all(err >= 3 * h.P_err)

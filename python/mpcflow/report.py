@@ -33,8 +33,11 @@ trace_r            r(t)/R of every free run against the engine step, one panel p
 fig02_poiseuille   u(r)/u_max per radial bin (± error) and the fit u = A − B r²              poiseuille
                    (:func:`mpcflow.profile.fit_parabolic_profile` with the design g, so
                    ν_eff = g/4B); inset: wall slip u(R)/u_max against Re
-fig04_histogram    P(r) R² of the most-sampled free point: histogram (± multinomial          free
-                   error) and the weighted reflected KDE (:func:`mpcflow.kde.radial_kde`)
+fig04_histogram    P(r) R² of the most-sampled free point: histogram and the weighted        free
+                   reflected KDE (:func:`mpcflow.kde.radial_kde`); histogram errors by batch
+                   means over blocks of 2 τ_int of each run (the samples are correlated;
+                   multinomial errors would be too small), or the multinomial error × √(2τ_int)
+                   with fewer than 8 blocks
 fig06_P_of_r       P(r) R² (KDE of the pooled runs) of every free point                      free
 fig07_peak         r_max/R and b/R (FWHM) against a/R and against Re, ± error over runs;     2 free pts
                    with ≥ 3 points (≥ 4 without errors) spanning 2 values of a/R and 2 of
@@ -506,8 +509,13 @@ class _Builder:
         fig, ax = plt.subplots(figsize=(5.2, 3.8))
         bins = int(np.clip(np.sqrt(r.size), 8, 60))
         h = kde.radial_histogram(r, ro, bins=bins)
-        ax.errorbar(h.centres / R, h.P * R**2, yerr=h.P_err * R**2, fmt="s", ms=3, color="grey",
-                    label=f"histogram ({bins} bins)")
+        # the samples of a run are correlated: multinomial errors would be too small by about
+        # sqrt(2 tau_int); use batch means over blocks of 2 tau_int (or inflate, with too few blocks)
+        series = [np.clip(np.asarray(d.samples["r"], float), None, ro) for d in p.runs]
+        series = [x[x > 0] for x in series]
+        err, how = _histogram_errors(series, h, ro)
+        ax.errorbar(h.centres / R, h.P * R**2, yerr=err * R**2, fmt="s", ms=3, color="grey",
+                    label=f"histogram ({bins} bins; error: {how})")
         P = kde.radial_kde(r, ro)
         ax.plot(P.r / R, P.P * R**2, "-", label=f"weighted KDE, h/R = {P.bandwidth / R:.3g}")
         ax.set_xlabel("r / R")
@@ -934,6 +942,33 @@ class _Builder:
         with open(md, "w", encoding="utf-8") as fh:
             fh.write("\n".join(lines) + "\n")
         return md, path
+
+
+def _histogram_errors(series, hist, r_outer, min_batches: int = 8):
+    """Errors of a radial histogram of correlated runs: batch means (blocks of L = ceil(2 τ_int)
+    samples of each run, τ_int of r by :func:`mpcflow.stats.autocorrelation_time`; error = spread of
+    the blocks' histograms / √blocks) with at least `min_batches` blocks, else the multinomial error
+    times √(2 τ_int). Returns (errors of hist.P, a short description)."""
+    from .stats import autocorrelation_time
+
+    edges = hist.edges
+    area = math.pi * (edges[1:] ** 2 - edges[:-1] ** 2)
+    batches, taus = [], []
+    for x in series:
+        if x.size < 16 or np.ptp(x) == 0:
+            continue
+        tau = max(autocorrelation_time(x).tau_int, 0.5)
+        taus.append(tau)
+        L = max(1, int(math.ceil(2.0 * tau)))
+        for b in range(x.size // L):
+            seg = x[b * L:(b + 1) * L]
+            counts, _ = np.histogram(seg, bins=edges)
+            batches.append(counts / seg.size / area)
+    if len(batches) >= min_batches:
+        Pb = np.asarray(batches)
+        return Pb.std(axis=0, ddof=1) / math.sqrt(len(batches)), f"batch means, {len(batches)} blocks of 2τ_int"
+    g = 2.0 * float(np.mean(taus)) if taus else 1.0
+    return hist.P_err * math.sqrt(max(g, 1.0)), f"multinomial × √(2τ_int) = ×{math.sqrt(max(g, 1.0)):.1f}"
 
 
 def _regime_note(sw: ErrorScaling) -> str:
