@@ -104,6 +104,23 @@ def test_report_figures_and_tables(runs, tmp_path):
     assert len(list(csv.DictReader(open(out / "error_vs_time.csv")))) >= 2 * len(fits)
 
 
+def test_fig12_comparison_treats_the_free_samples_as_correlated(runs, tmp_path):
+    """Regression: the Boltzmann-vs-simulation distance was bootstrapped as if the r samples were
+    independent (noise level too small, a false disagreement); now in blocks of 2 tau_int, with the
+    lift-force errors propagated, and the noise-only level is that of N/block samples."""
+    import re
+
+    rep = make_report([str(runs)], str(tmp_path / "rep"))
+    row = next(r for r in rep.rows if r["quantity"] == "L1 distance Boltzmann vs simulated")
+    m = re.search(r"block bootstrap \((\d+) samples = 2 tau_int, lift-force errors propagated\); sampling noise "
+                  r"alone: ([0-9.]+) \+- ([0-9.]+)", row["error_kind"])
+    assert m, row["error_kind"]
+    block, null = int(m.group(1)), float(m.group(2))
+    assert block > 1 and row["error"] > 0
+    # 40 bins, N_eff = 256 / block samples: the noise-only L1 of a multinomial draw is large
+    assert null > 0.5
+
+
 def test_report_only_what_exists(runs, tmp_path):
     files = [str(runs / f) for f in os.listdir(runs) if f.startswith("lift-")]
     rep = make_report(files, str(tmp_path / "lift"))

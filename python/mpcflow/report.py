@@ -52,7 +52,9 @@ fig10_lift_re2     f_lift/(ρν² Re²) against r/R: the Re² scaling           
 fig11_axial        v̄_z/u(r) of the held sphere against r/R, u(r) = u_max (1 − r²/R²)         constrained
 fig12_boltzmann    Boltzmann P(r) from the lift-force table (kBT = 1, f(0) = 0 added when    constrained
                    the axis is not in the table; :mod:`mpcflow.boltzmann`) against the        + free
-                   simulated P(r) of the free point with the same Re, a/R and channel
+                   simulated P(r) of the free point with the same Re, a/R and channel;
+                   the table's L1 distance is bootstrapped in blocks of 2 τ_int of r with the
+                   lift-force errors propagated, next to the distance from noise alone
 error_vs_time      standard error of each observable against the sampled wall time and      any run
                    the σ ∝ t^(−1/2) fit (below)
 =================  ========================================================================  ============
@@ -792,12 +794,16 @@ class _Builder:
             except (ValueError, ArithmeticError):
                 continue
             r = self.pooled_r(fp)
-            cmp_ = boltzmann.compare_with_samples(dist, r, n_bootstrap=50, rng=0)
+            # the samples are correlated: moving blocks of 2 tau_int (and N_eff = N / block) for the
+            # bootstrap and the noise-only distance; the lift-force errors are propagated into the model
+            block = _block_length(fp, r.size)
+            cmp_ = boltzmann.compare_with_samples(dist, r, n_bootstrap=50, block_size=block,
+                                                  propagate_force_errors=True, rng=0)
             cpu = fp.cpu_seconds + sum(p.cpu_seconds for p in cps)
             tag = self.tag(fp)
             self.row("fig12", "L1 distance Boltzmann vs simulated", tag, cmp_.l1, cmp_.l1_error, math.nan,
-                     f"bootstrap; sampling noise alone: {cmp_.l1_null_mean:.3f} +- {cmp_.l1_null_std:.3f}",
-                     len(fp.runs), cpu)
+                     f"block bootstrap ({block} samples = 2 tau_int, lift-force errors propagated); sampling "
+                     f"noise alone: {cmp_.l1_null_mean:.3f} +- {cmp_.l1_null_std:.3f}", len(fp.runs), cpu)
             self.row("fig12", "Boltzmann r_max/R", tag, dist.r_max / R, math.nan, math.nan,
                      f"from the lift force at {len(cps)} positions (kBT = 1)", sum(len(p.runs) for p in cps), cpu)
             dists.append(dist)
@@ -942,6 +948,20 @@ class _Builder:
         with open(md, "w", encoding="utf-8") as fh:
             fh.write("\n".join(lines) + "\n")
         return md, path
+
+
+def _block_length(point, n_pooled: int) -> int:
+    """ceil(2 τ_int) of the r series of a free point (mean τ_int over its runs), at most n/4."""
+    from .stats import autocorrelation_time
+
+    taus = []
+    for d in point.runs:
+        x = np.asarray(d.samples["r"], float)
+        if x.size >= 16 and np.ptp(x) > 0:
+            taus.append(autocorrelation_time(x).tau_int)
+    if not taus:
+        return 1
+    return int(min(max(1, math.ceil(2.0 * float(np.mean(taus)))), max(1, n_pooled // 4)))
 
 
 def _histogram_errors(series, hist, r_outer, min_batches: int = 8):
