@@ -1202,7 +1202,8 @@ class Discard:
     step 0, when the colloid is released; the warm-up counts towards them), ``"fraction"``
     (``value`` in [0, 1) of each run's samples) or ``"auto"`` (per run, the start of the stationary
     part of its main observable by :func:`mpcflow.stats.equilibration_start`, at most half the
-    samples). A sample is dropped when its block of ``sample_every`` steps begins before the cut.
+    samples; a run with fewer than 64 samples is kept whole). A sample is dropped when its block of
+    ``sample_every`` steps begins before the cut.
     """
 
     mode: str = "none"
