@@ -108,6 +108,30 @@ def test_merge_mean_error_spread(pool_sweep):
         assert math.isfinite(g["axial_velocity_ratio"])
 
 
+def test_merge_with_discard_uses_the_kept_samples(tmp_path, capsys):
+    from mpcflow.sweep import merge_runs
+
+    # 32 samples per run (the pool's runs have 16, the least a run may keep)
+    sw = Sweep(tiny_constrained(sample_every=25), GRID, runs=2, out=tmp_path / "sw")
+    run_sweep(sw, workers=1, threads=1)
+    files = [t.path for t in sw.tasks]
+    out = merge_runs(files, str(tmp_path / "summary.h5"), discard="50%")
+    s = load_summary(out)
+    for label, g in s.items():
+        runs = [load_run(t.path) for t in sw.tasks if t.label == label]
+        n = runs[0].samples["lift_force"].size
+        kept = np.array([d.samples["lift_force"][n // 2:].mean() for d in runs])
+        np.testing.assert_allclose(g["runs"]["lift_force"], kept, rtol=1e-12)
+        assert g["lift_force"] == pytest.approx(kept.mean(), rel=1e-12)
+        assert n == 32 and g["discarded_samples"] == 2 * (n // 2)
+    with h5py.File(out) as f:
+        assert "50%" in f.attrs["discard"]
+    assert main(["--merge-only", str(sw.out), "--discard", "half"]) == 2
+    assert "--discard" in capsys.readouterr().err
+    assert main([str(tmp_path / "x.toml"), "--out", str(tmp_path / "o"), "--discard", "10%"]) == 2
+    assert "applies to the merge" in capsys.readouterr().err
+
+
 def test_dask_local_cluster_equals_pool(pool_sweep, tmp_path):
     distributed = pytest.importorskip("dask.distributed", reason="dask[distributed] is not installed "
                                       "(pip install \"mpcflow[dask]\")")
@@ -187,3 +211,42 @@ def test_cli(pool_sweep, tmp_path, capsys):
 def test_merge_empty_folder_is_an_error(tmp_path):
     with pytest.raises(StateError, match="no complete"):
         merge_sweep(tmp_path)
+
+
+def test_single_run_error_of_r_max_and_b_by_block_bootstrap():
+    """One free run has no spread over runs; its r_max and b errors come from a block bootstrap of its own
+    correlated series (AR(1), phi = 0.9, 2 tau_int ~ 19 samples). They must match the true run-to-run
+    spread of r_max and b (from 80 independent series at the same fixed bandwidth) -- an iid bootstrap
+    would be about sqrt(19) ~ 4 times too small -- and a run spanning too few correlation times gets none."""
+    from types import SimpleNamespace
+
+    from scipy import signal
+
+    from mpcflow import kde
+    from mpcflow.sweep import free_peak_bootstrap
+
+    def series(rng, n, phi):
+        eps = rng.normal(size=n) * math.sqrt(1 - phi * phi)
+        x = signal.lfilter([1.0], [1.0, -phi], eps, zi=[phi * rng.normal()])[0]
+        return np.clip(0.45 + 0.06 * x, 1e-3, 0.7)
+
+    def run(r):
+        return SimpleNamespace(scene=SimpleNamespace(channel=SimpleNamespace(radius=1.0),
+                                                     colloid=SimpleNamespace(a_over_R=0.3)), samples={"r": r})
+
+    rng = np.random.default_rng(1)
+    n, phi = 1000, 0.9
+    est = [free_peak_bootstrap(run(series(rng, n, phi))) for _ in range(6)]
+    assert all(e["reason"] == "" and e["blocks"] >= 8 for e in est)
+    h = kde.radial_kde(series(rng, n, phi), 0.7).bandwidth
+    truth = []
+    for _ in range(80):
+        P = kde.radial_kde(series(rng, n, phi), 0.7, bandwidth=h)
+        s = kde.peak_features(P.r, P.P)
+        truth.append((s.r_max, s.b))
+    true_err = np.std(truth, axis=0, ddof=1)
+    for j, name in enumerate(("r_max_error", "b_error")):
+        ratio = np.mean([e[name] for e in est]) / true_err[j]
+        assert 0.65 < ratio < 1.5, (name, ratio)
+    short = free_peak_bootstrap(run(series(rng, 200, 0.995)))
+    assert math.isnan(short["r_max_error"]) and "correlation times" in short["reason"]

@@ -2,9 +2,10 @@
 time, from saved run files (:mod:`mpcflow.run`, :mod:`mpcflow.sweep`).
 
     mpcflow report DIR_OR_FILES... --out REPORTDIR [--target-error X] [--target-error NAME=X] ...
+                   [--discard STEPS|X%|auto]
 
     >>> from mpcflow.report import make_report                     # doctest: +SKIP
-    >>> rep = make_report(["lift", "free"], "report", target_error=["lift_force=0.5", "5%"])
+    >>> rep = make_report(["lift", "free"], "report", target_error=["lift_force=0.5", "5%"], discard="auto")
 
 Inputs are run files (format "mpcflow.run"), folders (searched recursively; checkpoint folders and
 other HDF5 files are ignored) and sweep summaries (``summary.h5``: the run files it lists are used).
@@ -13,19 +14,36 @@ to name, seed and output), and every number of a point is combined over its runs
 :func:`mpcflow.sweep.combine`: mean, error of the mean σ/√N (reported) and the paper's eq. (11)
 spread σ (in the CSV); with one run the run's own blocking error is used (``error_kind``).
 
+The start of each run can be left out of the whole analysis (``--discard``, :class:`mpcflow.run.Discard`):
+``STEPS`` drops the samples whose block of ``sample_every`` steps begins before engine step STEPS
+(counted from step 0, the release of the sphere; the warm-up counts towards it), ``X%`` the first X %
+of each run's samples, ``auto`` per run the start found by :func:`mpcflow.stats.equilibration_start`
+on the run's main observable (the one of its drift check: r, the lift force, the temperature, the
+mean axial velocity), at most half the run. The ``/results`` of each run are then recomputed from the
+kept samples by the run's own code (:func:`mpcflow.run.discard_initial`), so every figure and number
+below uses only them; at least 16 samples of every run must remain (else a ParameterError).
+
 Figures (PNG, matplotlib with the Agg backend; each only when its inputs exist; r in units of R)
 -----------------------------------------------------------------------------------------------
 =================  ========================================================================  ============
 file               content                                                                   needs
 =================  ========================================================================  ============
+trace_r            r(t)/R of every free run against the engine step, one panel per point;    free
+                   the part dropped by ``--discard`` in grey
 fig02_poiseuille   u(r)/u_max per radial bin (± error) and the fit u = A − B r²              poiseuille
                    (:func:`mpcflow.profile.fit_parabolic_profile` with the design g, so
                    ν_eff = g/4B); inset: wall slip u(R)/u_max against Re
-fig04_histogram    P(r) R² of the most-sampled free point: histogram (± multinomial          free
-                   error) and the weighted reflected KDE (:func:`mpcflow.kde.radial_kde`)
+fig04_histogram    P(r) R² of the most-sampled free point: histogram and the weighted        free
+                   reflected KDE (:func:`mpcflow.kde.radial_kde`); histogram errors by batch
+                   means over blocks of 2 τ_int of each run (the samples are correlated;
+                   multinomial errors would be too small), or the multinomial error × √(2τ_int)
+                   with fewer than 8 blocks
 fig06_P_of_r       P(r) R² (KDE of the pooled runs) of every free point                      free
 fig07_peak         r_max/R and b/R (FWHM) against a/R and against Re, ± error over runs;     2 free pts
-                   with ≥ 3 points varying both, the fit b/R = A (a/R)^α Re^β
+                   with ≥ 3 points (≥ 4 without errors) spanning 2 values of a/R and 2 of
+                   Re, the fit b/R = A (a/R)^α Re^β (weighted by the points' errors, scaled
+                   by √(χ²/dof) when > 1; dashed), and r_max/R = c0 + c1 a/R per Re; when a
+                   fit is impossible a note says why
 fig08_joint        joint P(r, v_z) (:func:`mpcflow.kde.joint_radial_velocity_kde`) of the     free
                    most-sampled free point, its conditional mean v̄_z(r) and u(r)
 fig09_lift         f_lift/(ρν²) against r/R, one curve per (Re, a/R), ± error; the zero      constrained
@@ -34,7 +52,9 @@ fig10_lift_re2     f_lift/(ρν² Re²) against r/R: the Re² scaling           
 fig11_axial        v̄_z/u(r) of the held sphere against r/R, u(r) = u_max (1 − r²/R²)         constrained
 fig12_boltzmann    Boltzmann P(r) from the lift-force table (kBT = 1, f(0) = 0 added when    constrained
                    the axis is not in the table; :mod:`mpcflow.boltzmann`) against the        + free
-                   simulated P(r) of the free point with the same Re, a/R and channel
+                   simulated P(r) of the free point with the same Re, a/R and channel;
+                   the table's L1 distance is bootstrapped in blocks of 2 τ_int of r with the
+                   lift-force errors propagated, next to the distance from noise alone
 error_vs_time      standard error of each observable against the sampled wall time and      any run
                    the σ ∝ t^(−1/2) fit (below)
 =================  ========================================================================  ============
@@ -43,7 +63,10 @@ Tables
 ------
 ``table.csv`` and ``report.md``: one row per number: ``figure, quantity, point, value, error,
 spread, error_kind, n_runs, cpu_seconds`` (cpu_seconds = the CPU time of the runs behind the number,
-summed over them). ``report.md`` also lists every figure with the CPU time of its inputs.
+summed over them). ``report.md`` also lists every figure with the CPU time of its inputs, notes (figures or fits that
+could not be made and why; runs that fail the drift check) and one row per run (also ``runs.csv``:
+point, file, seed, samples, discarded_samples, analysis_start_step, steps_done, observable, drift_z,
+stationary; the drift check is recomputed on the kept samples).
 
 Error against run time
 ----------------------
@@ -57,7 +80,8 @@ t = n · sample_every · τ_step, with τ_step the run's wall (or CPU) seconds p
 blocking errors' errors), and also with a free exponent, reported as a check (−0.5 for a stationary
 series whose correlation time is resolved). The predicted time to reach a target error σ* is then
 
-    t* = (A / σ*)²      (sampling wall time of one run; + the warm-up, reported separately),
+    t* = (A / σ*)²      (sampling wall time of one run; + the warm-up and any discarded start, reported
+                         separately as warmup_wall_seconds),
 
 which N independent runs reach together with t*/N each (σ_mean = σ/√N). ``--target-error X``
 takes ``X`` (absolute, every observable, in its units), ``X%`` (relative to |mean|), ``NAME=X`` or
@@ -269,6 +293,8 @@ class Report:
     fits: List[Dict[str, Any]]
     markdown: str
     csv: str
+    notes: List[str] = dataclasses.field(default_factory=list)
+    runs: List[Dict[str, Any]] = dataclasses.field(default_factory=list)
 
 
 def _pyplot():
@@ -283,10 +309,16 @@ def _pyplot():
 
 
 class _Builder:
-    def __init__(self, points: List[Point], out: str, targets: List[Target]):
+    def __init__(self, points: List[Point], out: str, targets: List[Target], discard=None, originals=None):
+        from .run import Discard
+
         self.points = points
         self.out = out
         self.targets = targets
+        self.discard = discard if discard is not None else Discard()
+        self.notes: List[str] = []
+        #: run path → the run as read (before --discard), for the trace figure
+        self.originals = originals or {}
         self.rows: List[Dict[str, Any]] = []
         self.figures: Dict[str, str] = {}
         self.figure_cpu: Dict[str, float] = {}
@@ -311,6 +343,12 @@ class _Builder:
         kind = "error of the mean over runs" if e.n > 1 else "blocking error (1 run)"
         if e.n == 1 and not math.isfinite(e.error):
             kind = "none (1 run)"
+        if e.kind:
+            kind = e.kind
+        if e.n < len(p.runs):
+            # some runs have no value (e.g. b when P(r) stays above half its maximum at the wall or axis)
+            kind = (f"{kind.split(' (')[0]} ({e.n} of {len(p.runs)} runs have a value; "
+                    f"undefined in the others)") if e.n > 0 else f"undefined in all {len(p.runs)} runs"
         self.row(figure, quantity, p.label, e.mean * scale, abs(e.error * scale), abs(e.spread * scale), kind,
                  e.n, p.cpu_seconds)
         return e
@@ -401,6 +439,60 @@ class _Builder:
             ins.tick_params(labelsize="x-small")
         self.save(fig, "fig02_poiseuille", "Poiseuille profile, parabola fit, wall slip", pts)
 
+    def run_rows(self) -> List[Dict[str, Any]]:
+        """One row per run: samples kept and dropped, where the analysis starts, the drift check."""
+        rows = []
+        for p in self.points:
+            for d in p.runs:
+                r = d.results_attrs
+                k = int(d.attrs.get("discarded_samples", 0))
+                rows.append({"point": p.label, "file": os.path.basename(d.path), "seed": int(d.attrs["seed"]),
+                             "samples": int(d.attrs["samples"]) + k, "discarded_samples": k,
+                             "analysis_start_step": int(d.attrs.get("analysis_start_step", d.attrs["warmup_steps"])),
+                             "steps_done": int(d.attrs["steps_done"]), "observable": r.get("observable", ""),
+                             "drift_z": float(r.get("drift_z", math.nan)),
+                             "stationary": bool(r.get("stationary", False))})
+        return rows
+
+    def trace(self):
+        """r(t)/R of every free run against the engine step; the part left out by --discard in grey."""
+        pts = self.of_kind("free")
+        if not pts:
+            return
+        plt = self.plt
+        ncol = min(len(pts), 4)
+        nrow = -(-len(pts) // ncol)
+        fig, axes = plt.subplots(nrow, ncol, figsize=(3.2 * ncol + 0.6, 2.4 * nrow + 0.6), squeeze=False,
+                                 sharex=True, sharey=True)
+        for ax in axes.ravel()[len(pts):]:
+            ax.set_axis_off()
+        for ax, p in zip(axes.ravel(), pts):
+            R = self.R(p)
+            ax.set_title(f"{self.tag(p)}, {len(p.runs)} run(s)", fontsize="x-small")
+            for i, d in enumerate(p.runs):
+                full = self.originals.get(d.path, d)
+                step = np.asarray(full.samples["step"], float)
+                r = np.asarray(full.samples["r"], float) / R
+                k = int(d.attrs.get("discarded_samples", 0))
+                start_r = d.colloid.get("start_r")
+                if start_r is not None and step.size:
+                    # the release point (step 0); the warm-up is never part of the analysis
+                    ax.plot([0.0, step[0]], [start_r / R, r[0]], ":", lw=0.7, color="0.6")
+                line = ax.plot(step[k:], r[k:], "-", lw=0.7)[0]
+                if k:
+                    ax.plot(step[:k + 1], r[:k + 1], "-", lw=0.7, color="0.7")
+                    ax.axvline(d.attrs["analysis_start_step"], color=line.get_color(), lw=0.5, ls=":")
+            ax.set_ylim(0, 1)
+            ax.tick_params(labelsize="x-small")
+        for ax in axes[-1]:
+            ax.set_xlabel("engine step (0 = release)", fontsize="small")
+        for ax in axes[:, 0]:
+            ax.set_ylabel("r / R", fontsize="small")
+        what = f"grey: discarded, {self.discard.describe()}" if self.discard.mode != "none" else \
+            "all samples after the warm-up used (mpcflow report --discard to drop an initial drift)"
+        fig.suptitle(f"Radial position of the free sphere, one line per run; {what}", fontsize="small")
+        self.save(fig, "trace_r", "r(t) of every free run, the discarded start in grey", pts)
+
     def _most_sampled_free(self):
         pts = self.of_kind("free")
         return max(pts, key=lambda p: sum(d.samples["r"].size for d in p.runs)) if pts else None
@@ -419,8 +511,13 @@ class _Builder:
         fig, ax = plt.subplots(figsize=(5.2, 3.8))
         bins = int(np.clip(np.sqrt(r.size), 8, 60))
         h = kde.radial_histogram(r, ro, bins=bins)
-        ax.errorbar(h.centres / R, h.P * R**2, yerr=h.P_err * R**2, fmt="s", ms=3, color="grey",
-                    label=f"histogram ({bins} bins)")
+        # the samples of a run are correlated: multinomial errors would be too small by about
+        # sqrt(2 tau_int); use batch means over blocks of 2 tau_int (or inflate, with too few blocks)
+        series = [np.clip(np.asarray(d.samples["r"], float), None, ro) for d in p.runs]
+        series = [x[x > 0] for x in series]
+        err, how = _histogram_errors(series, h, ro)
+        ax.errorbar(h.centres / R, h.P * R**2, yerr=err * R**2, fmt="s", ms=3, color="grey",
+                    label=f"histogram ({bins} bins; error: {how})")
         P = kde.radial_kde(r, ro)
         ax.plot(P.r / R, P.P * R**2, "-", label=f"weighted KDE, h/R = {P.bandwidth / R:.3g}")
         ax.set_xlabel("r / R")
@@ -456,17 +553,24 @@ class _Builder:
         ax.set_title("Figs. 5-6: radial distribution P(r)", fontsize="small")
         self.save(fig, "fig06_P_of_r", "P(r) of every free point", pts)
         if len(pts) < 2:
+            self.notes.append(f"fig07 (r_max and b against a/R and Re) needs at least 2 free points (scenes that "
+                              f"differ in a/R or Re); there is {len(pts)}")
             return
         data = []
         for p in pts:
             e = self.est[id(p)]
             rm, b = e.get("r_max_over_R"), e.get("b_over_R")
-            if rm is None or b is None:
+            # a point stays when one of the two is defined (b is undefined when P(r) stays above half
+            # its maximum at the axis or the wall; r_max is still meaningful)
+            if rm is None or b is None or not (math.isfinite(rm.mean) or math.isfinite(b.mean)):
                 continue
             data.append((p.scene.flow.reynolds, p.scene.colloid.a_over_R, rm.mean, rm.error, b.mean, b.error))
         if len(data) < 2:
+            self.notes.append("fig07 needs r_max and b of at least 2 free points; the KDE peak was found for "
+                              f"{len(data)}")
             return
         d = np.array(data, dtype=float)
+        fit = self._fit_b(d, pts)
         fig, axes = plt.subplots(2, 2, figsize=(8, 6), sharey="row")
         for col, (xi, gi, xl, gl) in enumerate(((1, 0, "a/R", "Re"), (0, 1, "Re", "a/R"))):
             for gv in np.unique(d[:, gi]):
@@ -477,31 +581,99 @@ class _Builder:
                     axes[row, col].errorbar(sel[:, xi], sel[:, vi], yerr=yerr, fmt="o-", ms=3,
                                             label=f"{gl} = {gv:g}")
                     axes[row, col].set_ylabel(yl)
+                if fit is not None and sel.shape[0]:
+                    # the fitted law b/R = A (a/R)^alpha Re^beta along this curve (dashed)
+                    xs = np.linspace(sel[:, xi].min(), sel[:, xi].max(), 50) if sel.shape[0] > 1 else sel[:, xi]
+                    ar, re_ = (xs, np.full_like(xs, gv)) if xi == 1 else (np.full_like(xs, gv), xs)
+                    axes[1, col].plot(xs, fit.predict(ar, re_), "--", lw=0.8, color="grey")
             axes[1, col].set_xlabel(xl)
             axes[0, col].legend(frameon=False, fontsize="x-small")
-        fig.suptitle("Fig. 7: peak position r_max and width b (FWHM)", fontsize="small")
-        self._fit_b(d, pts)
+        no_err = int(np.sum(~np.all(np.isfinite(d[:, [3, 5]]), axis=1)))
+        if no_err:
+            self.notes.append(f"fig07: {no_err} of {d.shape[0]} points have no error bar on r_max or b: the error "
+                              "is the spread over independent runs, and fewer than 2 of their runs have a value "
+                              "(run more: --runs N; b is undefined in a run whose P(r) stays above half its "
+                              "maximum at the axis or the wall)")
+        law = "" if fit is None else (f"; dashed: b/R = {fit.prefactor:.3g} (a/R)^{fit.exponents[0]:.2f} "
+                                      f"Re^{fit.exponents[1]:.2f}")
+        fig.suptitle(f"Fig. 7: peak position r_max and width b (FWHM), ± error of the mean over runs{law}",
+                     fontsize="small")
+        self._fit_rmax(d, pts)
         self.save(fig, "fig07_peak", "r_max and b against a/R and Re", pts)
 
     def _fit_b(self, d, pts):
         from .stats import fit_power_law
 
-        ok = np.isfinite(d[:, 4]) & (d[:, 4] > 0)
+        ok = np.isfinite(d[:, 4]) & (d[:, 4] > 0) & (d[:, 0] > 0)
         d = d[ok]
-        if d.shape[0] < 3 or np.unique(d[:, 0]).size < 2 or np.unique(d[:, 1]).size < 2 or d[:, 0].min() <= 0:
-            return
-        err = d[:, 5] if np.all(np.isfinite(d[:, 5]) & (d[:, 5] > 0)) else None
+        # a weighted fit on the points that have an error, if they still span 2 x 2 values; else unweighted
+        has_err = np.isfinite(d[:, 5]) & (d[:, 5] > 0)
+        left_out = 0
+        if 0 < has_err.sum() < d.shape[0]:
+            w = d[has_err]
+            if w.shape[0] >= 3 and np.unique(w[:, 0]).size >= 2 and np.unique(w[:, 1]).size >= 2:
+                left_out = int(d.shape[0] - w.shape[0])
+                d = w
+        n_re, n_a = np.unique(d[:, 0]).size, np.unique(d[:, 1]).size
+        err = d[:, 5] if d.shape[0] and np.all(np.isfinite(d[:, 5]) & (d[:, 5] > 0)) else None
+        need = 3 if err is not None else 4
+        if d.shape[0] < need or n_re < 2 or n_a < 2:
+            why = "3 parameters; with errors of the points" if err is not None else \
+                "3 parameters and one degree of freedom for the error, as the points have no errors (1 run each)"
+            self.notes.append(
+                f"fig07: no fit of b/R = A (a/R)^alpha Re^beta: it needs at least {need} free points ({why}) "
+                f"with at least 2 values of a/R and 2 of Re (Re > 0); there are {d.shape[0]} point(s) with "
+                f"{n_a} value(s) of a/R and {n_re} of Re")
+            return None
         try:
             f = fit_power_law(d[:, 4], d[:, 1], d[:, 0], y_err=err, absolute_sigma=err is not None)
-        except ValueError:
-            return
+        except ValueError as e:
+            self.notes.append(f"fig07: the fit of b/R failed: {e}")
+            return None
+        red = f.chi2 / f.dof if f.dof > 0 else math.nan
+        scale = math.sqrt(red) if err is not None and math.isfinite(red) and red > 1 else 1.0
+        if scale > 1:
+            # the points scatter more than their errors say (PDG practice: inflate by sqrt(chi2/dof))
+            f.prefactor_err *= scale
+            f.exponents_err = f.exponents_err * scale
         cpu = sum(p.cpu_seconds for p in pts)
         self.row("fig07", "b/R = A (a/R)^alpha Re^beta: A", "fit", f.prefactor, f.prefactor_err, math.nan,
-                 "fit (paper: 7.84)", len(pts), cpu)
+                 "fit (paper: 7.84)", sum(len(p.runs) for p in pts), cpu)
         self.row("fig07", "alpha", "fit", f.exponents[0], f.exponents_err[0], math.nan, "fit (paper: -1.75)",
-                 len(pts), cpu)
+                 sum(len(p.runs) for p in pts), cpu)
         self.row("fig07", "beta", "fit", f.exponents[1], f.exponents_err[1], math.nan, "fit (paper: -0.92)",
-                 len(pts), cpu)
+                 sum(len(p.runs) for p in pts), cpu)
+        kind = f"{d.shape[0]} points, {f.dof} dof; " + (
+            "unweighted, error from the scatter (the points have no errors)" if err is None else
+            f"weighted by the points' errors{'; errors scaled by sqrt(chi2/dof)' if scale > 1 else ''}") + (
+            f"; {left_out} point(s) without an error left out" if left_out else "")
+        self.row("fig07", "b/R fit: chi2/dof", "fit", red if err is not None else math.nan, math.nan, math.nan,
+                 kind, sum(len(p.runs) for p in pts), cpu)
+        return f
+
+    def _fit_rmax(self, d, pts):
+        """r_max/R = c0 + c1 a/R per Re (weighted least squares; the paper: about linear in a/R)."""
+        cpu = sum(p.cpu_seconds for p in pts)
+        for re_ in np.unique(d[:, 0]):
+            sel = d[(d[:, 0] == re_) & np.isfinite(d[:, 2])]
+            if np.unique(sel[:, 1]).size < 2:
+                continue
+            err = sel[:, 3]
+            weighted = bool(np.all(np.isfinite(err) & (err > 0)))
+            w = 1.0 / err**2 if weighted else np.ones(sel.shape[0])
+            X = np.column_stack([np.ones(sel.shape[0]), sel[:, 1]])
+            cov = np.linalg.inv(X.T @ (w[:, None] * X))
+            c = cov @ (X.T @ (w * sel[:, 2]))
+            dof = sel.shape[0] - 2
+            chi2 = float(np.sum(w * (sel[:, 2] - X @ c) ** 2))
+            if not weighted:
+                cov = cov * (chi2 / dof) if dof > 0 else np.full((2, 2), math.nan)
+            kind = ("weighted least squares, errors from the points" if weighted
+                    else "unweighted least squares" + ("" if dof > 0 else " through 2 points: no error"))
+            self.row("fig07", "r_max/R = c0 + c1 a/R: c1 (slope)", f"Re={re_:g}", c[1], math.sqrt(cov[1, 1]),
+                     math.nan, kind, sum(len(p.runs) for p in pts), cpu)
+            self.row("fig07", "r_max/R = c0 + c1 a/R: c0", f"Re={re_:g}", c[0], math.sqrt(cov[0, 0]),
+                     math.nan, kind, sum(len(p.runs) for p in pts), cpu)
 
     def fig08(self):
         from . import kde
@@ -622,13 +794,18 @@ class _Builder:
             except (ValueError, ArithmeticError):
                 continue
             r = self.pooled_r(fp)
-            cmp_ = boltzmann.compare_with_samples(dist, r, n_bootstrap=50, rng=0)
+            # the samples are correlated: moving blocks of 2 tau_int (and N_eff = N / block) for the
+            # bootstrap and the noise-only distance; the lift-force errors are propagated into the model
+            block = _block_length(fp, r.size)
+            cmp_ = boltzmann.compare_with_samples(dist, r, n_bootstrap=50, block_size=block,
+                                                  propagate_force_errors=True, rng=0)
             cpu = fp.cpu_seconds + sum(p.cpu_seconds for p in cps)
             tag = self.tag(fp)
             self.row("fig12", "L1 distance Boltzmann vs simulated", tag, cmp_.l1, cmp_.l1_error, math.nan,
-                     f"bootstrap; sampling noise alone: {cmp_.l1_null_mean:.3f} +- {cmp_.l1_null_std:.3f}",
-                     len(fp.runs), cpu)
-            self.row("fig12", "Boltzmann r_max/R", tag, dist.r_max / R, math.nan, math.nan, "", len(cps), cpu)
+                     f"block bootstrap ({block} samples = 2 tau_int, lift-force errors propagated); sampling "
+                     f"noise alone: {cmp_.l1_null_mean:.3f} +- {cmp_.l1_null_std:.3f}", len(fp.runs), cpu)
+            self.row("fig12", "Boltzmann r_max/R", tag, dist.r_max / R, math.nan, math.nan,
+                     f"from the lift force at {len(cps)} positions (kBT = 1)", sum(len(p.runs) for p in cps), cpu)
             dists.append(dist)
             sims.append(r)
             labels.append(tag)
@@ -658,7 +835,8 @@ class _Builder:
                 except ParameterError:
                     continue
                 mean = float(np.mean(np.concatenate(series)))
-                warm = float(np.mean([d.attrs["warmup_steps"] for d in p.runs]))
+                # steps before the first analysed sample: the warm-up plus what --discard dropped
+                warm = float(np.mean([d.attrs.get("analysis_start_step", d.attrs["warmup_steps"]) for d in p.runs]))
                 for i in range(sw.samples.size):
                     self.prefix_rows.append({"point": p.label, "observable": name, "samples": int(sw.samples[i]),
                                              "steps": int(sw.steps[i]), "wall_seconds": float(sw.seconds[i]),
@@ -686,7 +864,8 @@ class _Builder:
             for p, n, sw, fit in curves:
                 if n != name:
                     continue
-                line = ax.errorbar(sw.seconds, sw.errors, yerr=sw.errors_err, fmt="o", ms=3, label=p.label)
+                lab = p.label if fit["note"] == "ok" else f"{p.label} (not yet ∝ t^-1/2: unreliable)"
+                line = ax.errorbar(sw.seconds, sw.errors, yerr=sw.errors_err, fmt="o", ms=3, label=lab)
                 tt = np.geomspace(sw.seconds.min(), max(sw.seconds.max(), fit["wall_seconds_to_target"]
                                                         if math.isfinite(fit["wall_seconds_to_target"]) else 0), 50)
                 ax.plot(tt, sw.prefactor / np.sqrt(tt), "-", lw=1, color=line[0].get_color())
@@ -694,6 +873,10 @@ class _Builder:
                     ax.plot([fit["wall_seconds_to_target"]], [fit["target"]], "*", ms=8, color=line[0].get_color())
             ax.set_xscale("log")
             ax.set_yscale("log")
+            # no labels on the minor ticks of a log axis spanning less than a decade (they overlap)
+            from matplotlib.ticker import NullFormatter
+
+            ax.xaxis.set_minor_formatter(NullFormatter())
             ax.set_xlabel("sampled wall time [s]")
             ax.set_ylabel(f"standard error of {name}")
             ax.legend(frameon=False, fontsize="x-small")
@@ -714,10 +897,25 @@ class _Builder:
                     "exponent_error", "warmup_wall_seconds", "target", "steps_to_target",
                     "wall_seconds_to_target", "cpu_seconds_to_target", "note"]
         _write_csv(os.path.join(self.out, "error_fits.csv"), fit_cols, self.fits)
+        runs = self.run_rows()
+        run_cols = ["point", "file", "seed", "samples", "discarded_samples", "analysis_start_step", "steps_done",
+                    "observable", "drift_z", "stationary"]
+        _write_csv(os.path.join(self.out, "runs.csv"), run_cols, runs)
+        drifting = [r for r in runs if not r["stationary"] and math.isfinite(r["drift_z"])]
+        if drifting:
+            self.notes.append(
+                f"{len(drifting)} of {len(runs)} runs fail the drift check (the means of the second and first "
+                f"halves of the analysed samples differ by 3 sigma or more: "
+                + ", ".join(f"{r['file']} {r['drift_z']:+.1f}" for r in drifting[:6])
+                + (", ..." if len(drifting) > 6 else "") + "); their start may not be stationary: drop it with "
+                "--discard STEPS|X%|auto, or run longer")
         lines = ["# mpcflow report", "",
                  f"{sum(len(p.runs) for p in self.points)} complete runs in {len(self.points)} points; "
-                 f"{sum(p.cpu_seconds for p in self.points):.1f} s CPU in total.", "", "## Figures", "",
-                 "| figure | content | CPU s of its inputs |", "|---|---|---|"]
+                 f"{sum(p.cpu_seconds for p in self.points):.1f} s CPU in total. Discarded at the start of each "
+                 f"run: {self.discard.describe()}.", ""]
+        if self.notes:
+            lines += ["## Notes", ""] + [f"- {n}" for n in self.notes] + [""]
+        lines += ["## Figures", "", "| figure | content | CPU s of its inputs |", "|---|---|---|"]
         for name, fpath in self.figures.items():
             lines.append(f"| [{name}]({os.path.basename(fpath)}) | {self.figure_what[name]} | "
                          f"{self.figure_cpu[name]:.1f} |")
@@ -736,10 +934,61 @@ class _Builder:
                          f"{_g(f['A_wall'])} ± {_g(f['A_wall_error'])} | {_g(f['exponent'])} ± {_g(f['exponent_error'])} | "
                          f"{_g(f['target'])} | {_g(f['steps_to_target'])} | {_g(f['wall_seconds_to_target'])} | "
                          f"{_g(f['cpu_seconds_to_target'])} | {f['note']} |")
+        lines += ["", "## Runs", "",
+                  "Samples analysed per run (`runs.csv`): the analysis starts at `start step` (the warm-up plus "
+                  "what `--discard` dropped); drift z = (mean of the second half − mean of the first half) / "
+                  "error, of the analysed samples.", "",
+                  "| point | file | seed | samples | discarded | start step | steps | drift z | stationary |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        for r in runs:
+            lines.append(f"| {r['point']} | {r['file']} | {r['seed']} | {r['samples']} | {r['discarded_samples']} | "
+                         f"{r['analysis_start_step']} | {r['steps_done']} | {_g(r['drift_z'])} | "
+                         f"{'yes' if r['stationary'] else 'NO'} |")
         md = os.path.join(self.out, "report.md")
         with open(md, "w", encoding="utf-8") as fh:
             fh.write("\n".join(lines) + "\n")
         return md, path
+
+
+def _block_length(point, n_pooled: int) -> int:
+    """ceil(2 τ_int) of the r series of a free point (mean τ_int over its runs), at most n/4."""
+    from .stats import autocorrelation_time
+
+    taus = []
+    for d in point.runs:
+        x = np.asarray(d.samples["r"], float)
+        if x.size >= 16 and np.ptp(x) > 0:
+            taus.append(autocorrelation_time(x).tau_int)
+    if not taus:
+        return 1
+    return int(min(max(1, math.ceil(2.0 * float(np.mean(taus)))), max(1, n_pooled // 4)))
+
+
+def _histogram_errors(series, hist, r_outer, min_batches: int = 8):
+    """Errors of a radial histogram of correlated runs: batch means (blocks of L = ceil(2 τ_int)
+    samples of each run, τ_int of r by :func:`mpcflow.stats.autocorrelation_time`; error = spread of
+    the blocks' histograms / √blocks) with at least `min_batches` blocks, else the multinomial error
+    times √(2 τ_int). Returns (errors of hist.P, a short description)."""
+    from .stats import autocorrelation_time
+
+    edges = hist.edges
+    area = math.pi * (edges[1:] ** 2 - edges[:-1] ** 2)
+    batches, taus = [], []
+    for x in series:
+        if x.size < 16 or np.ptp(x) == 0:
+            continue
+        tau = max(autocorrelation_time(x).tau_int, 0.5)
+        taus.append(tau)
+        L = max(1, int(math.ceil(2.0 * tau)))
+        for b in range(x.size // L):
+            seg = x[b * L:(b + 1) * L]
+            counts, _ = np.histogram(seg, bins=edges)
+            batches.append(counts / seg.size / area)
+    if len(batches) >= min_batches:
+        Pb = np.asarray(batches)
+        return Pb.std(axis=0, ddof=1) / math.sqrt(len(batches)), f"batch means, {len(batches)} blocks of 2τ_int"
+    g = 2.0 * float(np.mean(taus)) if taus else 1.0
+    return hist.P_err * math.sqrt(max(g, 1.0)), f"multinomial × √(2τ_int) = ×{math.sqrt(max(g, 1.0)):.1f}"
 
 
 def _regime_note(sw: ErrorScaling) -> str:
@@ -798,19 +1047,26 @@ def _expand_inputs(inputs) -> List[str]:
     return sorted(set(os.path.abspath(f) for f in files))
 
 
-def make_report(inputs, out, target_error=None) -> Report:
+def make_report(inputs, out, target_error=None, discard=None) -> Report:
     """Write the figures and tables of the module docstring to folder `out`.
 
     Args:
         inputs: run files, folders or sweep summaries.
         out: the report folder (created).
         target_error: ``--target-error`` values (module docstring), or None.
+        discard: the initial part of every run to leave out of the analysis (``--discard``):
+            None or 0 (nothing), an integer number of engine steps from the start of the run
+            (warm-up included), ``"X%"`` of each run's samples, or ``"auto"``
+            (:class:`mpcflow.run.Discard`).
 
     Raises:
         ParameterError: bad inputs or targets (named), before any figure is drawn.
         StateError: no complete runs among the inputs.
     """
+    from .run import Discard, discard_initial
+
     targets = parse_targets(target_error)
+    disc = Discard.parse(discard)
     files = _expand_inputs(inputs)
     if not files:
         raise StateError(f"no mpcflow run files in {inputs!r}")
@@ -823,14 +1079,17 @@ def make_report(inputs, out, target_error=None) -> Report:
             raise ParameterError(f"invalid option --target-error {t.name}=...: no observable {t.name!r} in these "
                                  f"runs; they have {', '.join(sorted(observables))}")
     os.makedirs(out, exist_ok=True)
-    b = _Builder(points, out, targets)
+    originals = {d.path: d for p in points for d in p.runs}
+    for p in points:
+        p.runs = [discard_initial(d, disc) for d in p.runs]
+    b = _Builder(points, out, targets, disc, originals)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        for step in (b.fig02, b.fig04, b.fig06_07, b.fig08, b.fig09_11, b.fig12, b.error_time):
+        for step in (b.fig02, b.trace, b.fig04, b.fig06_07, b.fig08, b.fig09_11, b.fig12, b.error_time):
             step()
     md, csv_path = b.write_tables()
     return Report(out=out, figures=b.figures, figure_cpu=b.figure_cpu, rows=b.rows, fits=b.fits, markdown=md,
-                  csv=csv_path)
+                  csv=csv_path, notes=b.notes, runs=b.run_rows())
 
 
 def main(argv=None) -> int:
@@ -841,9 +1100,14 @@ def main(argv=None) -> int:
     parser.add_argument("--out", required=True, metavar="REPORTDIR", help="folder for the PNGs and tables")
     parser.add_argument("--target-error", action="append", default=None, metavar="[NAME=]X[%]",
                         help="predict the run time to reach this error (absolute, or X%% relative; repeatable)")
+    parser.add_argument("--discard", default=None, metavar="STEPS|X%|auto",
+                        help="leave the start of every run out of the analysis: the samples of the first STEPS "
+                             "engine steps (counted from the release at step 0, warm-up included), the first X%% "
+                             "of each run's samples, or auto (per run, the start of the stationary part of its "
+                             "main observable); default: none")
     args = parser.parse_args(argv)
     try:
-        rep = make_report(args.inputs, args.out, args.target_error)
+        rep = make_report(args.inputs, args.out, args.target_error, discard=args.discard)
     except MpcflowError as e:
         print(f"mpcflow report: error: {e}", file=sys.stderr)
         return 2
@@ -851,6 +1115,12 @@ def main(argv=None) -> int:
     for name, path in rep.figures.items():
         print(f"  {path}  ({rep.figure_cpu[name]:.1f} s CPU behind it)")
     print(f"  {rep.markdown}, {rep.csv}")
+    dropped = [r for r in rep.runs if r["discarded_samples"]]
+    if dropped:
+        print(f"  discarded: {sum(r['discarded_samples'] for r in dropped)} samples of {len(dropped)} run(s) "
+              f"(per run in runs.csv)")
+    for n in rep.notes:
+        print(f"  note: {n}")
     for f in rep.fits:
         if math.isfinite(f["target"]):
             print(f"  {f['point']} {f['observable']}: error {f['error_now']:.3g} now; {f['target']:.3g} after "

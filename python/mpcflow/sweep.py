@@ -10,7 +10,7 @@ or from the shell::
 
     mpcflow sweep SCENE --set KEY=V1,V2,... [--set KEY2=...] --runs N --out DIR
                   [--workers W] [--threads T] [--dask ADDRESS] [--merge] [--keep-checkpoints]
-    mpcflow sweep --merge-only DIR
+    mpcflow sweep --merge-only DIR [--discard STEPS|X%|auto]
 
 What a sweep is
 ---------------
@@ -79,7 +79,9 @@ sweep's). Only complete runs are used. Per point the group ``/points/<label>`` h
   ``y_error``, ``y_spread`` by the same rules, elementwise;
 * free runs: derived per-run ``r_max``, ``b`` (peak position and FWHM of the weighted-KDE P(r),
   :func:`mpcflow.kde.radial_kde` and :func:`mpcflow.kde.peak_features`), ``r_max_over_R`` and
-  ``b_over_R``; constrained runs additionally ``axial_velocity_ratio`` = v̄_z / u(r).
+  ``b_over_R``; constrained runs additionally ``axial_velocity_ratio`` = v̄_z / u(r). A free point
+  with a single run has no spread over runs; its ``r_max_error`` etc. are then the block-bootstrap
+  errors of :func:`free_peak_bootstrap` (NaN when the run spans fewer than 8 correlation times).
 
 Root attributes: ``format``, ``format_version``, ``mpcflow_version``, ``keys`` (the varying keys),
 ``n_points``, ``cpu_seconds``, ``wall_seconds``, ``created_utc``.
@@ -322,7 +324,7 @@ def _dask_client(client, address):
 
 def run_sweep(sweep: Sweep, *, workers: Optional[int] = None, threads: Optional[int] = None,
               dask=None, merge: bool = False, keep_checkpoint: bool = False,
-              log=None) -> SweepReport:
+              log=None, discard=None) -> SweepReport:
     """Run every task of `sweep` that is not complete yet (module docstring).
 
     Args:
@@ -335,10 +337,15 @@ def run_sweep(sweep: Sweep, *, workers: Optional[int] = None, threads: Optional[
         keep_checkpoint: keep the final checkpoint of finished runs (lets them be extended later;
             costs a full fluid state per run on disk).
         log: a text stream for one line per task (default: none).
+        discard: for the merge, the start of every run to leave out (:func:`merge_runs`); checked
+            before anything runs.
 
     Returns:
         A :class:`SweepReport`. Failed tasks are reported, not raised (the others still run).
     """
+    from .run import Discard
+
+    Discard.parse(discard)                  # a bad value is refused before anything runs
     ncpu = os.cpu_count() or 1
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise ParameterError(f"invalid parameter workers = {workers!r}: an integer >= 1 (--workers)")
@@ -413,7 +420,7 @@ def run_sweep(sweep: Sweep, *, workers: Optional[int] = None, threads: Optional[
     report = SweepReport(out=sweep.out, tasks=sweep.tasks, outcome=outcome, details=details,
                          wall_seconds=time.perf_counter() - t0)
     if merge:
-        report.summary_path = merge_sweep(sweep.out)
+        report.summary_path = merge_sweep(sweep.out, discard=discard)
     return report
 
 
@@ -539,6 +546,64 @@ def _free_derived(data) -> Dict[str, float]:
     return out
 
 
+#: block bootstrap of a single free run: replicates, and the least number of blocks for an error
+BOOTSTRAP_RESAMPLES = 100
+BOOTSTRAP_MIN_BLOCKS = 8
+
+
+def free_peak_bootstrap(data, n_resamples: int = BOOTSTRAP_RESAMPLES, seed: int = 0) -> Dict[str, Any]:
+    """Errors of r_max and b of ONE free run from its own correlated r series, by a circular
+    moving-block bootstrap: blocks of L = ceil(2 τ_int) samples (τ_int of r by Sokal's window,
+    :func:`mpcflow.stats.autocorrelation_time`, in samples), ceil(N/L) random blocks per replicate,
+    the KDE bandwidth of the whole run kept fixed; error = spread of the replicates. With fewer than
+    BOOTSTRAP_MIN_BLOCKS blocks (the run spans too few correlation times) the errors are NaN and
+    ``reason`` says so. Returns ``{"r_max_error", "b_error", "blocks", "block_length", "reason"}``.
+    """
+    from . import kde
+    from .stats import autocorrelation_time
+
+    R = data.scene.channel.radius
+    r_outer = R - data.scene.colloid.a_over_R * R
+    r = np.asarray(data.samples["r"], dtype=float)
+    r = np.clip(r[r > 0], None, r_outer)
+    out = {"r_max_error": math.nan, "b_error": math.nan, "blocks": 0, "block_length": 0, "reason": ""}
+    if r.size < 16 or np.ptp(r) == 0:
+        out["reason"] = "too few samples"
+        return out
+    tau = autocorrelation_time(r).tau_int
+    L = max(1, int(math.ceil(2.0 * tau)))
+    blocks = r.size // L
+    out.update(blocks=blocks, block_length=L)
+    if blocks < BOOTSTRAP_MIN_BLOCKS:
+        out["reason"] = (f"the run spans {blocks} correlation times of r (2 tau_int = {L} samples); an error "
+                         f"needs at least {BOOTSTRAP_MIN_BLOCKS}")
+        return out
+    try:
+        h = kde.radial_kde(r, r_outer=r_outer).bandwidth
+    except (ValueError, ArithmeticError):
+        out["reason"] = "no KDE of the run"
+        return out
+    rng = np.random.default_rng(seed)
+    n, k = r.size, int(math.ceil(r.size / L))
+    reps = np.full((int(n_resamples), 2), np.nan)
+    for i in range(reps.shape[0]):
+        starts = rng.integers(0, n, k)
+        idx = (starts[:, None] + np.arange(L)[None, :]).ravel()[:n] % n
+        try:
+            P = kde.radial_kde(r[idx], r_outer=r_outer, bandwidth=h)
+            shape = kde.peak_features(P.r, P.P)
+            reps[i] = shape.r_max, shape.b
+        except (ValueError, ArithmeticError):
+            continue
+    for j, name in enumerate(("r_max_error", "b_error")):
+        ok = np.isfinite(reps[:, j])
+        if ok.sum() >= 0.8 * reps.shape[0]:
+            out[name] = float(np.std(reps[ok, j], ddof=1))
+        elif not out["reason"]:
+            out["reason"] = f"{name[:-6]} undefined in {int((~ok).sum())} of {reps.shape[0]} replicates"
+    return out
+
+
 def run_values(data) -> Dict[str, Any]:
     """Numeric scalar results of one complete run, with the derived ones (module docstring)."""
     vals = {}
@@ -569,6 +634,8 @@ class Estimate:
     error: Any
     spread: Any
     n: int
+    #: how `error` was obtained when it is not the error of the mean over runs ("" = the default rules)
+    kind: str = ""
 
 
 def combine(values, own_errors=None) -> Estimate:
@@ -621,23 +688,44 @@ def point_estimates(point: Point) -> Dict[str, Estimate]:
         own = [r.results[k + "_error"] for r in point.runs] if all(k + "_error" in r.results
                                                                     for r in point.runs) else None
         out[k] = combine([r.results[k] for r in point.runs], own)
+    if point.kind == "free" and len(point.runs) == 1 and "r_max" in out:
+        # one run: no spread over runs; the error of r_max and b from the run's own series
+        bs = free_peak_bootstrap(point.runs[0])
+        R = point.scene.channel.radius
+        kind = (f"block bootstrap within the run (1 run, {bs['blocks']} blocks of {bs['block_length']} samples)"
+                if not bs["reason"] else f"none (1 run; {bs['reason']})")
+        for name, err in (("r_max", bs["r_max_error"]), ("b", bs["b_error"]),
+                          ("r_max_over_R", bs["r_max_error"] / R), ("b_over_R", bs["b_error"] / R)):
+            if name in out:
+                e = out[name]
+                out[name] = Estimate(e.mean, err if math.isfinite(e.mean) else math.nan, e.spread, e.n, kind)
     return out
 
 
-def merge_runs(files, out: str) -> str:
-    """Merge complete run files (any collection) into a summary HDF5 file (module docstring)."""
-    from . import __version__
+def merge_runs(files, out: str, discard=None) -> str:
+    """Merge complete run files (any collection) into a summary HDF5 file (module docstring).
 
+    `discard` leaves the start of every run out, as ``mpcflow report --discard``
+    (:class:`mpcflow.run.Discard`: None, STEPS, ``"X%"`` or ``"auto"``); the root attribute
+    ``discard`` records it and each point's ``discarded_samples`` the samples left out of its runs."""
+    from . import __version__
+    from .run import Discard, discard_initial
+
+    disc = Discard.parse(discard)
+    files = list(files)
     points = group_runs(files)
     if not points:
-        raise StateError(f"no complete mpcflow run files to merge (looked at {len(list(files))} file(s))")
+        raise StateError(f"no complete mpcflow run files to merge (looked at {len(files)} file(s))")
+    for p in points:
+        p.runs = [discard_initial(d, disc) for d in p.runs]
     tmp = out + ".tmp"
     with _h5open(tmp, "w") as f:
         f.attrs.update(format=SUMMARY_FORMAT, format_version=FORMAT_VERSION, mpcflow_version=__version__,
                        keys=json.dumps(list(points[0].overrides)), n_points=len(points),
                        cpu_seconds=sum(p.cpu_seconds for p in points),
                        wall_seconds=sum(p.wall_seconds for p in points),
-                       created_utc=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"))
+                       created_utc=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+                       discard=disc.describe())
         grp = f.create_group("points")
         for p in points:
             g = grp.create_group(p.label)
@@ -647,7 +735,8 @@ def merge_runs(files, out: str) -> str:
                                              for r in p.runs]),
                            cpu_seconds=p.cpu_seconds, wall_seconds=p.wall_seconds,
                            steps=int(sum(int(r.attrs["steps_done"]) for r in p.runs)),
-                           samples=int(sum(int(r.attrs["samples"]) for r in p.runs)))
+                           samples=int(sum(int(r.attrs["samples"]) for r in p.runs)),
+                           discarded_samples=int(sum(int(r.attrs.get("discarded_samples", 0)) for r in p.runs)))
             for k, v in p.overrides.items():
                 g.attrs[f"override.{k}"] = v if not isinstance(v, (list, tuple)) else json.dumps(v)
             runs_g = g.create_group("runs")
@@ -668,12 +757,13 @@ def merge_runs(files, out: str) -> str:
     return out
 
 
-def merge_sweep(directory) -> str:
-    """Merge the complete runs under `directory` into ``directory/summary.h5``; returns its path."""
+def merge_sweep(directory, discard=None) -> str:
+    """Merge the complete runs under `directory` into ``directory/summary.h5``; returns its path.
+    `discard`: as in :func:`merge_runs`."""
     directory = os.fspath(directory)
     if not os.path.isdir(directory):
         raise ParameterError(f"invalid sweep folder {directory}: it does not exist")
-    return merge_runs(find_run_files(directory), os.path.join(directory, SUMMARY))
+    return merge_runs(find_run_files(directory), os.path.join(directory, SUMMARY), discard=discard)
 
 
 def load_summary(path) -> Dict[str, Dict[str, Any]]:
@@ -739,13 +829,19 @@ def main(argv=None) -> int:
                         help="run on this Dask scheduler (tcp://host:8786) instead of the local pool")
     parser.add_argument("--merge", action="store_true", help="write DIR/summary.h5 afterwards")
     parser.add_argument("--merge-only", metavar="DIR", default=None, help="only merge the runs in DIR")
+    parser.add_argument("--discard", default=None, metavar="STEPS|X%|auto",
+                        help="for --merge/--merge-only: leave the start of every run out, as mpcflow report "
+                             "--discard")
     parser.add_argument("--keep-checkpoints", action="store_true",
                         help="keep final checkpoints (runs can then be extended with more steps)")
     parser.add_argument("--quiet", action="store_true", help="no per-run lines")
     args = parser.parse_args(argv)
     try:
+        if args.discard is not None and not (args.merge or args.merge_only):
+            raise ParameterError(f"invalid option --discard {args.discard}: it applies to the merge; add --merge "
+                                 "(or use --merge-only DIR), or give it to mpcflow report")
         if args.merge_only:
-            path = merge_sweep(args.merge_only)
+            path = merge_sweep(args.merge_only, discard=args.discard)
             print(f"mpcflow sweep: merged into {path}")
             return 0
         if not args.scene:
@@ -761,7 +857,7 @@ def main(argv=None) -> int:
         sweep = Sweep(args.scene, parse_set(args.set), runs=args.runs, out=args.out)
         rep = run_sweep(sweep, workers=args.workers, threads=args.threads, dask=args.dask,
                         merge=args.merge, keep_checkpoint=args.keep_checkpoints,
-                        log=None if args.quiet else sys.stderr)
+                        log=None if args.quiet else sys.stderr, discard=args.discard)
     except MpcflowError as e:
         print(f"mpcflow sweep: error: {e}", file=sys.stderr)
         return 2
