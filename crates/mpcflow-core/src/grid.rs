@@ -5,9 +5,9 @@
 //! in cell order) and `cell_start`; the particle data itself stays where it is. Every
 //! [`REORDER_EVERY`] steps the arrays are also permuted into that order, so that the slots of a
 //! cell stay close in memory (particles move a fraction of a cell per step) and the collision's
-//! reads through `order` hit cache lines that neighbouring cells also use. This moves 12 bytes
-//! per particle per step instead of the 100-odd of a full sort (the approach of LAMMPS'
-//! `atom_modify sort`).
+//! reads through `order` hit cache lines that neighbouring cells also use. Between reorders the
+//! sort moves 12 bytes per particle per step instead of the 100-odd of a full sort (the approach
+//! of LAMMPS' `atom_modify sort`), and no second copy of the particle arrays is kept.
 //!
 //! The sort is stable, so its result is unique: it does not depend on how the particle range was
 //! cut into chunks, hence not on the number of threads; the reorder steps are fixed by the step
@@ -164,7 +164,12 @@ impl Grid {
 pub const CHUNK_ALIGN: usize = 4096;
 
 /// The particle arrays are permuted into cell order at every step that is a multiple of this.
-pub const REORDER_EVERY: u64 = 10;
+/// Between reorders the particles of a cell spread over more and more cache lines (they move by
+/// ~0.1–0.3 lc per step and the grid shift changes every step), so the collision's reads slow down;
+/// measured on the paper's channel at 2 threads (ns per particle-step, stream + sort + collide,
+/// best of 3): every step 46.6, every 2 steps 37.4–44.3, every 3 40.1, every 4 37.6–37.8,
+/// every 6 40.0, every 10 44.5 (`stepprof` example, December 2026).
+pub const REORDER_EVERY: u64 = 4;
 
 /// Buffers of the counting sort, kept between steps so that a step does not allocate.
 #[derive(Debug, Default, Clone)]

@@ -1103,7 +1103,7 @@ mod tests {
         .unwrap();
         a.add_colloid(1.5, [1.0, 0.5, 2.0], ColloidMode::Free, [0.0, 0.0, 1e-3])
             .unwrap();
-        // 23: between two reorders of the arrays (every REORDER_EVERY = 10 steps), so the
+        // 23: between two reorders of the arrays (every REORDER_EVERY = 4 steps), so the
         // checkpoint holds an unsorted storage order that the resumed run must continue from.
         a.run(23).unwrap();
         let bytes = a.to_checkpoint();
