@@ -590,30 +590,41 @@ impl Simulation {
         let mut c = Colloid::new(radius, self.params.density(), mode, pos)?;
         c.force = force;
         let view = self.colloid_view(c);
-        let old = std::mem::take(&mut self.parts);
-        let keep: Vec<usize> = (0..old.len())
-            .filter(|&i| {
-                let d = view.offset([old.x[i], old.y[i], old.z[i]], pos);
-                d[0] * d[0] + d[1] * d[1] + d[2] * d[2] >= radius * radius
-            })
-            .collect();
-        if keep.len() < 2 {
+        // Remove the fluid inside the sphere in place (no second copy of the arrays: the scene's
+        // peak memory is that of its state), renumbering the ids 0, 1, … in storage order.
+        let outside = |p: &Particles, i: usize| {
+            let d = view.offset([p.x[i], p.y[i], p.z[i]], pos);
+            d[0] * d[0] + d[1] * d[1] + d[2] * d[2] >= radius * radius
+        };
+        let kept = (0..self.parts.len()).filter(|&i| outside(&self.parts, i)).count();
+        if kept < 2 {
             return Err(invalid(
                 "colloid radius",
                 radius,
                 "small enough to leave fluid around the sphere",
             ));
         }
-        let mut parts = Particles::with_len(keep.len());
-        for (j, &i) in keep.iter().enumerate() {
-            parts.x[j] = old.x[i];
-            parts.y[j] = old.y[i];
-            parts.z[j] = old.z[i];
-            parts.vx[j] = old.vx[i];
-            parts.vy[j] = old.vy[i];
-            parts.vz[j] = old.vz[i];
+        let p = &mut self.parts;
+        let mut j = 0;
+        for i in 0..p.len() {
+            if outside(p, i) {
+                p.x[j] = p.x[i];
+                p.y[j] = p.y[i];
+                p.z[j] = p.z[i];
+                p.vx[j] = p.vx[i];
+                p.vy[j] = p.vy[i];
+                p.vz[j] = p.vz[i];
+                p.id[j] = j as u32;
+                j += 1;
+            }
         }
-        self.parts = parts;
+        debug_assert_eq!(j, kept);
+        for a in [&mut p.x, &mut p.y, &mut p.z, &mut p.vx, &mut p.vy, &mut p.vz] {
+            a.truncate(kept);
+            a.shrink_to_fit();
+        }
+        p.id.truncate(kept);
+        p.id.shrink_to_fit();
         self.colloid = Some(c);
         Ok(())
     }
