@@ -240,8 +240,9 @@ def test_discarded_start_does_not_reach_the_free_analysis(runs, tmp_path):
     plain_bad, _ = numbers(bad, None)
     cut_orig, rep_o = numbers(orig, "50%")
     cut_bad, rep_b = numbers(bad, "50%")
-    key = ("fig06/07", "r_max/R")
-    assert plain_bad[key] > plain_orig[key] + 0.1          # the parked start pulls the peak to the wall
+    # The parked start changes the free analysis (which way the peak of P(r) per unit area moves
+    # depends on the run: samples near the wall weigh 1/r); with --discard it has no influence.
+    assert all(plain_bad[k] != plain_orig[k] for k in plain_orig if k[0] == "fig06/07")
     assert cut_bad == cut_orig                               # dropped samples have no influence at all
     assert [r["discarded_samples"] for r in rep_b.runs] == [n - n_keep]
     assert "trace_r" in rep_b.figures

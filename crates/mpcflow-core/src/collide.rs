@@ -346,9 +346,12 @@ fn cell_overlaps_sphere(corner: [f64; 3], lc: f64, col: &ColloidInStream) -> boo
     dist2 < col.colloid.radius * col.colloid.radius
 }
 
-/// Particles per block of the collision pass (blocks hold whole cells; fixed, so that the order of
-/// every sum is independent of the thread count).
-const COLLIDE_BLOCK: usize = 1 << 15;
+/// Particles per block of the collision pass: blocks hold whole cells; their size depends on the
+/// particle count only (so that the order of every sum is independent of the thread count): 1/64 of
+/// the particles, between 2¹¹ (small scenes still give the threads work) and 2¹⁵.
+fn collide_block(n: usize) -> usize {
+    (n / 64).clamp(1 << 11, 1 << 15)
+}
 
 /// The random streams and solids from which a cell's collision scratch is gathered.
 pub(crate) struct Gather<'a> {
@@ -467,17 +470,18 @@ pub fn collide_all(
         colloid_rng: colloid_ghost_rng(pass.seed, pass.step),
         wall: pass.wall,
     };
-    // Blocks of whole cells of about COLLIDE_BLOCK particles (fixed by the particle counts, not
+    // Blocks of whole cells of about `collide_block` particles (fixed by the particle count, not
     // by the threads).
     let mut jobs = Vec::new();
     let mut first = 0;
-    let mut next = COLLIDE_BLOCK;
+    let block = collide_block(order.len());
+    let mut next = block;
     for c in 1..=ncell {
         let s = cell_start[c] as usize;
         if s >= next || c == ncell {
             jobs.push((first, c));
             first = c;
-            next = s + COLLIDE_BLOCK;
+            next = s + block;
         }
     }
     let vel = par::SharedVelocities::new(parts);

@@ -71,6 +71,7 @@ fn add_motion(cell: &mut CellScratch, start: usize, offsets: &[[f64; 3]], y: &Ve
 /// Collide the cells `cells` (ascending) that the colloid overlaps, implicit in its motion (module
 /// docs). Returns what the wall's and the colloid's ghosts took up; the colloid's motion itself is
 /// updated by the caller from the returned impulse.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn collide_sphere_cells(
     parts: &mut Particles,
     cell_start: &[u32],

@@ -250,7 +250,7 @@ impl CellSort {
     pub fn reorder(&mut self, parts: &mut Particles) {
         let n = parts.len();
         self.scratch.resize(n, 0.0);
-        let len = Self::chunk_len(n, par::threads()).min(1 << 16).max(1);
+        let len = Self::chunk_len(n, par::threads()).clamp(1, 1 << 16);
         let order = &self.order;
         for a in [
             &mut parts.x,

@@ -375,7 +375,7 @@ impl Simulation {
         }
         let t1 = Instant::now();
         self.sort.index();
-        if self.step % REORDER_EVERY == 0 {
+        if self.step.is_multiple_of(REORDER_EVERY) {
             self.sort.reorder(&mut self.parts);
         }
         let t2 = Instant::now();
@@ -596,7 +596,9 @@ impl Simulation {
             let d = view.offset([p.x[i], p.y[i], p.z[i]], pos);
             d[0] * d[0] + d[1] * d[1] + d[2] * d[2] >= radius * radius
         };
-        let kept = (0..self.parts.len()).filter(|&i| outside(&self.parts, i)).count();
+        let kept = (0..self.parts.len())
+            .filter(|&i| outside(&self.parts, i))
+            .count();
         if kept < 2 {
             return Err(invalid(
                 "colloid radius",
@@ -619,7 +621,9 @@ impl Simulation {
             }
         }
         debug_assert_eq!(j, kept);
-        for a in [&mut p.x, &mut p.y, &mut p.z, &mut p.vx, &mut p.vy, &mut p.vz] {
+        for a in [
+            &mut p.x, &mut p.y, &mut p.z, &mut p.vx, &mut p.vy, &mut p.vz,
+        ] {
             a.truncate(kept);
             a.shrink_to_fit();
         }
