@@ -1,5 +1,5 @@
-//! Per-pass timing of the step at the paper's size, without Python: `stepprof [box | sphere] [small] [steps]`
-//! (box: 40 × 40 × 156 cells, lc = 1; default: the channel R = 25, L = 250, lc = 1.25; sphere: with a free
+//! Per-pass timing of the step at the paper's size, without Python: `stepprof [box [thin] | sphere] [small] [steps]`
+//! (box: 40 × 40 × 156 cells, lc = 1, thin: 20 × 20 × 624; default: the channel R = 25, L = 250, lc = 1.25; sphere: with a free
 //! a/R = 0.3 sphere; small: R = 10, L = 40 or a 20³ box). Prints ns per particle-step of each pass.
 use mpcflow_core::colloid::ColloidMode;
 use mpcflow_core::sim::WallOptions;
