@@ -4,75 +4,57 @@
 use mpcflow_core::colloid::ColloidMode;
 use mpcflow_core::sim::WallOptions;
 use mpcflow_core::{CollisionRule, Drive, Params, Simulation};
-fn main() {
-    let args: Vec<String> = std::env::args().collect();
-    let sphere = args.iter().any(|a| a == "sphere");
-    let small = args.iter().any(|a| a == "small");
-    let steps: u64 = args
-        .iter()
-        .filter_map(|a| a.parse().ok())
-        .next()
-        .unwrap_or(10);
-    let p = Params::new(1.25, 10.0, 0.1, 1.0, 1.0).unwrap();
-    let (r, l) = if small { (10.0, 40.0) } else { (25.0, 250.0) };
-    if args.iter().any(|a| a == "box") {
-        let p1 = Params::new(1.0, 10.0, 0.1, 1.0, 1.0).unwrap();
-        let dims = if small {
-            [20.0, 20.0, 20.0]
-        } else {
-            [40.0, 40.0, 156.0]
-        };
-        let mut s = Simulation::periodic_box(p1, CollisionRule::AtPlusA, dims, Drive::default(), 1)
-            .unwrap();
-        s.run(3).unwrap();
-        s.reset_timings();
-        s.run(steps).unwrap();
-        let t = s.timings();
-        let n = s.particle_count() as f64 * steps as f64;
-        println!(
-            "box {} particles: stream {:.1} ns, sort {:.1} ns, collide {:.1} ns",
-            s.particle_count(),
-            1e9 * t.stream_and_bin / n,
-            1e9 * t.sort / n,
-            1e9 * t.collide / n
-        );
-        return;
-    }
-    let drive = Drive {
-        gravity: [0.0, 0.0, 1e-4],
-        kolmogorov: None,
-    };
-    let mut s = Simulation::channel(
-        p,
-        CollisionRule::AtPlusA,
-        r,
-        l,
-        drive,
-        1,
-        WallOptions::default(),
-    )
-    .unwrap();
-    if sphere {
-        s.add_colloid(
-            0.3 * r,
-            [0.4 * r, 0.0, 0.5 * l],
-            ColloidMode::Free,
-            [0.0; 3],
-        )
-        .unwrap();
-        s.set_colloid_motion([0.0, 0.0, 0.05], [0.0; 3]).unwrap();
-    }
+/// Run `steps` timed steps after three untimed ones and print the time of each pass.
+fn report(label: &str, mut s: Simulation, steps: u64) {
     s.run(3).unwrap();
     s.reset_timings();
     s.run(steps).unwrap();
     let t = s.timings();
     let n = s.particle_count() as f64 * steps as f64;
     println!(
-        "{} particles: stream {:.1} ns, sort {:.1} ns, collide {:.1} ns, near {:.2} ns",
+        "{label} {} particles: stream {:.1} ns, sort {:.1} ns, collide {:.1} ns, near {:.2} ns",
         s.particle_count(),
         1e9 * t.stream_and_bin / n,
         1e9 * t.sort / n,
         1e9 * t.collide / n,
         1e9 * t.colloid_stream / n
     );
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let has = |w: &str| args.iter().any(|a| a == w);
+    let small = has("small");
+    let steps: u64 = args
+        .iter()
+        .filter_map(|a| a.parse().ok())
+        .next()
+        .unwrap_or(10);
+    if has("box") {
+        let p = Params::new(1.0, 10.0, 0.1, 1.0, 1.0).unwrap();
+        let dims = if small {
+            [20.0, 20.0, 20.0]
+        } else if has("thin") {
+            [20.0, 20.0, 624.0]
+        } else {
+            [40.0, 40.0, 156.0]
+        };
+        let s = Simulation::periodic_box(p, CollisionRule::AtPlusA, dims, Drive::default(), 1);
+        return report("box", s.unwrap(), steps);
+    }
+    let p = Params::new(1.25, 10.0, 0.1, 1.0, 1.0).unwrap();
+    let (r, l) = if small { (10.0, 40.0) } else { (25.0, 250.0) };
+    let drive = Drive {
+        gravity: [0.0, 0.0, 1e-4],
+        kolmogorov: None,
+    };
+    let wall = WallOptions::default();
+    let mut s = Simulation::channel(p, CollisionRule::AtPlusA, r, l, drive, 1, wall).unwrap();
+    if has("sphere") {
+        let at = [0.4 * r, 0.0, 0.5 * l];
+        s.add_colloid(0.3 * r, at, ColloidMode::Free, [0.0; 3])
+            .unwrap();
+        s.set_colloid_motion([0.0, 0.0, 0.05], [0.0; 3]).unwrap();
+    }
+    report("channel", s, steps);
 }

@@ -260,30 +260,10 @@ impl CellSort {
             &mut parts.vy,
             &mut parts.vz,
         ] {
-            let src = &*a;
-            let jobs: Vec<_> = self
-                .scratch
-                .chunks_mut(len)
-                .zip(order.chunks(len))
-                .collect();
-            par::for_each(jobs, |(dst, ord)| {
-                for (d, &i) in dst.iter_mut().zip(ord) {
-                    *d = src[i as usize];
-                }
-            });
+            gather_in_order(a, &mut self.scratch, order, len);
             std::mem::swap(a, &mut self.scratch);
         }
-        let src = &parts.id;
-        let jobs: Vec<_> = self
-            .cell_of
-            .chunks_mut(len)
-            .zip(order.chunks(len))
-            .collect();
-        par::for_each(jobs, |(dst, ord)| {
-            for (d, &i) in dst.iter_mut().zip(ord) {
-                *d = src[i as usize];
-            }
-        });
+        gather_in_order(&parts.id, &mut self.cell_of, order, len);
         std::mem::swap(&mut parts.id, &mut self.cell_of);
         let jobs: Vec<_> = self.order.chunks_mut(len).enumerate().collect();
         par::for_each(jobs, |(k, ord)| {
@@ -292,6 +272,16 @@ impl CellSort {
             }
         });
     }
+}
+
+/// `dst[j] = src[order[j]]`, in parallel pieces of `len`.
+fn gather_in_order<T: Copy + Send + Sync>(src: &[T], dst: &mut [T], order: &[u32], len: usize) {
+    let jobs: Vec<_> = dst.chunks_mut(len).zip(order.chunks(len)).collect();
+    par::for_each(jobs, |(dst, ord)| {
+        for (d, &i) in dst.iter_mut().zip(ord) {
+            *d = src[i as usize];
+        }
+    });
 }
 
 /// Raw writes into `order` for the parallel scatter of [`CellSort::index`].
