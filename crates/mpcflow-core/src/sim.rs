@@ -3,7 +3,8 @@
 //!
 //! 1. streaming for Δt under the body force with bounce-back at walls, fused with the binning into
 //!    the grid shifted by this step's random shift ([`crate::stream`]);
-//! 2. counting sort of the particle arrays by cell ([`crate::grid`]);
+//! 2. counting sort of the particle indices by cell, and every [`REORDER_EVERY`] steps the arrays
+//!    themselves permuted into that order ([`crate::grid`]);
 //! 3. for the channel: the cells the wall cuts, whose ghost particles join the collision
 //!    ([`crate::ghosts`]);
 //! 4. collision in every cell ([`crate::collide`]).
