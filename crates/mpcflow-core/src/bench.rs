@@ -1,5 +1,5 @@
 //! Machine measurements reported next to the engine's speed: a STREAM-style triad
-//! a[i] = b[i] + s·c[i] over arrays far larger than the caches.
+//! `a[i] = b[i] + s·c[i]` over arrays far larger than the caches.
 
 use std::time::Instant;
 
