@@ -143,7 +143,6 @@ const STACK_CELL: usize = 64;
 /// sums; positions relative to the cell corner computed as r − corner, with the periodic image
 /// taken on periodic axes). `vran` holds the cell's thermal draws. Returns whether every new
 /// velocity is finite.
-#[allow(clippy::too_many_arguments)]
 #[inline]
 fn collide_fluid_cell(
     rule: CollisionRule,
@@ -236,8 +235,8 @@ fn collide_fluid_cell(
                 -c[4],
                 tr - c[5],
             );
-            // L about r_c: Σ r × w − N r_c × w̄, with w̄ = (Σ v − Σ v_ran)/N.
-            let wm = [0, 1, 2].map(|k| (sv[k] - sran[k]) * inv_n);
+            // L about r_c: Σ r × w − N r_c × w̄, with w̄ = (Σ v − Σ v_ran)/N = `base`.
+            let wm = base;
             let l = Vector3::new(
                 srw[0] - nf * (rc[1] * wm[2] - rc[2] * wm[1]),
                 srw[1] - nf * (rc[2] * wm[0] - rc[0] * wm[2]),
@@ -265,6 +264,7 @@ fn collide_fluid_cell(
 struct DrawWindow {
     lo: usize,
     hi: usize,
+    ids: Vec<u32>,
     ran: Vec<[f64; 3]>,
 }
 
@@ -275,18 +275,17 @@ impl DrawWindow {
         Self {
             lo: 0,
             hi: 0,
+            ids: Vec::with_capacity(RAN_WINDOW),
             ran: Vec::with_capacity(RAN_WINDOW),
         }
     }
     /// The draws (σ-scaled) of the particles `order[s..e]`; refills from s when e is past the
     /// window.
-    #[allow(clippy::too_many_arguments)]
     #[inline]
     fn get(
         &mut self,
         rng: &CounterRng,
         sigma: f64,
-        ids: &mut Vec<u32>,
         id: &[u32],
         order: &[u32],
         s: usize,
@@ -296,9 +295,10 @@ impl DrawWindow {
             self.lo = s;
             self.hi = e.max((s + RAN_WINDOW).min(order.len()));
             self.ran.resize(self.hi - self.lo, [0.0; 3]);
-            ids.clear();
-            ids.extend(order[self.lo..self.hi].iter().map(|&i| id[i as usize]));
-            rng.normal3_many(ids, &mut self.ran);
+            self.ids.clear();
+            self.ids
+                .extend(order[self.lo..self.hi].iter().map(|&i| id[i as usize]));
+            rng.normal3_many(&self.ids, &mut self.ran);
             for g in self.ran.iter_mut() {
                 *g = [sigma * g[0], sigma * g[1], sigma * g[2]];
             }
@@ -501,7 +501,6 @@ pub fn collide_all(
         let mut took = CollisionTransfer::default();
         let mut sphere_cells = Vec::new();
         let mut draws = DrawWindow::new();
-        let mut ids: Vec<u32> = Vec::with_capacity(RAN_WINDOW);
         let mut local = LocalCell::default();
         // Cell coordinates counted along (no integer division per cell).
         let mut next_coords = grid.cell_coords(c0);
@@ -537,7 +536,7 @@ pub fn collide_all(
             }
             let slots = &order[s..e];
             if !cut && real <= STACK_CELL {
-                let vran = draws.get(&gather.rng, gather.sigma, &mut ids, id, order, s, e);
+                let vran = draws.get(&gather.rng, gather.sigma, id, order, s, e);
                 let corner = grid.cell_corner(coords, pass.shift);
                 local.load(slots, [x, y, z], &vel);
                 let [lx, ly, lz] = &local.pos;

@@ -84,16 +84,3 @@ impl SharedVelocities {
         *self.ptr[2].add(i) = v[2];
     }
 }
-
-/// Split `v` into consecutive mutable pieces at the given increasing `ends`.
-pub fn split_at_ends<'a, T>(mut v: &'a mut [T], ends: &[usize]) -> Vec<&'a mut [T]> {
-    let mut out = Vec::with_capacity(ends.len());
-    let mut start = 0;
-    for &e in ends {
-        let (head, tail) = v.split_at_mut(e - start);
-        out.push(head);
-        v = tail;
-        start = e;
-    }
-    out
-}

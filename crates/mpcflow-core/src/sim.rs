@@ -592,7 +592,8 @@ impl Simulation {
         c.force = force;
         let view = self.colloid_view(c);
         // Remove the fluid inside the sphere in place (no second copy of the arrays: the scene's
-        // peak memory is that of its state), renumbering the ids 0, 1, … in storage order.
+        // peak memory is that of its state), renumbering the ids 0, 1, … in storage order. The
+        // count comes first so that a refused radius leaves the fluid untouched.
         let outside = |p: &Particles, i: usize| {
             let d = view.offset([p.x[i], p.y[i], p.z[i]], pos);
             d[0] * d[0] + d[1] * d[1] + d[2] * d[2] >= radius * radius
