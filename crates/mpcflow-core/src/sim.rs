@@ -1135,6 +1135,53 @@ mod tests {
         assert_eq!(a.to_checkpoint(), b.to_checkpoint());
     }
 
+    /// The same steps give the same bits whether they run in one call, in pieces or one at a time
+    /// (the state between calls is at a step boundary; nothing depends on how a run was cut).
+    #[test]
+    fn a_run_cut_into_pieces_gives_the_same_bits() {
+        let p = Params::new(1.0, 10.0, 0.1, 1.0, 1.0).unwrap();
+        let drive = Drive {
+            gravity: [0.0, 0.0, 2e-3],
+            kolmogorov: None,
+        };
+        let make = || {
+            let mut s = Simulation::channel(
+                p,
+                CollisionRule::AtPlusA,
+                5.0,
+                6.0,
+                drive,
+                11,
+                WallOptions::default(),
+            )
+            .unwrap();
+            s.add_colloid(1.5, [1.5, -0.5, 1.0], ColloidMode::Free, [0.0, 0.0, 1e-3])
+                .unwrap();
+            s.set_colloid_motion([0.02, 0.01, 0.05], [0.0, 0.03, 0.0])
+                .unwrap();
+            s
+        };
+        let (mut whole, mut pieces, mut single) = (make(), make(), make());
+        whole.run(30).unwrap();
+        for k in [7, 1, 13, 9] {
+            pieces.run(k).unwrap();
+        }
+        for _ in 0..30 {
+            single.run(1).unwrap();
+        }
+        for other in [&pieces, &single] {
+            assert_eq!(whole.positions_by_id(), other.positions_by_id());
+            assert_eq!(whole.velocities_by_id(), other.velocities_by_id());
+            assert_eq!(whole.colloid(), other.colloid());
+            assert_eq!(whole.colloid_record(), other.colloid_record());
+            assert_eq!(whole.wall_uptake(), other.wall_uptake());
+            assert_eq!(whole.to_checkpoint(), other.to_checkpoint());
+        }
+        // The sphere moved and the wall took momentum: the comparison covers both mechanisms.
+        assert!(whole.colloid_record().reach_misses == 0);
+        assert!(whole.wall_uptake().bounce.iter().any(|&b| b != 0.0));
+    }
+
     #[test]
     fn damaged_checkpoints_are_refused() {
         let p = Params::new(1.0, 10.0, 0.1, 1.0, 1.0).unwrap();
