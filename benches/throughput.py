@@ -12,6 +12,11 @@ benches/lammps_srd.py) runs the pure SRD fluid of the box scene's size (cell 1, 
 `atom_modify sort 10 1.0`) on as many MPI ranks as mpcflow has threads, interleaved with mpcflow's
 repeats; when it is not installed the script says so and goes on.
 
+Each repeat runs every thread count, scene and LAMMPS back to back (and measures the triad
+bandwidth first). Besides best and median rates, every ratio (mpcflow / LAMMPS, 2 threads / 1
+thread) is also given as the median of the ratios within each repeat: on a shared machine whose
+speed drifts by ±15 % over minutes, the paired figure is the one to quote.
+
 Scenes (MPC-AT+a, n = 10, Δt = 0.1, about 2.5·10⁶ particles, the paper's count):
   box       periodic box of 40 × 40 × 156 cells, lc = 1
   channel   the paper's channel: R = 25, L = 250, lc = 1.25, exact bounce-back, wall ghosts
@@ -107,37 +112,45 @@ def main():
             print(f"LAMMPS: {lmp.version} ({lmp.lmp})")
         except lammps_srd.NotInstalled as e:
             print(f"LAMMPS not installed ({e}); mpcflow only")
-    rates = {}
-    lammps_rates = {}
-    for t in args.threads:
-        bw = _core.triad_bandwidth(elements=25_000_000, repeats=5, threads=t)
-        print(f"threads {t}: triad bandwidth {bw / 1e9:.1f} GB/s (f64 ceiling at ~200 B per particle-step: "
-              f"{bw / 200 / 1e6:.0f} M/s)")
-        # Scenes interleaved within each repeat, so that a change of the machine's load hits all alike.
-        results = {scene: [] for scene in args.scenes}
-        lammps_runs = []
-        for _ in range(args.repeats):
+    # Repeats outermost: within a repeat every thread count, scene and LAMMPS run back to back, so
+    # that the ratios (mpcflow / LAMMPS, 2 threads / 1 thread) can be taken within one repeat, where a
+    # change of the shared machine's load hits both sides alike; the median over repeats of these
+    # paired ratios is the figure to quote.
+    results = {(t, scene): [] for t in args.threads for scene in args.scenes}
+    lammps_runs = {t: [] for t in args.threads}
+    bandwidth = {t: [] for t in args.threads}
+    for _ in range(args.repeats):
+        for t in args.threads:
+            bandwidth[t].append(_core.triad_bandwidth(elements=25_000_000, repeats=5, threads=t))
             for scene in args.scenes:
-                results[scene].append(measure(scene, args.steps, t))
+                results[(t, scene)].append(measure(scene, args.steps, t))
             if lmp is not None:
                 import tempfile
                 from pathlib import Path
 
                 with tempfile.TemporaryDirectory() as tmp:
-                    lammps_runs.append(lammps_srd.run_lammps(lmp, t, (40, 40, 156), 10, args.lammps_steps, 10,
-                                                             Path(tmp), 3600.0))
-        if lammps_runs:
-            runs = sorted(lammps_runs, key=lambda r: r["loop"])
+                    lammps_runs[t].append(lammps_srd.run_lammps(lmp, t, (40, 40, 156), 10, args.lammps_steps, 10,
+                                                                Path(tmp), 3600.0))
+    rate_of = lambda run: run[0] * args.steps / run[1]  # noqa: E731
+    rates = {}
+    lammps_rates = {}
+    for t in args.threads:
+        bws = sorted(bandwidth[t])
+        bw = bws[len(bws) // 2]
+        print(f"threads {t}: triad bandwidth {bw / 1e9:.1f} GB/s median of {len(bws)} "
+              f"({bws[0] / 1e9:.1f}-{bws[-1] / 1e9:.1f}; f64 ceiling at ~200 B per particle-step: {bw / 200 / 1e6:.0f} M/s)")
+        if lammps_runs[t]:
+            runs = sorted(lammps_runs[t], key=lambda r: r["loop"])
             r = runs[0]
             lammps_rates[t] = r["rate"]
             print(f"  {'LAMMPS fix srd':18s} {r['rate'] / 1e6:7.2f} M particle-steps/s best, "
                   f"{runs[len(runs) // 2]['rate'] / 1e6:.2f} median of {len(runs)} ({r['atoms']} particles, "
                   f"{r['steps']} steps, {t} MPI rank(s), {r['cpu_use']:.0f} % CPU use)")
         for scene in args.scenes:
-            runs = sorted(results[scene], key=lambda r: r[1])
+            runs = sorted(results[(t, scene)], key=lambda r: r[1])
             n, wall, tim = runs[0]
-            rate = n * args.steps / wall
-            median = n * args.steps / runs[len(runs) // 2][1]
+            rate = rate_of(runs[0])
+            median = rate_of(runs[len(runs) // 2])
             rates[(scene, t)] = rate
             keys = ("stream_and_bin", "sort", "collide") + (("colloid_stream", "colloid_collide")
                                                             if scene.startswith("channel-sphere") else ())
@@ -150,16 +163,27 @@ def main():
                   f"{args.repeats} ({n} particles, {args.steps} steps); "
                   + ", ".join(f"{k} {v:.1f} ns" for k, v in per.items())
                   + f"; {bw / rate:.0f} B/particle-step at triad bandwidth" + share)
+
+    def paired(xs, ys):
+        """Median and range of the per-repeat ratios xs[i] / ys[i]."""
+        r = sorted(x / y for x, y in zip(xs, ys))
+        return f"{r[len(r) // 2]:.2f} median of {len(r)} paired repeats ({r[0]:.2f}-{r[-1]:.2f})"
+
     for t, lr in lammps_rates.items():
+        lammps_each = [r["rate"] for r in lammps_runs[t]]
         for scene in args.scenes:
             if (scene, t) in rates:
+                mine = [rate_of(r) for r in results[(t, scene)]]
                 print(f"ratio mpcflow {scene} / LAMMPS fix srd ({t} thread(s) / rank(s)): "
-                      f"{rates[(scene, t)] / lr:.2f}")
+                      f"{rates[(scene, t)] / lr:.2f} best / best; {paired(mine, lammps_each)}")
         if t != 1 and 1 in lammps_rates:
-            print(f"LAMMPS speed-up {t} ranks / 1 rank: {lr / lammps_rates[1]:.2f}")
+            one = [r["rate"] for r in lammps_runs[1]]
+            print(f"LAMMPS speed-up {t} ranks / 1 rank: {lr / lammps_rates[1]:.2f} best / best; {paired(lammps_each, one)}")
     for (scene, t), r in rates.items():
         if t != 1 and (scene, 1) in rates:
-            print(f"speed-up {scene} {t} threads / 1 thread: {r / rates[(scene, 1)]:.2f}")
+            mine = [rate_of(x) for x in results[(t, scene)]]
+            one = [rate_of(x) for x in results[(1, scene)]]
+            print(f"speed-up {scene} {t} threads / 1 thread: {r / rates[(scene, 1)]:.2f} best / best; {paired(mine, one)}")
         if scene.startswith("channel-sphere") and ("channel", t) in rates:
             print(f"cost of {scene} over channel ({t} threads): {100 * (rates[('channel', t)] / r - 1):+.1f} %")
         if scene != "box" and (("box", t) in rates):

@@ -53,6 +53,14 @@ fn passes(c: &mut Criterion) {
                 sort.index();
             })
         });
+        // The collision's own sorted state (so that it does not depend on which benches ran
+        // before it, e.g. under a filter): stream, index and permute the arrays into cell order.
+        stream_and_bin(
+            &mut parts, &mut sort, &domain, &grid, shift, &drive, 0.1, 1.0, None,
+        )
+        .unwrap();
+        sort.index();
+        sort.reorder(&mut parts);
         let params = *sim.params();
         g.bench_function(BenchmarkId::new("collide", name), |b| {
             b.iter(|| {
