@@ -141,8 +141,9 @@ const STACK_CELL: usize = 64;
 /// The collision rule for a cell of fluid particles only (no ghosts, 2 ≤ N_c ≤ [`STACK_CELL`]),
 /// read from and written to the sorted arrays directly: the same rule as [`collide_cell`] (same
 /// sums; positions relative to the cell corner computed as r − corner, with the periodic image
-/// taken on periodic axes). `vran` holds the cell's thermal draws. Returns whether every new
-/// velocity is finite.
+/// taken on periodic axes). `vran` holds the cell's thermal draws; `rel` is scratch for the relative
+/// positions (owned by the caller: zeroing it for every cell cost as much as a tenth of the kernel).
+/// Returns whether every new velocity is finite.
 #[inline]
 fn collide_fluid_cell(
     rule: CollisionRule,
@@ -151,6 +152,7 @@ fn collide_fluid_cell(
     pos: [&[f64]; 3],
     vel: [&mut [f64]; 3],
     vran: &[[f64; 3]],
+    rel: &mut [[f64; 3]; STACK_CELL],
 ) -> bool {
     let n = pos[0].len();
     debug_assert!((2..=STACK_CELL).contains(&n) && vran.len() == n);
@@ -176,7 +178,6 @@ fn collide_fluid_cell(
             }
         }
         CollisionRule::AtPlusA => {
-            let mut rel = [[0.0; 3]; STACK_CELL];
             for k in 0..3 {
                 let (len, half) = (grid.len[k], 0.5 * grid.len[k]);
                 let periodic = grid.periodic[k];
@@ -548,6 +549,7 @@ pub fn collide_all(
                     [&lx[..real], &ly[..real], &lz[..real]],
                     [&mut lvx[..real], &mut lvy[..real], &mut lvz[..real]],
                     vran,
+                    &mut local.rel,
                 );
                 // SAFETY: the slots of this cell belong to this job alone.
                 unsafe { local.store(slots, &vel) };
@@ -619,6 +621,8 @@ pub fn collide_all(
 struct LocalCell {
     pos: [[f64; STACK_CELL]; 3],
     vel: [[f64; STACK_CELL]; 3],
+    /// Scratch of the kernel (positions relative to the cell corner).
+    rel: [[f64; 3]; STACK_CELL],
 }
 
 impl Default for LocalCell {
@@ -626,6 +630,7 @@ impl Default for LocalCell {
         Self {
             pos: [[0.0; STACK_CELL]; 3],
             vel: [[0.0; STACK_CELL]; 3],
+            rel: [[0.0; 3]; STACK_CELL],
         }
     }
 }
@@ -739,6 +744,7 @@ mod tests {
                     [&pos[0], &pos[1], &pos[2]],
                     [vx, vy, vz],
                     &scratch.vran,
+                    &mut [[0.0; 3]; STACK_CELL],
                 );
                 assert!(finite);
                 for i in 0..n {
