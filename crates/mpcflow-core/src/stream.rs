@@ -97,6 +97,132 @@ fn free_flight(p: &mut [f64; 3], v: &mut [f64; 3], a: [f64; 3], t: f64) {
     }
 }
 
+/// The common case of a step's flight in straight-line code: under a constant drive, a flight that
+/// ends inside the channel (or anywhere in the box) and needs at most one period's wrap. It gives the
+/// bits of the general path ([`free_flight`], then [`stream_exact`]'s test and
+/// [`PeriodicBox::wrap`]'s first branch) and leaves every other case to it.
+#[derive(Debug, Clone, Copy)]
+struct Straight {
+    dt: f64,
+    gravity: [f64; 3],
+    periodic: [bool; 3],
+    len: [f64; 3],
+    /// Squared wall radius (+∞ in the box).
+    r2: f64,
+}
+
+impl Straight {
+    fn new(domain: &Domain, drive: &Drive, dt: f64) -> Option<Self> {
+        if drive.kolmogorov.is_some() {
+            return None;
+        }
+        let (periodic, len, r2) = match *domain {
+            Domain::Box(bx) => ([true; 3], bx.len, f64::INFINITY),
+            Domain::Channel {
+                wall,
+                bounce: BounceBack::Exact,
+            } => (
+                [false, false, true],
+                [0.0, 0.0, wall.length],
+                wall.radius * wall.radius,
+            ),
+            Domain::Channel { .. } => return None,
+        };
+        Some(Self {
+            dt,
+            gravity: drive.gravity,
+            periodic,
+            len,
+            r2,
+        })
+    }
+
+    /// Stream a run of particles in place (those `skip` marks excluded) where the common case holds,
+    /// with their cells in the grid shifted by `shift`; `done[j]` tells whether particle j was
+    /// streamed (a state it streams is finite). Straight-line code over the run, so that it vectorizes (compiled for AVX-512 when
+    /// the processor has it; the same operations, so the same bits).
+    #[allow(clippy::too_many_arguments)]
+    fn run(
+        &self,
+        grid: &Grid,
+        shift: [f64; 3],
+        pos: [&mut [f64]; 3],
+        vel: [&mut [f64]; 3],
+        skip: &[bool],
+        cells: &mut [u32],
+        done: &mut [bool],
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if crate::rng::simd_level() >= 1 {
+            // SAFETY: AVX-512F is present (checked at run time).
+            return unsafe { self.run_avx512(grid, shift, pos, vel, skip, cells, done) };
+        }
+        self.run_generic(grid, shift, pos, vel, skip, cells, done)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn run_avx512(
+        &self,
+        grid: &Grid,
+        shift: [f64; 3],
+        pos: [&mut [f64]; 3],
+        vel: [&mut [f64]; 3],
+        skip: &[bool],
+        cells: &mut [u32],
+        done: &mut [bool],
+    ) {
+        self.run_generic(grid, shift, pos, vel, skip, cells, done)
+    }
+
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn run_generic(
+        &self,
+        grid: &Grid,
+        shift: [f64; 3],
+        pos: [&mut [f64]; 3],
+        vel: [&mut [f64]; 3],
+        skip: &[bool],
+        cells: &mut [u32],
+        done: &mut [bool],
+    ) {
+        let n = done.len();
+        let [x, y, z] = pos;
+        let [vx, vy, vz] = vel;
+        let (x, y, z) = (&mut x[..n], &mut y[..n], &mut z[..n]);
+        let (vx, vy, vz) = (&mut vx[..n], &mut vy[..n], &mut vz[..n]);
+        let (skip, cells) = (&skip[..n], &mut cells[..n]);
+        let (t, a) = (self.dt, self.gravity);
+        let h = 0.5 * t * t;
+        for j in 0..n {
+            let p = [x[j], y[j], z[j]];
+            let v = [vx[j], vy[j], vz[j]];
+            let f = [0, 1, 2].map(|k| p[k] + (v[k] * t + a[k] * h));
+            let u = [0, 1, 2].map(|k| v[k] + a[k] * t);
+            let mut ok = f[0] * f[0] + f[1] * f[1] <= self.r2 && !skip[j];
+            let mut q = f;
+            for k in 0..3 {
+                if self.periodic[k] {
+                    let (w, l) = (f[k], self.len[k]);
+                    let w = if w >= l { w - l } else { w };
+                    let w = if f[k] < 0.0 { f[k] + l } else { w };
+                    ok &= w >= 0.0 && w < l;
+                    q[k] = w;
+                }
+            }
+            let c = grid.cell_index(q, shift);
+            if ok {
+                (x[j], y[j], z[j]) = (q[0], q[1], q[2]);
+                (vx[j], vy[j], vz[j]) = (u[0], u[1], u[2]);
+                cells[j] = c;
+            }
+            done[j] = ok;
+        }
+    }
+}
+
 /// Stream one particle for `dt` inside `wall` with exact bounce-back; returns the momentum (per
 /// unit mass) given to the wall.
 #[inline]
@@ -421,6 +547,7 @@ pub fn stream_and_bin(
         })
     };
     let is_near = near;
+    let straight = Straight::new(domain, drive, dt);
     let (sums, deferred) = match *domain {
         Domain::Box(bx) => {
             let l = bx.len;
@@ -431,6 +558,7 @@ pub fn stream_and_bin(
                 shift,
                 drive,
                 far_filter.as_ref(),
+                straight,
                 is_near,
                 move |p, v, a| {
                     free_flight(p, v, a, dt);
@@ -450,6 +578,7 @@ pub fn stream_and_bin(
                 shift,
                 drive,
                 far_filter.as_ref(),
+                straight,
                 is_near,
                 move |p, v, a| {
                     let given = match bounce {
@@ -599,6 +728,7 @@ fn stream_chunks(
     shift: [f64; 3],
     drive: &Drive,
     far_filter: Option<&FarFilter>,
+    straight: Option<Straight>,
     defer: impl Fn([f64; 3], [f64; 3]) -> bool + Sync + Send,
     move_one: impl Fn(&mut [f64; 3], &mut [f64; 3], [f64; 3]) -> Option<[f64; 3]> + Sync + Send,
 ) -> Result<([f64; 3], Vec<usize>)> {
@@ -629,42 +759,66 @@ fn stream_chunks(
             let mut block_sums = vec![[0.0; 3]; x.len().div_ceil(IMPULSE_BLOCK)];
             let mut deferred = Vec::new();
             let mut maybe_near = [false; FAR_BLOCK];
-            for i in 0..x.len() {
-                if let Some(f) = far_filter.filter(|_| i % FAR_BLOCK == 0) {
-                    let e = (i + FAR_BLOCK).min(x.len());
+            let mut skip = [false; FAR_BLOCK];
+            let mut done = [false; FAR_BLOCK];
+            for b in (0..x.len()).step_by(FAR_BLOCK) {
+                let e = (b + FAR_BLOCK).min(x.len());
+                let m = e - b;
+                if let Some(f) = far_filter {
                     f.mark(
-                        [&x[i..e], &y[i..e], &z[i..e]],
-                        [&vx[i..e], &vy[i..e], &vz[i..e]],
-                        &mut maybe_near[..e - i],
+                        [&x[b..e], &y[b..e], &z[b..e]],
+                        [&vx[b..e], &vy[b..e], &vz[b..e]],
+                        &mut maybe_near[..m],
                     );
-                }
-                let a = drive.acceleration(y[i]);
-                let mut p = [x[i], y[i], z[i]];
-                let mut v = [vx[i], vy[i], vz[i]];
-                if far_filter.is_some() && maybe_near[i % FAR_BLOCK] && defer(p, v) {
-                    deferred.push(k * len + i);
-                    continue;
-                }
-                if let Some(g) = move_one(&mut p, &mut v, a) {
-                    let s = &mut block_sums[i / IMPULSE_BLOCK];
-                    for j in 0..3 {
-                        s[j] += g[j];
+                    for j in 0..m {
+                        let i = b + j;
+                        let (p, v) = ([x[i], y[i], z[i]], [vx[i], vy[i], vz[i]]);
+                        skip[j] = maybe_near[j] && defer(p, v);
+                        if skip[j] {
+                            deferred.push(k * len + i);
+                        }
                     }
                 }
-                if !(p[0].is_finite() && p[1].is_finite() && p[2].is_finite())
-                    && first_bad.is_none()
-                {
-                    first_bad = Some(i);
+                match straight {
+                    Some(s) => s.run(
+                        grid,
+                        shift,
+                        [&mut x[b..e], &mut y[b..e], &mut z[b..e]],
+                        [&mut vx[b..e], &mut vy[b..e], &mut vz[b..e]],
+                        &skip[..m],
+                        &mut cell[b..e],
+                        &mut done[..m],
+                    ),
+                    None => done[..m].fill(false),
                 }
-                x[i] = p[0];
-                y[i] = p[1];
-                z[i] = p[2];
-                vx[i] = v[0];
-                vy[i] = v[1];
-                vz[i] = v[2];
-                let c = grid.cell_index(p, shift);
-                cell[i] = c;
-                hist[c as usize] += 1;
+                // The rest one by one (bounces, wraps by more than a period, Kolmogorov forcing,
+                // the paper's bounce rule), then the histogram.
+                for j in 0..m {
+                    if skip[j] {
+                        continue;
+                    }
+                    let i = b + j;
+                    if !done[j] {
+                        let mut p = [x[i], y[i], z[i]];
+                        let mut v = [vx[i], vy[i], vz[i]];
+                        let a = drive.acceleration(y[i]);
+                        if let Some(g) = move_one(&mut p, &mut v, a) {
+                            let s = &mut block_sums[i / IMPULSE_BLOCK];
+                            for q in 0..3 {
+                                s[q] += g[q];
+                            }
+                        }
+                        if !(p[0].is_finite() && p[1].is_finite() && p[2].is_finite())
+                            && first_bad.is_none()
+                        {
+                            first_bad = Some(i);
+                        }
+                        (x[i], y[i], z[i]) = (p[0], p[1], p[2]);
+                        (vx[i], vy[i], vz[i]) = (v[0], v[1], v[2]);
+                        cell[i] = grid.cell_index(p, shift);
+                    }
+                    hist[cell[i] as usize] += 1;
+                }
             }
             (first_bad, block_sums, deferred)
         },
