@@ -158,19 +158,21 @@ fn collide_fluid_cell(
     debug_assert!((2..=STACK_CELL).contains(&n) && vran.len() == n);
     let inv_n = 1.0 / n as f64;
     let [vx, vy, vz] = vel;
+    let (vx, vy, vz, vran) = (&mut vx[..n], &mut vy[..n], &mut vz[..n], &vran[..n]);
+    let rel = &mut rel[..n];
     let mut sv = [0.0; 3];
     let mut sran = [0.0; 3];
-    for i in 0..n {
-        sv[0] += vx[i];
-        sv[1] += vy[i];
-        sv[2] += vz[i];
-        for k in 0..3 {
-            sran[k] += vran[i][k];
-        }
-    }
-    let base = [0, 1, 2].map(|k| (sv[k] - sran[k]) * inv_n);
     match rule {
         CollisionRule::AtMinusA => {
+            for i in 0..n {
+                sv[0] += vx[i];
+                sv[1] += vy[i];
+                sv[2] += vz[i];
+                for k in 0..3 {
+                    sran[k] += vran[i][k];
+                }
+            }
+            let base = [0, 1, 2].map(|k| (sv[k] - sran[k]) * inv_n);
             for i in 0..n {
                 vx[i] = base[0] + vran[i][0];
                 vy[i] = base[1] + vran[i][1];
@@ -178,28 +180,35 @@ fn collide_fluid_cell(
             }
         }
         CollisionRule::AtPlusA => {
-            for k in 0..3 {
-                let (len, half) = (grid.len[k], 0.5 * grid.len[k]);
-                let periodic = grid.periodic[k];
-                for i in 0..n {
-                    let mut r = pos[k][i] - corner[k];
-                    if periodic {
-                        if r > half {
-                            r -= len;
-                        } else if r < -half {
-                            r += len;
-                        }
-                    }
-                    rel[i][k] = r;
-                }
-            }
-            // Moments about the corner: Σ r, Σ r rᵀ (xx, xy, xz, yy, yz, zz), Σ r × (v − v_ran).
+            // One pass: the positions relative to the corner (periodic image on periodic axes)
+            // and the moments about the corner: Σ v, Σ v_ran, Σ r, Σ r rᵀ (xx, xy, xz, yy, yz,
+            // zz), Σ r × (v − v_ran). Each sum runs over i in order.
+            let period = [0, 1, 2].map(|k| (grid.periodic[k], grid.len[k], 0.5 * grid.len[k]));
             let mut sr = [0.0; 3];
             let mut srr = [0.0; 6];
             let mut srw = [0.0; 3];
             for i in 0..n {
-                let r = rel[i];
-                let w = [vx[i] - vran[i][0], vy[i] - vran[i][1], vz[i] - vran[i][2]];
+                let p = [pos[0][i], pos[1][i], pos[2][i]];
+                let mut r = [0.0; 3];
+                for k in 0..3 {
+                    let (periodic, len, half) = period[k];
+                    let mut d = p[k] - corner[k];
+                    if periodic {
+                        if d > half {
+                            d -= len;
+                        } else if d < -half {
+                            d += len;
+                        }
+                    }
+                    r[k] = d;
+                }
+                rel[i] = r;
+                let v = [vx[i], vy[i], vz[i]];
+                for k in 0..3 {
+                    sv[k] += v[k];
+                    sran[k] += vran[i][k];
+                }
+                let w = [v[0] - vran[i][0], v[1] - vran[i][1], v[2] - vran[i][2]];
                 for k in 0..3 {
                     sr[k] += r[k];
                 }
@@ -213,6 +222,7 @@ fn collide_fluid_cell(
                 srw[1] += r[2] * w[0] - r[0] * w[2];
                 srw[2] += r[0] * w[1] - r[1] * w[0];
             }
+            let base = [0, 1, 2].map(|k| (sv[k] - sran[k]) * inv_n);
             let nf = n as f64;
             let rc = sr.map(|x| x * inv_n);
             // Central second moments C = Σ r rᵀ − N r_c r_cᵀ; Θ = tr(C) 1 − C (paper eq. 3).
