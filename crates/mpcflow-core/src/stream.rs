@@ -161,7 +161,7 @@ impl Straight {
     }
 
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
+    #[target_feature(enable = "avx512f,avx2")]
     #[allow(clippy::too_many_arguments)]
     unsafe fn run_avx512(
         &self,
@@ -173,7 +173,118 @@ impl Straight {
         cells: &mut [u32],
         done: &mut [bool],
     ) {
-        self.run_generic(grid, shift, pos, vel, skip, cells, done)
+        use std::arch::x86_64::*;
+        let n = done.len();
+        let [x, y, z] = pos;
+        let [vx, vy, vz] = vel;
+        let (t, a) = (self.dt, self.gravity);
+        let h = 0.5 * t * t;
+        let [tv, hv] = [t, h].map(|c| _mm512_set1_pd(c));
+        let av = a.map(|c| _mm512_set1_pd(c));
+        let zero = _mm512_setzero_pd();
+        let r2 = _mm512_set1_pd(self.r2);
+        let lo = grid.lo.map(|c| _mm512_set1_pd(c));
+        let sh = shift.map(|c| _mm512_set1_pd(c));
+        let lc = _mm512_set1_pd(grid.lc);
+        let inv_lc = _mm512_set1_pd(grid.inv_lc);
+        let top = grid.dims.map(|d| _mm512_set1_pd((d + 1) as f64));
+        let dims = grid.dims.map(|d| _mm256_set1_epi32(d as i32));
+        let one = _mm256_set1_epi32(1);
+        let full = n - n % 8;
+        let (px, py, pz) = (x.as_mut_ptr(), y.as_mut_ptr(), z.as_mut_ptr());
+        let (pvx, pvy, pvz) = (vx.as_mut_ptr(), vy.as_mut_ptr(), vz.as_mut_ptr());
+        assert!([
+            x.len(),
+            y.len(),
+            z.len(),
+            vx.len(),
+            vy.len(),
+            vz.len(),
+            skip.len(),
+            cells.len()
+        ]
+        .iter()
+        .all(|&l| l >= n));
+        for j in (0..full).step_by(8) {
+            // SAFETY: lanes j..j + 8 are within every slice (checked above).
+            let p = [px, py, pz].map(|a| unsafe { _mm512_loadu_pd(a.add(j)) });
+            let v = [pvx, pvy, pvz].map(|a| unsafe { _mm512_loadu_pd(a.add(j)) });
+            // The same operations as the scalar path, one by one (no fused multiply-add).
+            let f: [__m512d; 3] = [0, 1, 2].map(|k| {
+                _mm512_add_pd(
+                    p[k],
+                    _mm512_add_pd(_mm512_mul_pd(v[k], tv), _mm512_mul_pd(av[k], hv)),
+                )
+            });
+            let u: [__m512d; 3] = [0, 1, 2].map(|k| _mm512_add_pd(v[k], _mm512_mul_pd(av[k], tv)));
+            let rr = _mm512_add_pd(_mm512_mul_pd(f[0], f[0]), _mm512_mul_pd(f[1], f[1]));
+            let mut ok: __mmask8 = _mm512_cmp_pd_mask::<_CMP_LE_OQ>(rr, r2);
+            for (b, &sk) in skip[j..j + 8].iter().enumerate() {
+                ok &= !((sk as u8) << b);
+            }
+            let mut q = f;
+            let mut idx = [_mm256_setzero_si256(); 3];
+            for k in 0..3 {
+                if self.periodic[k] {
+                    let l = _mm512_set1_pd(self.len[k]);
+                    let above = _mm512_cmp_pd_mask::<_CMP_GE_OQ>(f[k], l);
+                    let below = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(f[k], zero);
+                    let w = _mm512_mask_sub_pd(f[k], above, f[k], l);
+                    let w = _mm512_mask_add_pd(w, below, f[k], l);
+                    ok &= _mm512_cmp_pd_mask::<_CMP_GE_OQ>(w, zero)
+                        & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(w, l);
+                    q[k] = w;
+                }
+                // Grid::cell_index on this axis, the same expression ((q − lo) − shift + lc) / lc
+                // (only the lanes in `ok`, all finite, are kept).
+                let d = _mm512_sub_pd(_mm512_sub_pd(q[k], lo[k]), sh[k]);
+                let c = _mm512_mul_pd(_mm512_add_pd(d, lc), inv_lc);
+                let c = _mm512_min_pd(_mm512_max_pd(c, zero), top[k]);
+                let mut i = _mm256_sub_epi32(_mm512_cvttpd_epi32(c), one);
+                if grid.periodic[k] {
+                    let neg = _mm256_cmpgt_epi32(_mm256_setzero_si256(), i);
+                    i = _mm256_add_epi32(i, _mm256_and_si256(neg, dims[k]));
+                    let high = _mm256_cmpgt_epi32(i, _mm256_sub_epi32(dims[k], one));
+                    i = _mm256_sub_epi32(i, _mm256_and_si256(high, dims[k]));
+                }
+                let i = _mm256_max_epi32(i, _mm256_setzero_si256());
+                idx[k] = _mm256_min_epi32(i, _mm256_sub_epi32(dims[k], one));
+            }
+            let c = _mm256_add_epi32(
+                idx[0],
+                _mm256_mullo_epi32(
+                    dims[0],
+                    _mm256_add_epi32(idx[1], _mm256_mullo_epi32(dims[1], idx[2])),
+                ),
+            );
+            for (k, a) in [px, py, pz].into_iter().enumerate() {
+                // SAFETY: as above.
+                unsafe { _mm512_mask_storeu_pd(a.add(j), ok, q[k]) };
+            }
+            for (k, a) in [pvx, pvy, pvz].into_iter().enumerate() {
+                // SAFETY: as above.
+                unsafe { _mm512_mask_storeu_pd(a.add(j), ok, u[k]) };
+            }
+            let mut lanes = [0u32; 8];
+            // SAFETY: 8 u32 are written into an 8-element array.
+            unsafe { _mm256_storeu_si256(lanes.as_mut_ptr() as *mut __m256i, c) };
+            for b in 0..8 {
+                let kept = ok & (1 << b) != 0;
+                if kept {
+                    cells[j + b] = lanes[b];
+                }
+                done[j + b] = kept;
+            }
+        }
+        self.run_generic(
+            grid,
+            shift,
+            [&mut x[full..n], &mut y[full..n], &mut z[full..n]],
+            [&mut vx[full..n], &mut vy[full..n], &mut vz[full..n]],
+            &skip[full..n],
+            &mut cells[full..n],
+            &mut done[full..n],
+        )
     }
 
     #[inline(always)]
@@ -846,6 +957,132 @@ fn stream_chunks(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The straight-line flight (vector code where the processor has it, and the scalar twin)
+    /// gives, particle by particle, the bits of the general path, and leaves alone exactly the
+    /// particles the general path must take: bounces, wraps by more than a period, skipped ones.
+    #[test]
+    fn straight_flight_equals_the_general_path() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut uniform = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let wall = Cylinder::new(4.0, 6.0, 1.0).unwrap();
+        let scenes = [
+            (
+                Domain::Box(PeriodicBox::new([5.0, 4.0, 6.0], 1.0).unwrap()),
+                Grid::new(1.0, [5, 4, 6]),
+            ),
+            (
+                Domain::Channel {
+                    wall,
+                    bounce: BounceBack::Exact,
+                },
+                Grid::channel(1.0, 4.0, 6.0),
+            ),
+        ];
+        let drive = Drive {
+            gravity: [1e-3, -2e-3, 5e-2],
+            kolmogorov: None,
+        };
+        for (domain, grid) in scenes {
+            let straight = Straight::new(&domain, &drive, 0.1).unwrap();
+            let l = match domain {
+                Domain::Box(b) => b.len,
+                Domain::Channel { wall, .. } => [wall.radius, wall.radius, wall.length],
+            };
+            let n = 1003;
+            let mut pos: [Vec<f64>; 3] = Default::default();
+            let mut vel: [Vec<f64>; 3] = Default::default();
+            for j in 0..n {
+                for k in 0..3 {
+                    // Mostly inside; some exactly on a period's edge, some with wild speeds.
+                    let mut x = uniform() * l[k];
+                    if matches!(domain, Domain::Channel { .. }) && k < 2 {
+                        x = (2.0 * uniform() - 1.0) * 0.7 * l[k];
+                    }
+                    if j % 17 == 0 {
+                        x = if j % 2 == 0 {
+                            0.0
+                        } else {
+                            l[k] * (1.0 - f64::EPSILON)
+                        };
+                    }
+                    pos[k].push(x);
+                    let scale = if j % 29 == 0 { 300.0 } else { 2.0 };
+                    vel[k].push((uniform() - 0.5) * scale);
+                }
+            }
+            let skip: Vec<bool> = (0..n).map(|j| j % 13 == 5).collect();
+            let shift = grid.random_shift(4, 9);
+            let run = |vector: bool| {
+                let (mut p, mut v) = (pos.clone(), vel.clone());
+                let (mut cells, mut done) = (vec![u32::MAX; n], vec![false; n]);
+                let [x, y, z] = &mut p;
+                let [vx, vy, vz] = &mut v;
+                let args = (
+                    [&mut x[..], &mut y[..], &mut z[..]],
+                    [&mut vx[..], &mut vy[..], &mut vz[..]],
+                );
+                if vector {
+                    straight.run(&grid, shift, args.0, args.1, &skip, &mut cells, &mut done);
+                } else {
+                    straight
+                        .run_generic(&grid, shift, args.0, args.1, &skip, &mut cells, &mut done);
+                }
+                (p, v, cells, done)
+            };
+            let (vector, scalar) = (run(true), run(false));
+            assert_eq!(vector, scalar);
+            let (p, v, cells, done) = vector;
+            let mut slow = 0;
+            for j in 0..n {
+                let mut q = [pos[0][j], pos[1][j], pos[2][j]];
+                let mut u = [vel[0][j], vel[1][j], vel[2][j]];
+                let a = drive.acceleration(q[1]);
+                let given = match domain {
+                    Domain::Box(b) => {
+                        free_flight(&mut q, &mut u, a, 0.1);
+                        for k in 0..3 {
+                            q[k] = PeriodicBox::wrap(q[k], b.len[k]);
+                        }
+                        [0.0; 3]
+                    }
+                    Domain::Channel { wall, .. } => {
+                        let g = stream_exact(&mut q, &mut u, a, 0.1, &wall);
+                        q[2] = PeriodicBox::wrap(q[2], wall.length);
+                        g
+                    }
+                };
+                if done[j] {
+                    assert!(!skip[j] && given == [0.0; 3], "particle {j}");
+                    assert_eq!(
+                        [p[0][j], p[1][j], p[2][j]].map(f64::to_bits),
+                        q.map(f64::to_bits)
+                    );
+                    assert_eq!(
+                        [v[0][j], v[1][j], v[2][j]].map(f64::to_bits),
+                        u.map(f64::to_bits)
+                    );
+                    assert_eq!(cells[j], grid.cell_index(q, shift));
+                    assert_eq!(cells[j], grid.locate(q, shift).cell);
+                } else {
+                    // Left untouched for the general path.
+                    assert_eq!([p[0][j], v[0][j]], [pos[0][j], vel[0][j]]);
+                    assert_eq!(cells[j], u32::MAX);
+                    slow += (!skip[j]) as usize;
+                }
+            }
+            // The test covers both outcomes.
+            assert!(
+                slow > 10 && done.iter().filter(|&&d| d).count() > n / 2,
+                "slow {slow}"
+            );
+        }
+    }
 
     #[test]
     fn exact_bounce_reverses_at_the_wall() {
