@@ -1,11 +1,16 @@
 //! Per-pass timing of the step at the paper's size, without Python: `stepprof [box [thin] | sphere] [small] [steps]`
 //! (box: 40 × 40 × 156 cells, lc = 1, thin: 20 × 20 × 624; default: the channel R = 25, L = 250, lc = 1.25; sphere: with a free
 //! a/R = 0.3 sphere; small: R = 10, L = 40 or a 20³ box). Prints ns per particle-step of each pass.
+//! Threads: `RAYON_NUM_THREADS` (default: all), run in a private pool as the Python package does
+//! (with the global pool and one thread, every pass hands over between two threads and measures
+//! 10-25 % slow).
 use mpcflow_core::colloid::ColloidMode;
 use mpcflow_core::sim::WallOptions;
 use mpcflow_core::{CollisionRule, Drive, Params, Simulation};
 /// Run `steps` timed steps after three untimed ones and print the time of each pass.
 fn report(label: &str, mut s: Simulation, steps: u64) {
+    let threads = std::env::var("RAYON_NUM_THREADS").ok().and_then(|t| t.parse().ok());
+    s.set_threads(threads).unwrap();
     s.run(3).unwrap();
     s.reset_timings();
     s.run(steps).unwrap();
