@@ -9,7 +9,9 @@ use mpcflow_core::sim::WallOptions;
 use mpcflow_core::{CollisionRule, Drive, Params, Simulation};
 /// Run `steps` timed steps after three untimed ones and print the time of each pass.
 fn report(label: &str, mut s: Simulation, steps: u64) {
-    let threads = std::env::var("RAYON_NUM_THREADS").ok().and_then(|t| t.parse().ok());
+    let threads = std::env::var("RAYON_NUM_THREADS")
+        .ok()
+        .and_then(|t| t.parse().ok());
     s.set_threads(threads).unwrap();
     s.run(3).unwrap();
     s.reset_timings();
