@@ -421,10 +421,25 @@ impl Ziggurat {
         (signed, j < self.accept[i])
     }
 
-    #[inline(never)]
+    /// One draw from `bits`: the rectangle test inline (nearly every draw), the rest out of line.
+    #[inline(always)]
     fn sample(&self, bits: &mut WordStream) -> f64 {
+        let w = bits.next_u32();
+        let (signed, inside) = self.rectangle_draw(w);
+        if inside {
+            signed
+        } else {
+            self.sample_outside(bits, w)
+        }
+    }
+
+    /// [`Ziggurat::sample`] after its first word `first` fell outside the layer's rectangle: the
+    /// tail or wedge test of that word, then further words as needed.
+    #[inline(never)]
+    fn sample_outside(&self, bits: &mut WordStream, first: u32) -> f64 {
+        let mut next = Some(first);
         loop {
-            let w = bits.next_u32();
+            let w = next.take().unwrap_or_else(|| bits.next_u32());
             let (signed, inside) = self.rectangle_draw(w);
             if inside {
                 return signed;
