@@ -111,6 +111,16 @@ struct Straight {
     r2: f64,
 }
 
+/// A block of particles for [`Straight::run`]: their state (streamed in place), the ones to leave
+/// alone, and where the cells and the outcome go (all of one length).
+struct Block<'a> {
+    pos: [&'a mut [f64]; 3],
+    vel: [&'a mut [f64]; 3],
+    skip: &'a [bool],
+    cells: &'a mut [u32],
+    done: &'a mut [bool],
+}
+
 impl Straight {
     fn new(domain: &Domain, drive: &Drive, dt: f64) -> Option<Self> {
         if drive.kolmogorov.is_some() {
@@ -137,46 +147,31 @@ impl Straight {
         })
     }
 
-    /// Stream a run of particles in place (those `skip` marks excluded) where the common case holds,
-    /// with their cells in the grid shifted by `shift`; `done[j]` tells whether particle j was
-    /// streamed (a state it streams is finite). Straight-line code over the run, so that it vectorizes (compiled for AVX-512 when
-    /// the processor has it; the same operations, so the same bits).
-    #[allow(clippy::too_many_arguments)]
-    fn run(
-        &self,
-        grid: &Grid,
-        shift: [f64; 3],
-        pos: [&mut [f64]; 3],
-        vel: [&mut [f64]; 3],
-        skip: &[bool],
-        cells: &mut [u32],
-        done: &mut [bool],
-    ) {
+    /// Stream the particles of `block` in place (those `skip` marks excluded) where the common case
+    /// holds, with their cells in the grid shifted by `shift`; `done[j]` tells whether particle j
+    /// was streamed (a state it streams is finite). AVX-512 when the processor has it, 8 particles
+    /// per instruction, and the scalar twin otherwise: the same operations, so the same bits.
+    fn run(&self, grid: &Grid, shift: [f64; 3], block: Block) {
         #[cfg(target_arch = "x86_64")]
         if crate::rng::simd_level() >= 1 {
             // SAFETY: AVX-512F is present (checked at run time).
-            return unsafe { self.run_avx512(grid, shift, pos, vel, skip, cells, done) };
+            return unsafe { self.run_avx512(grid, shift, block) };
         }
-        self.run_generic(grid, shift, pos, vel, skip, cells, done)
+        self.run_generic(grid, shift, block)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx2")]
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn run_avx512(
-        &self,
-        grid: &Grid,
-        shift: [f64; 3],
-        pos: [&mut [f64]; 3],
-        vel: [&mut [f64]; 3],
-        skip: &[bool],
-        cells: &mut [u32],
-        done: &mut [bool],
-    ) {
+    unsafe fn run_avx512(&self, grid: &Grid, shift: [f64; 3], block: Block) {
         use std::arch::x86_64::*;
+        let Block {
+            pos: [x, y, z],
+            vel: [vx, vy, vz],
+            skip,
+            cells,
+            done,
+        } = block;
         let n = done.len();
-        let [x, y, z] = pos;
-        let [vx, vy, vz] = vel;
         let (t, a) = (self.dt, self.gravity);
         let h = 0.5 * t * t;
         let [tv, hv] = [t, h].map(|c| _mm512_set1_pd(c));
@@ -276,32 +271,26 @@ impl Straight {
                 done[j + b] = kept;
             }
         }
-        self.run_generic(
-            grid,
-            shift,
-            [&mut x[full..n], &mut y[full..n], &mut z[full..n]],
-            [&mut vx[full..n], &mut vy[full..n], &mut vz[full..n]],
-            &skip[full..n],
-            &mut cells[full..n],
-            &mut done[full..n],
-        )
+        let rest = Block {
+            pos: [&mut x[full..n], &mut y[full..n], &mut z[full..n]],
+            vel: [&mut vx[full..n], &mut vy[full..n], &mut vz[full..n]],
+            skip: &skip[full..n],
+            cells: &mut cells[full..n],
+            done: &mut done[full..n],
+        };
+        self.run_generic(grid, shift, rest)
     }
 
     #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn run_generic(
-        &self,
-        grid: &Grid,
-        shift: [f64; 3],
-        pos: [&mut [f64]; 3],
-        vel: [&mut [f64]; 3],
-        skip: &[bool],
-        cells: &mut [u32],
-        done: &mut [bool],
-    ) {
+    fn run_generic(&self, grid: &Grid, shift: [f64; 3], block: Block) {
+        let Block {
+            pos: [x, y, z],
+            vel: [vx, vy, vz],
+            skip,
+            cells,
+            done,
+        } = block;
         let n = done.len();
-        let [x, y, z] = pos;
-        let [vx, vy, vz] = vel;
         let (x, y, z) = (&mut x[..n], &mut y[..n], &mut z[..n]);
         let (vx, vy, vz) = (&mut vx[..n], &mut vy[..n], &mut vz[..n]);
         let (skip, cells) = (&skip[..n], &mut cells[..n]);
@@ -894,11 +883,13 @@ fn stream_chunks(
                     Some(s) => s.run(
                         grid,
                         shift,
-                        [&mut x[b..e], &mut y[b..e], &mut z[b..e]],
-                        [&mut vx[b..e], &mut vy[b..e], &mut vz[b..e]],
-                        &skip[..m],
-                        &mut cell[b..e],
-                        &mut done[..m],
+                        Block {
+                            pos: [&mut x[b..e], &mut y[b..e], &mut z[b..e]],
+                            vel: [&mut vx[b..e], &mut vy[b..e], &mut vz[b..e]],
+                            skip: &skip[..m],
+                            cells: &mut cell[b..e],
+                            done: &mut done[..m],
+                        },
                     ),
                     None => done[..m].fill(false),
                 }
@@ -1023,15 +1014,17 @@ mod tests {
                 let (mut cells, mut done) = (vec![u32::MAX; n], vec![false; n]);
                 let [x, y, z] = &mut p;
                 let [vx, vy, vz] = &mut v;
-                let args = (
-                    [&mut x[..], &mut y[..], &mut z[..]],
-                    [&mut vx[..], &mut vy[..], &mut vz[..]],
-                );
+                let block = Block {
+                    pos: [&mut x[..], &mut y[..], &mut z[..]],
+                    vel: [&mut vx[..], &mut vy[..], &mut vz[..]],
+                    skip: &skip,
+                    cells: &mut cells,
+                    done: &mut done,
+                };
                 if vector {
-                    straight.run(&grid, shift, args.0, args.1, &skip, &mut cells, &mut done);
+                    straight.run(&grid, shift, block);
                 } else {
-                    straight
-                        .run_generic(&grid, shift, args.0, args.1, &skip, &mut cells, &mut done);
+                    straight.run_generic(&grid, shift, block);
                 }
                 (p, v, cells, done)
             };
