@@ -111,12 +111,14 @@ struct Straight {
     r2: f64,
 }
 
-/// A block of particles for [`Straight::run`]: their state (streamed in place), the ones to leave
-/// alone, and where the cells and the outcome go (all of one length).
+/// A block of particles for [`Straight::run`]: their state (streamed in place), the colloid's
+/// far-particle filter if there is a colloid, and where the filter's verdicts, the cells and the
+/// outcome go (all of one length).
 struct Block<'a> {
     pos: [&'a mut [f64]; 3],
     vel: [&'a mut [f64]; 3],
-    skip: &'a [bool],
+    far: Option<&'a FarFilter>,
+    near: &'a mut [bool],
     cells: &'a mut [u32],
     done: &'a mut [bool],
 }
@@ -147,9 +149,10 @@ impl Straight {
         })
     }
 
-    /// Stream the particles of `block` in place (those `skip` marks excluded) where the common case
-    /// holds, with their cells in the grid shifted by `shift`; `done[j]` tells whether particle j
-    /// was streamed (a state it streams is finite). AVX-512 when the processor has it, 8 particles
+    /// Stream the particles of `block` in place where the common case holds, with their cells in
+    /// the grid shifted by `shift`; `done[j]` tells whether particle j was streamed (a state it
+    /// streams is finite). With a colloid, `near[j]` is [`FarFilter::mark`]'s verdict on the
+    /// particle's state before the step, and particles that may be near are left alone. AVX-512 when the processor has it, 8 particles
     /// per instruction, and the scalar twin otherwise: the same operations, so the same bits.
     fn run(&self, grid: &Grid, shift: [f64; 3], block: Block) {
         #[cfg(target_arch = "x86_64")]
@@ -167,7 +170,8 @@ impl Straight {
         let Block {
             pos: [x, y, z],
             vel: [vx, vy, vz],
-            skip,
+            far,
+            near,
             cells,
             done,
         } = block;
@@ -195,7 +199,7 @@ impl Straight {
             vx.len(),
             vy.len(),
             vz.len(),
-            skip.len(),
+            near.len(),
             cells.len()
         ]
         .iter()
@@ -214,8 +218,33 @@ impl Straight {
             let u: [__m512d; 3] = [0, 1, 2].map(|k| _mm512_add_pd(v[k], _mm512_mul_pd(av[k], tv)));
             let rr = _mm512_add_pd(_mm512_mul_pd(f[0], f[0]), _mm512_mul_pd(f[1], f[1]));
             let mut ok: __mmask8 = _mm512_cmp_pd_mask::<_CMP_LE_OQ>(rr, r2);
-            for (b, &sk) in skip[j..j + 8].iter().enumerate() {
-                ok &= !((sk as u8) << b);
+            if let Some(ff) = far {
+                // FarFilter::maybe_near on the state before the step, lane by lane.
+                let speed = _mm512_add_pd(
+                    _mm512_add_pd(
+                        _mm512_add_pd(_mm512_abs_pd(v[0]), _mm512_abs_pd(v[1])),
+                        _mm512_abs_pd(v[2]),
+                    ),
+                    _mm512_set1_pd(ff.sphere_speed),
+                );
+                let reach = _mm512_add_pd(
+                    _mm512_set1_pd(ff.r0),
+                    _mm512_mul_pd(speed, _mm512_set1_pd(ff.dt)),
+                );
+                let mut is_far: __mmask8 = 0;
+                for k in 0..3 {
+                    let d = _mm512_abs_pd(_mm512_sub_pd(p[k], _mm512_set1_pd(ff.centre[k])));
+                    let other = _mm512_sub_pd(_mm512_set1_pd(ff.period[k]), d);
+                    // (d < other) ? d : other, as MINPD.
+                    let d = _mm512_min_pd(d, other);
+                    is_far |= _mm512_cmp_pd_mask::<_CMP_GE_OQ>(d, reach);
+                }
+                let short = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(reach, _mm512_set1_pd(ff.half_period));
+                let maybe_near = !(is_far & short);
+                ok &= !maybe_near;
+                for b in 0..8 {
+                    near[j + b] = maybe_near & (1 << b) != 0;
+                }
             }
             let mut q = f;
             let mut idx = [_mm256_setzero_si256(); 3];
@@ -274,7 +303,8 @@ impl Straight {
         let rest = Block {
             pos: [&mut x[full..n], &mut y[full..n], &mut z[full..n]],
             vel: [&mut vx[full..n], &mut vy[full..n], &mut vz[full..n]],
-            skip: &skip[full..n],
+            far,
+            near: &mut near[full..n],
             cells: &mut cells[full..n],
             done: &mut done[full..n],
         };
@@ -286,14 +316,15 @@ impl Straight {
         let Block {
             pos: [x, y, z],
             vel: [vx, vy, vz],
-            skip,
+            far,
+            near,
             cells,
             done,
         } = block;
         let n = done.len();
         let (x, y, z) = (&mut x[..n], &mut y[..n], &mut z[..n]);
         let (vx, vy, vz) = (&mut vx[..n], &mut vy[..n], &mut vz[..n]);
-        let (skip, cells) = (&skip[..n], &mut cells[..n]);
+        let (near, cells) = (&mut near[..n], &mut cells[..n]);
         let (t, a) = (self.dt, self.gravity);
         let h = 0.5 * t * t;
         for j in 0..n {
@@ -301,7 +332,11 @@ impl Straight {
             let v = [vx[j], vy[j], vz[j]];
             let f = [0, 1, 2].map(|k| p[k] + (v[k] * t + a[k] * h));
             let u = [0, 1, 2].map(|k| v[k] + a[k] * t);
-            let mut ok = f[0] * f[0] + f[1] * f[1] <= self.r2 && !skip[j];
+            let mut ok = f[0] * f[0] + f[1] * f[1] <= self.r2;
+            if let Some(ff) = far {
+                near[j] = ff.maybe_near(p, v);
+                ok &= !near[j];
+            }
             let mut q = f;
             for k in 0..3 {
                 if self.periodic[k] {
@@ -540,17 +575,23 @@ impl FarFilter {
         let [x, y, z] = pos.map(|a| &a[..n]);
         let [vx, vy, vz] = vel.map(|a| &a[..n]);
         for i in 0..n {
-            let s = vx[i].abs() + vy[i].abs() + vz[i].abs() + self.sphere_speed;
-            let reach = self.r0 + s * self.dt;
-            let mut far = false;
-            for (k, q) in [x[i], y[i], z[i]].into_iter().enumerate() {
-                let d = (q - self.centre[k]).abs();
-                let other = self.period[k] - d;
-                let d = if d < other { d } else { other };
-                far |= d >= reach;
-            }
-            out[i] = !(far && reach < self.half_period);
+            out[i] = self.maybe_near([x[i], y[i], z[i]], [vx[i], vy[i], vz[i]]);
         }
+    }
+
+    /// Whether the particle at `p` with velocity `v` may be near (false: it certainly is not).
+    #[inline(always)]
+    fn maybe_near(&self, p: [f64; 3], v: [f64; 3]) -> bool {
+        let s = v[0].abs() + v[1].abs() + v[2].abs() + self.sphere_speed;
+        let reach = self.r0 + s * self.dt;
+        let mut far = false;
+        for k in 0..3 {
+            let d = (p[k] - self.centre[k]).abs();
+            let other = self.period[k] - d;
+            let d = if d < other { d } else { other };
+            far |= d >= reach;
+        }
+        !(far && reach < self.half_period)
     }
 }
 
@@ -859,26 +900,10 @@ fn stream_chunks(
             let mut block_sums = vec![[0.0; 3]; x.len().div_ceil(IMPULSE_BLOCK)];
             let mut deferred = Vec::new();
             let mut maybe_near = [false; FAR_BLOCK];
-            let mut skip = [false; FAR_BLOCK];
             let mut done = [false; FAR_BLOCK];
             for b in (0..x.len()).step_by(FAR_BLOCK) {
                 let e = (b + FAR_BLOCK).min(x.len());
                 let m = e - b;
-                if let Some(f) = far_filter {
-                    f.mark(
-                        [&x[b..e], &y[b..e], &z[b..e]],
-                        [&vx[b..e], &vy[b..e], &vz[b..e]],
-                        &mut maybe_near[..m],
-                    );
-                    for j in 0..m {
-                        let i = b + j;
-                        let (p, v) = ([x[i], y[i], z[i]], [vx[i], vy[i], vz[i]]);
-                        skip[j] = maybe_near[j] && defer(p, v);
-                        if skip[j] {
-                            deferred.push(k * len + i);
-                        }
-                    }
-                }
                 match straight {
                     Some(s) => s.run(
                         grid,
@@ -886,21 +911,36 @@ fn stream_chunks(
                         Block {
                             pos: [&mut x[b..e], &mut y[b..e], &mut z[b..e]],
                             vel: [&mut vx[b..e], &mut vy[b..e], &mut vz[b..e]],
-                            skip: &skip[..m],
+                            far: far_filter,
+                            near: &mut maybe_near[..m],
                             cells: &mut cell[b..e],
                             done: &mut done[..m],
                         },
                     ),
-                    None => done[..m].fill(false),
-                }
-                // The rest one by one (bounces, wraps by more than a period, Kolmogorov forcing,
-                // the paper's bounce rule), then the histogram.
-                for j in 0..m {
-                    if skip[j] {
-                        continue;
+                    None => {
+                        if let Some(f) = far_filter {
+                            f.mark(
+                                [&x[b..e], &y[b..e], &z[b..e]],
+                                [&vx[b..e], &vy[b..e], &vz[b..e]],
+                                &mut maybe_near[..m],
+                            );
+                        }
+                        done[..m].fill(false);
                     }
+                }
+                // The particles that may meet the colloid are set aside; the rest one by one
+                // (bounces, wraps by more than a period, Kolmogorov forcing, the paper's bounce
+                // rule), then the histogram.
+                for j in 0..m {
                     let i = b + j;
                     if !done[j] {
+                        if far_filter.is_some()
+                            && maybe_near[j]
+                            && defer([x[i], y[i], z[i]], [vx[i], vy[i], vz[i]])
+                        {
+                            deferred.push(k * len + i);
+                            continue;
+                        }
                         let mut p = [x[i], y[i], z[i]];
                         let mut v = [vx[i], vy[i], vz[i]];
                         let a = drive.acceleration(y[i]);
@@ -951,7 +991,8 @@ mod tests {
 
     /// The straight-line flight (vector code where the processor has it, and the scalar twin)
     /// gives, particle by particle, the bits of the general path, and leaves alone exactly the
-    /// particles the general path must take: bounces, wraps by more than a period, skipped ones.
+    /// particles the general path must take: bounces, wraps by more than a period, and those the
+    /// colloid's far-particle filter does not rule out (its verdicts equal `FarFilter::mark`'s).
     #[test]
     fn straight_flight_equals_the_general_path() {
         let mut seed = 0x9e37_79b9_7f4a_7c15u64;
@@ -979,7 +1020,10 @@ mod tests {
             gravity: [1e-3, -2e-3, 5e-2],
             kolmogorov: None,
         };
-        for (domain, grid) in scenes {
+        for ((domain, grid), with_filter) in scenes
+            .iter()
+            .flat_map(|s| [(s.clone(), false), (s.clone(), true)])
+        {
             let straight = Straight::new(&domain, &drive, 0.1).unwrap();
             let l = match domain {
                 Domain::Box(b) => b.len,
@@ -1007,17 +1051,41 @@ mod tests {
                     vel[k].push((uniform() - 0.5) * scale);
                 }
             }
-            let skip: Vec<bool> = (0..n).map(|j| j % 13 == 5).collect();
+            let centre = [0.5 * l[0], 0.4 * l[1], 0.3 * l[2]];
+            let far = FarFilter {
+                centre: match domain {
+                    Domain::Box(_) => centre,
+                    Domain::Channel { .. } => [0.5, -0.5, centre[2]],
+                },
+                sphere_speed: 0.3,
+                r0: 1.2,
+                dt: 0.1,
+                period: match domain {
+                    Domain::Box(b) => b.len,
+                    Domain::Channel { wall, .. } => [f64::INFINITY, f64::INFINITY, wall.length],
+                },
+                half_period: 0.5 * l.iter().fold(f64::INFINITY, |a, &b| a.min(b)),
+            };
+            let mut marked = vec![false; n];
+            if with_filter {
+                far.mark_generic(
+                    [&pos[0], &pos[1], &pos[2]],
+                    [&vel[0], &vel[1], &vel[2]],
+                    &mut marked,
+                );
+            }
             let shift = grid.random_shift(4, 9);
             let run = |vector: bool| {
                 let (mut p, mut v) = (pos.clone(), vel.clone());
                 let (mut cells, mut done) = (vec![u32::MAX; n], vec![false; n]);
+                let mut near = vec![false; n];
                 let [x, y, z] = &mut p;
                 let [vx, vy, vz] = &mut v;
                 let block = Block {
                     pos: [&mut x[..], &mut y[..], &mut z[..]],
                     vel: [&mut vx[..], &mut vy[..], &mut vz[..]],
-                    skip: &skip,
+                    far: with_filter.then_some(&far),
+                    near: &mut near,
                     cells: &mut cells,
                     done: &mut done,
                 };
@@ -1026,6 +1094,7 @@ mod tests {
                 } else {
                     straight.run_generic(&grid, shift, block);
                 }
+                assert_eq!(near, marked);
                 (p, v, cells, done)
             };
             let (vector, scalar) = (run(true), run(false));
@@ -1051,7 +1120,7 @@ mod tests {
                     }
                 };
                 if done[j] {
-                    assert!(!skip[j] && given == [0.0; 3], "particle {j}");
+                    assert!(!marked[j] && given == [0.0; 3], "particle {j}");
                     assert_eq!(
                         [p[0][j], p[1][j], p[2][j]].map(f64::to_bits),
                         q.map(f64::to_bits)
@@ -1066,14 +1135,19 @@ mod tests {
                     // Left untouched for the general path.
                     assert_eq!([p[0][j], v[0][j]], [pos[0][j], vel[0][j]]);
                     assert_eq!(cells[j], u32::MAX);
-                    slow += (!skip[j]) as usize;
+                    slow += (!marked[j]) as usize;
                 }
             }
-            // The test covers both outcomes.
-            assert!(
-                slow > 10 && done.iter().filter(|&&d| d).count() > n / 2,
-                "slow {slow}"
-            );
+            // The test covers every outcome: streamed, left for the general path by the flight
+            // (wild speeds, bounces; without the filter) and left by the colloid's filter.
+            let near = marked.iter().filter(|&&m| m).count();
+            let streamed = done.iter().filter(|&&d| d).count();
+            assert!(streamed > n / 3, "streamed {streamed}");
+            if with_filter {
+                assert!(near > 10 && near < n / 2, "near {near}");
+            } else {
+                assert!(slow > 10, "left by the flight {slow}");
+            }
         }
     }
 
