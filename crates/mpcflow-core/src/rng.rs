@@ -138,15 +138,18 @@ impl CounterRng {
 
 impl CounterRng {
     /// `out[i] = self.normal3(ids[i])` for every i, bit for bit. With AVX-512 (detected at run
-    /// time) Philox and the ziggurat's rectangle test run on 16 indices per instruction
-    /// ([`simd`]); the rare triples with a draw outside its rectangle, and processors without
-    /// AVX-512, take [`CounterRng::normal3`]. Ids are below 2³² (particle ids).
+    /// time) Philox and the ziggurat's rectangle test run on 16 indices per instruction, with AVX2
+    /// on 8 ([`simd`]); the rare triples with a draw outside its rectangle, and processors without
+    /// either, take [`CounterRng::normal3`]. Ids are below 2³² (particle ids).
     pub fn normal3_many(&self, ids: &[u32], out: &mut [[f64; 3]]) {
         assert_eq!(ids.len(), out.len());
         #[cfg(target_arch = "x86_64")]
-        if simd_level() >= 1 {
+        match simd_level() {
             // SAFETY: the processor has AVX-512F (checked at run time).
-            return unsafe { simd::normal3_many_avx512(self, Ziggurat::get(), ids, out) };
+            2 => return unsafe { simd::normal3_many_avx512(self, Ziggurat::get(), ids, out) },
+            // SAFETY: the processor has AVX2 (checked at run time).
+            1 => return unsafe { simd::normal3_many_avx2(self, Ziggurat::get(), ids, out) },
+            _ => {}
         }
         self.normal3_many_scalar(ids, out)
     }
@@ -159,8 +162,9 @@ impl CounterRng {
     }
 }
 
-/// 1 when AVX-512F is used for the batched draws, 0 otherwise (detected once). Both give the same
-/// numbers; only the speed differs. `MPCFLOW_SIMD=0` switches the vector code off.
+/// The vector instructions the engine uses (detected once): 2 for AVX-512F, 1 for AVX2, 0 for
+/// scalar code. Every level gives the same numbers; only the speed differs. `MPCFLOW_SIMD=N` caps
+/// the level at N (`MPCFLOW_SIMD=0` switches the vector code off).
 pub fn simd_level() -> u8 {
     use std::sync::atomic::{AtomicU8, Ordering};
     static LEVEL: AtomicU8 = AtomicU8::new(u8::MAX);
@@ -168,19 +172,33 @@ pub fn simd_level() -> u8 {
     if l != u8::MAX {
         return l;
     }
-    #[cfg(target_arch = "x86_64")]
-    let mut level = std::arch::is_x86_feature_detected!("avx512f") as u8;
-    #[cfg(not(target_arch = "x86_64"))]
-    let mut level = 0u8;
-    if std::env::var("MPCFLOW_SIMD").is_ok_and(|s| s.trim() == "0") {
-        level = 0;
+    let mut level = detected_simd_level();
+    if let Some(cap) = std::env::var("MPCFLOW_SIMD")
+        .ok()
+        .and_then(|s| s.trim().parse::<u8>().ok())
+    {
+        level = level.min(cap);
     }
     LEVEL.store(level, Ordering::Relaxed);
     level
 }
 
-/// AVX-512 versions of Philox4x32-10 and of the ziggurat's rectangle draw (the same integer and
-/// floating-point operations as the scalar code, so the same bits).
+/// What the processor supports, as in [`simd_level`] but without the environment's cap.
+pub fn detected_simd_level() -> u8 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            return 2;
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            return 1;
+        }
+    }
+    0
+}
+
+/// AVX-512 and AVX2 versions of Philox4x32-10 and of the ziggurat's rectangle draw (the same
+/// integer and floating-point operations as the scalar code, so the same bits).
 #[cfg(target_arch = "x86_64")]
 mod simd {
     use super::*;
@@ -274,6 +292,105 @@ mod simd {
                     // SAFETY: 8 f64 are written into the 16-element row at 8 · half.
                     unsafe { _mm512_storeu_pd(x[k].as_mut_ptr().add(8 * half), v) };
                     inside &= !((!m as u16) << (8 * half));
+                }
+            }
+            for (j, o) in outc.iter_mut().enumerate() {
+                *o = if inside & (1 << j) != 0 {
+                    [x[0][j], x[1][j], x[2][j]]
+                } else {
+                    rng.normal3(idc[j] as u64)
+                };
+            }
+        }
+    }
+
+    /// [`mul_hi_lo`] on 8 lanes.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn mul_hi_lo8(c: __m256i, m: __m256i) -> (__m256i, __m256i) {
+        let even = _mm256_mul_epu32(c, m);
+        let odd = _mm256_mul_epu32(_mm256_srli_epi64::<32>(c), m);
+        let hi = _mm256_blend_epi32::<0xAA>(_mm256_srli_epi64::<32>(even), odd);
+        let lo = _mm256_blend_epi32::<0xAA>(even, _mm256_slli_epi64::<32>(odd));
+        (hi, lo)
+    }
+
+    /// [`philox16`] on 8 counters.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn philox8(mut c: [__m256i; 4], key: [u32; 2]) -> [__m256i; 4] {
+        let m0 = _mm256_set1_epi32(PHILOX_M0 as i32);
+        let m1 = _mm256_set1_epi32(PHILOX_M1 as i32);
+        let mut k = key;
+        for round in 0..10 {
+            if round > 0 {
+                k[0] = k[0].wrapping_add(PHILOX_W0);
+                k[1] = k[1].wrapping_add(PHILOX_W1);
+            }
+            let (hi0, lo0) = mul_hi_lo8(c[0], m0);
+            let (hi1, lo1) = mul_hi_lo8(c[2], m1);
+            let k0 = _mm256_set1_epi32(k[0] as i32);
+            let k1 = _mm256_set1_epi32(k[1] as i32);
+            c = [
+                _mm256_xor_si256(_mm256_xor_si256(hi1, c[1]), k0),
+                lo1,
+                _mm256_xor_si256(_mm256_xor_si256(hi0, c[3]), k1),
+                lo0,
+            ];
+        }
+        c
+    }
+
+    /// [`rectangle8`] on 4 words: the draws and the 4-bit mask of accepted ones.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn rectangle4(zig: &Ziggurat, w: __m128i) -> (__m256d, u8) {
+        let layer = _mm_and_si128(w, _mm_set1_epi32(0xff));
+        let j = _mm_srli_epi32::<9>(w);
+        // SAFETY: layer < 256 indexes the 256-entry tables.
+        let scale = unsafe { _mm256_i32gather_pd::<8>(zig.scale.as_ptr(), layer) };
+        let accept = unsafe { _mm_i32gather_epi32::<4>(zig.accept.as_ptr() as *const i32, layer) };
+        // j < 2²³, so the signed conversion is the unsigned one.
+        let jf = _mm256_cvtepi32_pd(j);
+        let x = _mm256_mul_pd(_mm256_add_pd(jf, _mm256_set1_pd(0.5)), scale);
+        let sign = _mm256_slli_epi64::<55>(_mm256_cvtepu32_epi64(_mm_and_si128(
+            w,
+            _mm_set1_epi32(0x100),
+        )));
+        let signed = _mm256_castsi256_pd(_mm256_or_si256(_mm256_castpd_si256(x), sign));
+        let inside = _mm_cmpgt_epi32(accept, j);
+        (signed, _mm_movemask_ps(_mm_castsi128_ps(inside)) as u8)
+    }
+
+    /// See [`CounterRng::normal3_many`].
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn normal3_many_avx2(
+        rng: &CounterRng,
+        zig: &Ziggurat,
+        ids: &[u32],
+        out: &mut [[f64; 3]],
+    ) {
+        let step_lo = _mm256_set1_epi32(rng.step as u32 as i32);
+        let step_hi = _mm256_set1_epi32(((rng.step >> 32) as u32 ^ (rng.stream << 16)) as i32);
+        let mut lane_ids = [0u32; 8];
+        let mut x = [[0.0f64; 8]; 3];
+        for (idc, outc) in ids.chunks(8).zip(out.chunks_mut(8)) {
+            lane_ids[..idc.len()].copy_from_slice(idc);
+            // SAFETY: 8 u32 are read from an 8-element array.
+            let id_v = unsafe { _mm256_loadu_si256(lane_ids.as_ptr() as *const __m256i) };
+            let w = philox8([id_v, _mm256_setzero_si256(), step_lo, step_hi], rng.key);
+            let mut inside: u8 = 0xff;
+            for k in 0..3 {
+                for half in 0..2 {
+                    let wh = if half == 0 {
+                        _mm256_castsi256_si128(w[k])
+                    } else {
+                        _mm256_extracti128_si256::<1>(w[k])
+                    };
+                    let (v, m) = unsafe { rectangle4(zig, wh) };
+                    // SAFETY: 4 f64 are written into the 8-element row at 4 · half.
+                    unsafe { _mm256_storeu_pd(x[k].as_mut_ptr().add(4 * half), v) };
+                    inside &= !((!m & 0xf) << (4 * half));
                 }
             }
             for (j, o) in outc.iter_mut().enumerate() {
@@ -488,6 +605,38 @@ mod tests {
             let mut scalar = vec![[0.0; 3]; len];
             rng.normal3_many_scalar(&ids, &mut scalar);
             assert_eq!(out, scalar);
+            // Each vector path the processor has, whatever the level in use.
+            #[cfg(target_arch = "x86_64")]
+            {
+                let level = detected_simd_level();
+                let zig = Ziggurat::get();
+                if level >= 1 {
+                    let mut v = vec![[0.0; 3]; len];
+                    // SAFETY: AVX2 is present.
+                    unsafe { simd::normal3_many_avx2(&rng, zig, &ids, &mut v) };
+                    assert_eq!(
+                        v.concat().iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                        scalar
+                            .concat()
+                            .iter()
+                            .map(|x| x.to_bits())
+                            .collect::<Vec<_>>()
+                    );
+                }
+                if level >= 2 {
+                    let mut v = vec![[0.0; 3]; len];
+                    // SAFETY: AVX-512F is present.
+                    unsafe { simd::normal3_many_avx512(&rng, zig, &ids, &mut v) };
+                    assert_eq!(
+                        v.concat().iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                        scalar
+                            .concat()
+                            .iter()
+                            .map(|x| x.to_bits())
+                            .collect::<Vec<_>>()
+                    );
+                }
+            }
         }
     }
 

@@ -156,7 +156,7 @@ impl Straight {
     /// per instruction, and the scalar twin otherwise: the same operations, so the same bits.
     fn run(&self, grid: &Grid, shift: [f64; 3], block: Block) {
         #[cfg(target_arch = "x86_64")]
-        if crate::rng::simd_level() >= 1 {
+        if crate::rng::simd_level() >= 2 {
             // SAFETY: AVX-512F is present (checked at run time).
             return unsafe { self.run_avx512(grid, shift, block) };
         }
@@ -556,7 +556,7 @@ impl FarFilter {
     /// `out[i]` = whether particle i may be near (false: it certainly is not).
     fn mark(&self, pos: [&[f64]; 3], vel: [&[f64]; 3], out: &mut [bool]) {
         #[cfg(target_arch = "x86_64")]
-        if crate::rng::simd_level() >= 1 {
+        if crate::rng::simd_level() >= 2 {
             // SAFETY: AVX-512F is present (checked at run time).
             return unsafe { self.mark_avx512(pos, vel, out) };
         }
