@@ -243,8 +243,9 @@ def test_fluid_meets_the_periodic_image_it_moves_towards():
 
 
 def test_same_bits_with_and_without_the_vector_unit(tmp_path):
-    """The AVX-512 draws and the far-particle filter give the same numbers as the scalar code:
-    a channel with a sphere run in a subprocess with MPCFLOW_SIMD=0 ends in the same bits."""
+    """The vector streaming, draws and far-particle filter (AVX-512, AVX2) give the same numbers
+    as the scalar code: a channel with a sphere run in subprocesses with MPCFLOW_SIMD=0, 1 and
+    unset (the processor's best) ends in the same bits."""
     import hashlib
     import os
     import subprocess
@@ -261,7 +262,7 @@ def test_same_bits_with_and_without_the_vector_unit(tmp_path):
         "print(h, mpcflow._core.simd_level())\n"
     )
     out = {}
-    for simd in ("0", None):
+    for simd in ("0", "1", None):
         env = dict(os.environ)
         env.pop("MPCFLOW_SIMD", None)
         if simd is not None:
@@ -270,4 +271,5 @@ def test_same_bits_with_and_without_the_vector_unit(tmp_path):
         digest, level = res.stdout.split()
         out[simd] = (digest, int(level))
     assert out["0"][1] == 0
-    assert out["0"][0] == out[None][0]
+    assert out["1"][1] <= 1
+    assert out["0"][0] == out["1"][0] == out[None][0]

@@ -156,11 +156,171 @@ impl Straight {
     /// per instruction, and the scalar twin otherwise: the same operations, so the same bits.
     fn run(&self, grid: &Grid, shift: [f64; 3], block: Block) {
         #[cfg(target_arch = "x86_64")]
-        if crate::rng::simd_level() >= 2 {
+        match crate::rng::simd_level() {
             // SAFETY: AVX-512F is present (checked at run time).
-            return unsafe { self.run_avx512(grid, shift, block) };
+            2 => return unsafe { self.run_avx512(grid, shift, block) },
+            // SAFETY: AVX2 is present (checked at run time).
+            1 => return unsafe { self.run_avx2(grid, shift, block) },
+            _ => {}
         }
         self.run_generic(grid, shift, block)
+    }
+
+    /// [`Straight::run_avx512`] with AVX2: 4 particles per instruction, masks as vectors, and
+    /// blends of the loaded state instead of masked stores.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn run_avx2(&self, grid: &Grid, shift: [f64; 3], block: Block) {
+        use std::arch::x86_64::*;
+        let Block {
+            pos: [x, y, z],
+            vel: [vx, vy, vz],
+            far,
+            near,
+            cells,
+            done,
+        } = block;
+        let n = done.len();
+        let (t, a) = (self.dt, self.gravity);
+        let h = 0.5 * t * t;
+        let [tv, hv] = [t, h].map(|c| _mm256_set1_pd(c));
+        let av = a.map(|c| _mm256_set1_pd(c));
+        let zero = _mm256_setzero_pd();
+        let sign_bit = _mm256_set1_pd(-0.0);
+        let abs = |x: __m256d| _mm256_andnot_pd(sign_bit, x);
+        let r2 = _mm256_set1_pd(self.r2);
+        let lo = grid.lo.map(|c| _mm256_set1_pd(c));
+        let sh = shift.map(|c| _mm256_set1_pd(c));
+        let lc = _mm256_set1_pd(grid.lc);
+        let inv_lc = _mm256_set1_pd(grid.inv_lc);
+        let top = grid.dims.map(|d| _mm256_set1_pd((d + 1) as f64));
+        let dims = grid.dims.map(|d| _mm_set1_epi32(d as i32));
+        let one = _mm_set1_epi32(1);
+        let full = n - n % 4;
+        let (px, py, pz) = (x.as_mut_ptr(), y.as_mut_ptr(), z.as_mut_ptr());
+        let (pvx, pvy, pvz) = (vx.as_mut_ptr(), vy.as_mut_ptr(), vz.as_mut_ptr());
+        assert!([
+            x.len(),
+            y.len(),
+            z.len(),
+            vx.len(),
+            vy.len(),
+            vz.len(),
+            near.len(),
+            cells.len()
+        ]
+        .iter()
+        .all(|&l| l >= n));
+        for j in (0..full).step_by(4) {
+            // SAFETY: lanes j..j + 4 are within every slice (checked above).
+            let p = [px, py, pz].map(|a| unsafe { _mm256_loadu_pd(a.add(j)) });
+            let v = [pvx, pvy, pvz].map(|a| unsafe { _mm256_loadu_pd(a.add(j)) });
+            // The same operations as the scalar path, one by one (no fused multiply-add).
+            let f: [__m256d; 3] = [0, 1, 2].map(|k| {
+                _mm256_add_pd(
+                    p[k],
+                    _mm256_add_pd(_mm256_mul_pd(v[k], tv), _mm256_mul_pd(av[k], hv)),
+                )
+            });
+            let u: [__m256d; 3] = [0, 1, 2].map(|k| _mm256_add_pd(v[k], _mm256_mul_pd(av[k], tv)));
+            let rr = _mm256_add_pd(_mm256_mul_pd(f[0], f[0]), _mm256_mul_pd(f[1], f[1]));
+            let mut ok = _mm256_cmp_pd::<_CMP_LE_OQ>(rr, r2);
+            if let Some(ff) = far {
+                // FarFilter::maybe_near on the state before the step, lane by lane.
+                let speed = _mm256_add_pd(
+                    _mm256_add_pd(_mm256_add_pd(abs(v[0]), abs(v[1])), abs(v[2])),
+                    _mm256_set1_pd(ff.sphere_speed),
+                );
+                let reach = _mm256_add_pd(
+                    _mm256_set1_pd(ff.r0),
+                    _mm256_mul_pd(speed, _mm256_set1_pd(ff.dt)),
+                );
+                let mut is_far = _mm256_setzero_pd();
+                for k in 0..3 {
+                    let d = abs(_mm256_sub_pd(p[k], _mm256_set1_pd(ff.centre[k])));
+                    let other = _mm256_sub_pd(_mm256_set1_pd(ff.period[k]), d);
+                    // (d < other) ? d : other, as MINPD.
+                    let d = _mm256_min_pd(d, other);
+                    is_far = _mm256_or_pd(is_far, _mm256_cmp_pd::<_CMP_GE_OQ>(d, reach));
+                }
+                let short = _mm256_cmp_pd::<_CMP_LT_OQ>(reach, _mm256_set1_pd(ff.half_period));
+                let certainly_far = _mm256_and_pd(is_far, short);
+                ok = _mm256_and_pd(ok, certainly_far);
+                let far_bits = _mm256_movemask_pd(certainly_far);
+                for b in 0..4 {
+                    near[j + b] = far_bits & (1 << b) == 0;
+                }
+            }
+            let mut q = f;
+            let mut idx = [_mm_setzero_si128(); 3];
+            for k in 0..3 {
+                if self.periodic[k] {
+                    let l = _mm256_set1_pd(self.len[k]);
+                    let above = _mm256_cmp_pd::<_CMP_GE_OQ>(f[k], l);
+                    let below = _mm256_cmp_pd::<_CMP_LT_OQ>(f[k], zero);
+                    let w = _mm256_blendv_pd(f[k], _mm256_sub_pd(f[k], l), above);
+                    let w = _mm256_blendv_pd(w, _mm256_add_pd(f[k], l), below);
+                    ok = _mm256_and_pd(
+                        ok,
+                        _mm256_and_pd(
+                            _mm256_cmp_pd::<_CMP_GE_OQ>(w, zero),
+                            _mm256_cmp_pd::<_CMP_LT_OQ>(w, l),
+                        ),
+                    );
+                    q[k] = w;
+                }
+                // Grid::cell_index on this axis, the same expression ((q − lo) − shift + lc) / lc
+                // (only the lanes in `ok`, all finite, are kept).
+                let d = _mm256_sub_pd(_mm256_sub_pd(q[k], lo[k]), sh[k]);
+                let c = _mm256_mul_pd(_mm256_add_pd(d, lc), inv_lc);
+                let c = _mm256_min_pd(_mm256_max_pd(c, zero), top[k]);
+                let mut i = _mm_sub_epi32(_mm256_cvttpd_epi32(c), one);
+                if grid.periodic[k] {
+                    let neg = _mm_cmpgt_epi32(_mm_setzero_si128(), i);
+                    i = _mm_add_epi32(i, _mm_and_si128(neg, dims[k]));
+                    let high = _mm_cmpgt_epi32(i, _mm_sub_epi32(dims[k], one));
+                    i = _mm_sub_epi32(i, _mm_and_si128(high, dims[k]));
+                }
+                let i = _mm_max_epi32(i, _mm_setzero_si128());
+                idx[k] = _mm_min_epi32(i, _mm_sub_epi32(dims[k], one));
+            }
+            let c = _mm_add_epi32(
+                idx[0],
+                _mm_mullo_epi32(
+                    dims[0],
+                    _mm_add_epi32(idx[1], _mm_mullo_epi32(dims[1], idx[2])),
+                ),
+            );
+            // Lanes not in `ok` get back what was loaded.
+            for (k, a) in [px, py, pz].into_iter().enumerate() {
+                // SAFETY: as above.
+                unsafe { _mm256_storeu_pd(a.add(j), _mm256_blendv_pd(p[k], q[k], ok)) };
+            }
+            for (k, a) in [pvx, pvy, pvz].into_iter().enumerate() {
+                // SAFETY: as above.
+                unsafe { _mm256_storeu_pd(a.add(j), _mm256_blendv_pd(v[k], u[k], ok)) };
+            }
+            let mut lanes = [0u32; 4];
+            // SAFETY: 4 u32 are written into a 4-element array.
+            unsafe { _mm_storeu_si128(lanes.as_mut_ptr() as *mut __m128i, c) };
+            let ok_bits = _mm256_movemask_pd(ok);
+            for b in 0..4 {
+                let kept = ok_bits & (1 << b) != 0;
+                if kept {
+                    cells[j + b] = lanes[b];
+                }
+                done[j + b] = kept;
+            }
+        }
+        let rest = Block {
+            pos: [&mut x[full..n], &mut y[full..n], &mut z[full..n]],
+            vel: [&mut vx[full..n], &mut vy[full..n], &mut vz[full..n]],
+            far,
+            near: &mut near[full..n],
+            cells: &mut cells[full..n],
+            done: &mut done[full..n],
+        };
+        self.run_generic(grid, shift, rest)
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -556,10 +716,19 @@ impl FarFilter {
     /// `out[i]` = whether particle i may be near (false: it certainly is not).
     fn mark(&self, pos: [&[f64]; 3], vel: [&[f64]; 3], out: &mut [bool]) {
         #[cfg(target_arch = "x86_64")]
-        if crate::rng::simd_level() >= 2 {
+        match crate::rng::simd_level() {
             // SAFETY: AVX-512F is present (checked at run time).
-            return unsafe { self.mark_avx512(pos, vel, out) };
+            2 => return unsafe { self.mark_avx512(pos, vel, out) },
+            // SAFETY: AVX2 is present (checked at run time).
+            1 => return unsafe { self.mark_avx2(pos, vel, out) },
+            _ => {}
         }
+        self.mark_generic(pos, vel, out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn mark_avx2(&self, pos: [&[f64]; 3], vel: [&[f64]; 3], out: &mut [bool]) {
         self.mark_generic(pos, vel, out)
     }
 
@@ -995,6 +1164,7 @@ mod tests {
     /// colloid's far-particle filter does not rule out (its verdicts equal `FarFilter::mark`'s).
     #[test]
     fn straight_flight_equals_the_general_path() {
+        type Vec3s = [Vec<f64>; 3];
         let mut seed = 0x9e37_79b9_7f4a_7c15u64;
         let mut uniform = move || {
             seed = seed
@@ -1075,7 +1245,8 @@ mod tests {
                 );
             }
             let shift = grid.random_shift(4, 9);
-            let run = |vector: bool| {
+            // path: 0 scalar, 1 AVX2, 2 AVX-512 (each one the processor has), 3 the dispatch.
+            let run = |path: u8| {
                 let (mut p, mut v) = (pos.clone(), vel.clone());
                 let (mut cells, mut done) = (vec![u32::MAX; n], vec![false; n]);
                 let mut near = vec![false; n];
@@ -1089,17 +1260,29 @@ mod tests {
                     cells: &mut cells,
                     done: &mut done,
                 };
-                if vector {
-                    straight.run(&grid, shift, block);
-                } else {
-                    straight.run_generic(&grid, shift, block);
+                match path {
+                    0 => straight.run_generic(&grid, shift, block),
+                    // SAFETY: AVX2 is present (path 1 runs only then).
+                    #[cfg(target_arch = "x86_64")]
+                    1 => unsafe { straight.run_avx2(&grid, shift, block) },
+                    // SAFETY: AVX-512F is present (path 2 runs only then).
+                    #[cfg(target_arch = "x86_64")]
+                    2 => unsafe { straight.run_avx512(&grid, shift, block) },
+                    _ => straight.run(&grid, shift, block),
                 }
-                assert_eq!(near, marked);
+                assert_eq!(near, marked, "path {path}");
                 (p, v, cells, done)
             };
-            let (vector, scalar) = (run(true), run(false));
-            assert_eq!(vector, scalar);
-            let (p, v, cells, done) = vector;
+            let scalar = run(0);
+            let level = crate::rng::detected_simd_level();
+            for path in (1..=level).chain([3]) {
+                let bits = |s: &(Vec3s, Vec3s, Vec<u32>, Vec<bool>)| {
+                    let f = |a: &Vec3s| a.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    (f(&s.0), f(&s.1), s.2.clone(), s.3.clone())
+                };
+                assert_eq!(bits(&run(path)), bits(&scalar), "path {path}");
+            }
+            let (p, v, cells, done) = scalar;
             let mut slow = 0;
             for j in 0..n {
                 let mut q = [pos[0][j], pos[1][j], pos[2][j]];

@@ -490,8 +490,9 @@ fn triad_bandwidth(
     })
 }
 
-/// The vector unit the engine uses for its batched random numbers and filters: 1 for AVX-512, 0
-/// for scalar code (`MPCFLOW_SIMD=0` forces 0). Results are the same bits either way.
+/// The vector unit the engine uses for its streaming, batched random numbers and filters: 2 for
+/// AVX-512, 1 for AVX2, 0 for scalar code (`MPCFLOW_SIMD=N` caps it at N). Results are the same
+/// bits at every level.
 #[pyfunction]
 fn simd_level() -> u8 {
     mpcflow_core::rng::simd_level()
