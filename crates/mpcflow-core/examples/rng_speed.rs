@@ -19,6 +19,20 @@ fn main() {
     }
     let dt = t.elapsed().as_secs_f64();
     println!("normal3: {:.2} ns per call ({s})", 1e9 * dt / n as f64);
+    let ids: Vec<u32> = (0..256u32).map(|i| i.wrapping_mul(2_654_435_761)).collect();
+    let mut out = vec![[0.0; 3]; 256];
+    let t = std::time::Instant::now();
+    let mut s2 = 0.0;
+    for _ in 0..n / 256 {
+        rng.normal3_many(&ids, &mut out);
+        s2 += out[7][1];
+    }
+    let dt_many = t.elapsed().as_secs_f64();
+    println!(
+        "normal3_many (simd level {}): {:.2} ns per triple ({s2})",
+        mpcflow_core::rng::simd_level(),
+        1e9 * dt_many / (n / 256 * 256) as f64
+    );
     // The same work split over two threads: compute-bound scaling of this machine.
     let t = std::time::Instant::now();
     let sums: Vec<f64> = std::thread::scope(|sc| {

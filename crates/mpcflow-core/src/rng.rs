@@ -315,10 +315,11 @@ mod simd {
         (hi, lo)
     }
 
-    /// [`philox16`] on 8 counters.
+    /// [`philox16`] on two sets of 8 counters, round by round (two independent chains keep the
+    /// multipliers busy: one chain alone waits on each round's latency).
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn philox8(mut c: [__m256i; 4], key: [u32; 2]) -> [__m256i; 4] {
+    fn philox8x2(mut c: [[__m256i; 4]; 2], key: [u32; 2]) -> [[__m256i; 4]; 2] {
         let m0 = _mm256_set1_epi32(PHILOX_M0 as i32);
         let m1 = _mm256_set1_epi32(PHILOX_M1 as i32);
         let mut k = key;
@@ -327,16 +328,18 @@ mod simd {
                 k[0] = k[0].wrapping_add(PHILOX_W0);
                 k[1] = k[1].wrapping_add(PHILOX_W1);
             }
-            let (hi0, lo0) = mul_hi_lo8(c[0], m0);
-            let (hi1, lo1) = mul_hi_lo8(c[2], m1);
             let k0 = _mm256_set1_epi32(k[0] as i32);
             let k1 = _mm256_set1_epi32(k[1] as i32);
-            c = [
-                _mm256_xor_si256(_mm256_xor_si256(hi1, c[1]), k0),
-                lo1,
-                _mm256_xor_si256(_mm256_xor_si256(hi0, c[3]), k1),
-                lo0,
-            ];
+            c = c.map(|c| {
+                let (hi0, lo0) = mul_hi_lo8(c[0], m0);
+                let (hi1, lo1) = mul_hi_lo8(c[2], m1);
+                [
+                    _mm256_xor_si256(_mm256_xor_si256(hi1, c[1]), k0),
+                    lo1,
+                    _mm256_xor_si256(_mm256_xor_si256(hi0, c[3]), k1),
+                    lo0,
+                ]
+            });
         }
         c
     }
@@ -348,8 +351,23 @@ mod simd {
         let layer = _mm_and_si128(w, _mm_set1_epi32(0xff));
         let j = _mm_srli_epi32::<9>(w);
         // SAFETY: layer < 256 indexes the 256-entry tables.
-        let scale = unsafe { _mm256_i32gather_pd::<8>(zig.scale.as_ptr(), layer) };
-        let accept = unsafe { _mm_i32gather_epi32::<4>(zig.accept.as_ptr() as *const i32, layer) };
+        // Four scalar loads each: faster than VGATHERDPD on AMD Zen 3 (9.8 -> 8.4 ns a triple).
+        let mut li = [0u32; 4];
+        // SAFETY: 4 u32 are written into a 4-element array.
+        unsafe { _mm_storeu_si128(li.as_mut_ptr() as *mut __m128i, layer) };
+        let li = li.map(|i| i as usize);
+        let scale = _mm256_setr_pd(
+            zig.scale[li[0]],
+            zig.scale[li[1]],
+            zig.scale[li[2]],
+            zig.scale[li[3]],
+        );
+        let accept = _mm_setr_epi32(
+            zig.accept[li[0]] as i32,
+            zig.accept[li[1]] as i32,
+            zig.accept[li[2]] as i32,
+            zig.accept[li[3]] as i32,
+        );
         // j < 2²³, so the signed conversion is the unsigned one.
         let jf = _mm256_cvtepi32_pd(j);
         let x = _mm256_mul_pd(_mm256_add_pd(jf, _mm256_set1_pd(0.5)), scale);
@@ -372,33 +390,49 @@ mod simd {
     ) {
         let step_lo = _mm256_set1_epi32(rng.step as u32 as i32);
         let step_hi = _mm256_set1_epi32(((rng.step >> 32) as u32 ^ (rng.stream << 16)) as i32);
-        let mut lane_ids = [0u32; 8];
+        let mut lane_ids = [0u32; 16];
         let mut x = [[0.0f64; 8]; 3];
-        for (idc, outc) in ids.chunks(8).zip(out.chunks_mut(8)) {
+        for (idc, outc) in ids.chunks(16).zip(out.chunks_mut(16)) {
             lane_ids[..idc.len()].copy_from_slice(idc);
-            // SAFETY: 8 u32 are read from an 8-element array.
-            let id_v = unsafe { _mm256_loadu_si256(lane_ids.as_ptr() as *const __m256i) };
-            let w = philox8([id_v, _mm256_setzero_si256(), step_lo, step_hi], rng.key);
-            let mut inside: u8 = 0xff;
-            for k in 0..3 {
-                for half in 0..2 {
-                    let wh = if half == 0 {
-                        _mm256_castsi256_si128(w[k])
-                    } else {
-                        _mm256_extracti128_si256::<1>(w[k])
-                    };
-                    let (v, m) = unsafe { rectangle4(zig, wh) };
-                    // SAFETY: 4 f64 are written into the 8-element row at 4 · half.
-                    unsafe { _mm256_storeu_pd(x[k].as_mut_ptr().add(4 * half), v) };
-                    inside &= !((!m & 0xf) << (4 * half));
+            // SAFETY: 2 × 8 u32 are read from a 16-element array.
+            let id_v = [0, 8]
+                .map(|o| unsafe { _mm256_loadu_si256(lane_ids.as_ptr().add(o) as *const __m256i) });
+            let zero = _mm256_setzero_si256();
+            let words = philox8x2(id_v.map(|id| [id, zero, step_lo, step_hi]), rng.key);
+            for (g, w) in words.iter().enumerate() {
+                let lo = 8 * g;
+                if lo >= idc.len() {
+                    break;
                 }
-            }
-            for (j, o) in outc.iter_mut().enumerate() {
-                *o = if inside & (1 << j) != 0 {
-                    [x[0][j], x[1][j], x[2][j]]
-                } else {
-                    rng.normal3(idc[j] as u64)
-                };
+                let hi = idc.len().min(lo + 8);
+                let (idg, outg) = (&idc[lo..hi], &mut outc[lo..hi]);
+                let mut inside: u8 = 0xff;
+                for k in 0..3 {
+                    for half in 0..2 {
+                        let wh = if half == 0 {
+                            _mm256_castsi256_si128(w[k])
+                        } else {
+                            _mm256_extracti128_si256::<1>(w[k])
+                        };
+                        let (v, m) = unsafe { rectangle4(zig, wh) };
+                        // SAFETY: 4 f64 are written into the 8-element row at 4 · half.
+                        unsafe { _mm256_storeu_pd(x[k].as_mut_ptr().add(4 * half), v) };
+                        inside &= !((!m & 0xf) << (4 * half));
+                    }
+                }
+                if inside == 0xff && outg.len() == 8 {
+                    for (j, o) in outg.iter_mut().enumerate() {
+                        *o = [x[0][j], x[1][j], x[2][j]];
+                    }
+                    continue;
+                }
+                for (j, o) in outg.iter_mut().enumerate() {
+                    *o = if inside & (1 << j) != 0 {
+                        [x[0][j], x[1][j], x[2][j]]
+                    } else {
+                        rng.normal3(idg[j] as u64)
+                    };
+                }
             }
         }
     }
