@@ -16,6 +16,7 @@
 
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 
+use crate::collide_lanes::{CellBatch, LANE_CELL};
 use crate::colloid::{colloid_ghost_rng, Impulse};
 use crate::fluid::Particles;
 use crate::geometry::Cylinder;
@@ -136,16 +137,98 @@ pub fn collide_cell(rule: CollisionRule, cell: &mut CellScratch) {
 
 /// Largest cell handled on the stack by [`collide_fluid_cell`]; larger cells (far above the mean
 /// n, only in extreme scenes) go through [`collide_cell`].
-const STACK_CELL: usize = 64;
+pub(crate) const STACK_CELL: usize = 64;
+
+/// The periodic image on each periodic axis of a grid: (periodic, length, half length).
+pub(crate) type Period = [(bool, f64, f64); 3];
+
+pub(crate) fn period_of(grid: &Grid) -> Period {
+    [0, 1, 2].map(|k| (grid.periodic[k], grid.len[k], 0.5 * grid.len[k]))
+}
+
+/// A position relative to the cell corner, r − corner, with the nearest periodic image on
+/// periodic axes (as [`Grid::locate`] gives it for positions within a period of the cell).
+#[inline(always)]
+pub(crate) fn relative_to_corner(p: [f64; 3], corner: [f64; 3], period: &Period) -> [f64; 3] {
+    let mut r = [0.0; 3];
+    for k in 0..3 {
+        let (periodic, len, half) = period[k];
+        let mut d = p[k] - corner[k];
+        if periodic {
+            if d > half {
+                d -= len;
+            } else if d < -half {
+                d += len;
+            }
+        }
+        r[k] = d;
+    }
+    r
+}
+
+/// The sums over a fluid cell's particles that the AT+a rule needs (about the cell corner):
+/// Σ v, Σ v_ran, Σ r, Σ r rᵀ (xx, xy, xz, yy, yz, zz), Σ r × (v − v_ran). Each sum runs over the
+/// particles in order, starting from +0; a term that is ±0 leaves a sum's bits unchanged (a sum
+/// that starts at +0 is never −0), which is what lets [`crate::collide_lanes`] pad its cells.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Moments {
+    pub sv: [f64; 3],
+    pub sran: [f64; 3],
+    pub sr: [f64; 3],
+    pub srr: [f64; 6],
+    pub srw: [f64; 3],
+}
+
+/// What a cell's AT+a collision takes from its moments: `base` = (Σ v − Σ v_ran)/N, the centre of
+/// mass `rc` (relative to the corner) and ω = Θ⁻¹ L (paper eq. 3).
+#[inline]
+pub(crate) fn rotation_of(m: &Moments, n: usize) -> ([f64; 3], [f64; 3], [f64; 3]) {
+    let inv_n = 1.0 / n as f64;
+    let (sv, sran, sr, srr, srw) = (m.sv, m.sran, m.sr, m.srr, m.srw);
+    let base = [0, 1, 2].map(|k| (sv[k] - sran[k]) * inv_n);
+    let nf = n as f64;
+    let rc = sr.map(|x| x * inv_n);
+    // Central second moments C = Σ r rᵀ − N r_c r_cᵀ; Θ = tr(C) 1 − C (paper eq. 3).
+    let c = [
+        srr[0] - nf * rc[0] * rc[0],
+        srr[1] - nf * rc[0] * rc[1],
+        srr[2] - nf * rc[0] * rc[2],
+        srr[3] - nf * rc[1] * rc[1],
+        srr[4] - nf * rc[1] * rc[2],
+        srr[5] - nf * rc[2] * rc[2],
+    ];
+    let tr = c[0] + c[3] + c[5];
+    let theta = Matrix3::new(
+        tr - c[0],
+        -c[1],
+        -c[2], //
+        -c[1],
+        tr - c[3],
+        -c[4], //
+        -c[2],
+        -c[4],
+        tr - c[5],
+    );
+    // L about r_c: Σ r × w − N r_c × w̄, with w̄ = (Σ v − Σ v_ran)/N = `base`.
+    let wm = base;
+    let l = Vector3::new(
+        srw[0] - nf * (rc[1] * wm[2] - rc[2] * wm[1]),
+        srw[1] - nf * (rc[2] * wm[0] - rc[0] * wm[2]),
+        srw[2] - nf * (rc[0] * wm[1] - rc[1] * wm[0]),
+    );
+    let om = solve_inertia(&theta, &l, n);
+    (base, rc, [om[0], om[1], om[2]])
+}
 
 /// The collision rule for a cell of fluid particles only (no ghosts, 2 ≤ N_c ≤ [`STACK_CELL`]),
 /// read from and written to the sorted arrays directly: the same rule as [`collide_cell`] (same
 /// sums; positions relative to the cell corner computed as r − corner, with the periodic image
 /// taken on periodic axes). `vran` holds the cell's thermal draws; `rel` is scratch for the relative
 /// positions (owned by the caller: zeroing it for every cell cost as much as a tenth of the kernel).
-/// Returns whether every new velocity is finite.
+/// Returns whether every new velocity is finite. [`crate::collide_lanes`] computes the same bits
+/// on several cells at once.
 #[inline]
-fn collide_fluid_cell(
+pub(crate) fn collide_fluid_cell(
     rule: CollisionRule,
     grid: &Grid,
     corner: [f64; 3],
@@ -160,10 +243,10 @@ fn collide_fluid_cell(
     let [vx, vy, vz] = vel;
     let (vx, vy, vz, vran) = (&mut vx[..n], &mut vy[..n], &mut vz[..n], &vran[..n]);
     let rel = &mut rel[..n];
-    let mut sv = [0.0; 3];
-    let mut sran = [0.0; 3];
     match rule {
         CollisionRule::AtMinusA => {
+            let mut sv = [0.0; 3];
+            let mut sran = [0.0; 3];
             for i in 0..n {
                 sv[0] += vx[i];
                 sv[1] += vy[i];
@@ -180,81 +263,31 @@ fn collide_fluid_cell(
             }
         }
         CollisionRule::AtPlusA => {
-            // One pass: the positions relative to the corner (periodic image on periodic axes)
-            // and the moments about the corner: Σ v, Σ v_ran, Σ r, Σ r rᵀ (xx, xy, xz, yy, yz,
-            // zz), Σ r × (v − v_ran). Each sum runs over i in order.
-            let period = [0, 1, 2].map(|k| (grid.periodic[k], grid.len[k], 0.5 * grid.len[k]));
-            let mut sr = [0.0; 3];
-            let mut srr = [0.0; 6];
-            let mut srw = [0.0; 3];
+            // One pass: the positions relative to the corner and the moments about it.
+            let period = period_of(grid);
+            let mut m = Moments::default();
             for i in 0..n {
-                let p = [pos[0][i], pos[1][i], pos[2][i]];
-                let mut r = [0.0; 3];
-                for k in 0..3 {
-                    let (periodic, len, half) = period[k];
-                    let mut d = p[k] - corner[k];
-                    if periodic {
-                        if d > half {
-                            d -= len;
-                        } else if d < -half {
-                            d += len;
-                        }
-                    }
-                    r[k] = d;
-                }
+                let r = relative_to_corner([pos[0][i], pos[1][i], pos[2][i]], corner, &period);
                 rel[i] = r;
                 let v = [vx[i], vy[i], vz[i]];
+                let g = vran[i];
+                let w = [v[0] - g[0], v[1] - g[1], v[2] - g[2]];
                 for k in 0..3 {
-                    sv[k] += v[k];
-                    sran[k] += vran[i][k];
+                    m.sv[k] += v[k];
+                    m.sran[k] += g[k];
+                    m.sr[k] += r[k];
                 }
-                let w = [v[0] - vran[i][0], v[1] - vran[i][1], v[2] - vran[i][2]];
-                for k in 0..3 {
-                    sr[k] += r[k];
-                }
-                srr[0] += r[0] * r[0];
-                srr[1] += r[0] * r[1];
-                srr[2] += r[0] * r[2];
-                srr[3] += r[1] * r[1];
-                srr[4] += r[1] * r[2];
-                srr[5] += r[2] * r[2];
-                srw[0] += r[1] * w[2] - r[2] * w[1];
-                srw[1] += r[2] * w[0] - r[0] * w[2];
-                srw[2] += r[0] * w[1] - r[1] * w[0];
+                m.srr[0] += r[0] * r[0];
+                m.srr[1] += r[0] * r[1];
+                m.srr[2] += r[0] * r[2];
+                m.srr[3] += r[1] * r[1];
+                m.srr[4] += r[1] * r[2];
+                m.srr[5] += r[2] * r[2];
+                m.srw[0] += r[1] * w[2] - r[2] * w[1];
+                m.srw[1] += r[2] * w[0] - r[0] * w[2];
+                m.srw[2] += r[0] * w[1] - r[1] * w[0];
             }
-            let base = [0, 1, 2].map(|k| (sv[k] - sran[k]) * inv_n);
-            let nf = n as f64;
-            let rc = sr.map(|x| x * inv_n);
-            // Central second moments C = Σ r rᵀ − N r_c r_cᵀ; Θ = tr(C) 1 − C (paper eq. 3).
-            let c = [
-                srr[0] - nf * rc[0] * rc[0],
-                srr[1] - nf * rc[0] * rc[1],
-                srr[2] - nf * rc[0] * rc[2],
-                srr[3] - nf * rc[1] * rc[1],
-                srr[4] - nf * rc[1] * rc[2],
-                srr[5] - nf * rc[2] * rc[2],
-            ];
-            let tr = c[0] + c[3] + c[5];
-            let theta = Matrix3::new(
-                tr - c[0],
-                -c[1],
-                -c[2], //
-                -c[1],
-                tr - c[3],
-                -c[4], //
-                -c[2],
-                -c[4],
-                tr - c[5],
-            );
-            // L about r_c: Σ r × w − N r_c × w̄, with w̄ = (Σ v − Σ v_ran)/N = `base`.
-            let wm = base;
-            let l = Vector3::new(
-                srw[0] - nf * (rc[1] * wm[2] - rc[2] * wm[1]),
-                srw[1] - nf * (rc[2] * wm[0] - rc[0] * wm[2]),
-                srw[2] - nf * (rc[0] * wm[1] - rc[1] * wm[0]),
-            );
-            let om = solve_inertia(&theta, &l, n);
-            let om = [om[0], om[1], om[2]];
+            let (base, rc, om) = rotation_of(&m, n);
             for i in 0..n {
                 let d = [rel[i][0] - rc[0], rel[i][1] - rc[1], rel[i][2] - rc[2]];
                 vx[i] = base[0] + vran[i][0] + (om[1] * d[2] - om[2] * d[1]);
@@ -513,6 +546,10 @@ pub fn collide_all(
         let mut sphere_cells = Vec::new();
         let mut draws = DrawWindow::new();
         let mut local = LocalCell::default();
+        // Fluid cells go through the lane kernel in batches when the processor has AVX2 (the
+        // same bits as the one-cell kernel, which takes them otherwise).
+        let mut batch = (crate::rng::simd_level() >= 1).then(CellBatch::new);
+        let period = period_of(grid);
         // Cell coordinates counted along (no integer division per cell).
         let mut next_coords = grid.cell_coords(c0);
         for c in c0..c1 {
@@ -546,6 +583,18 @@ pub fn collide_all(
                 continue;
             }
             let slots = &order[s..e];
+            if let Some(b) = batch.as_mut().filter(|_| !cut && real <= LANE_CELL) {
+                let vran = draws.get(&gather.rng, gather.sigma, id, order, s, e);
+                let corner = grid.cell_corner(coords, pass.shift);
+                // SAFETY: the slots of this cell belong to this job alone.
+                unsafe { b.push(c as u32, s, slots, [x, y, z], &vel, vran, corner, &period) };
+                if b.is_full() {
+                    // SAFETY: as above, for every cell in the batch.
+                    let bad = unsafe { b.collide_and_store(rule, order, &vel) };
+                    note_non_finite(&mut took, bad.map(|(k, c)| (id[order[k] as usize], c)));
+                }
+                continue;
+            }
             if !cut && real <= STACK_CELL {
                 let vran = draws.get(&gather.rng, gather.sigma, id, order, s, e);
                 let corner = grid.cell_corner(coords, pass.shift);
@@ -563,11 +612,11 @@ pub fn collide_all(
                 );
                 // SAFETY: the slots of this cell belong to this job alone.
                 unsafe { local.store(slots, &vel) };
-                if !finite && took.non_finite.is_none() {
+                if !finite {
                     let k = (0..real)
                         .find(|&j| !local.vel.iter().all(|a| a[j].is_finite()))
                         .unwrap_or(0);
-                    took.non_finite = Some((id[slots[k] as usize], c as u32));
+                    note_non_finite(&mut took, Some((id[slots[k] as usize], c as u32)));
                 }
                 continue;
             }
@@ -585,10 +634,15 @@ pub fn collide_all(
             for (k, &i) in slots.iter().enumerate() {
                 // SAFETY: the slots of this cell belong to this job alone.
                 unsafe { vel.set(i as usize, cell.v[k]) };
-                if took.non_finite.is_none() && !cell.v[k].iter().all(|x| x.is_finite()) {
-                    took.non_finite = Some((id[i as usize], c as u32));
+                if !cell.v[k].iter().all(|x| x.is_finite()) {
+                    note_non_finite(&mut took, Some((id[i as usize], c as u32)));
                 }
             }
+        }
+        if let Some(b) = batch.as_mut() {
+            // SAFETY: the slots of the cells in the batch belong to this job alone.
+            let bad = unsafe { b.collide_and_store(rule, order, &vel) };
+            note_non_finite(&mut took, bad.map(|(k, c)| (id[order[k] as usize], c)));
         }
         (took, sphere_cells)
     });
@@ -625,6 +679,16 @@ pub fn collide_all(
         total.sphere_seconds = clock.elapsed().as_secs_f64();
     }
     total
+}
+
+/// Keep the non-finite velocity `bad` (particle id, cell) if it is the first in cell order so far
+/// (batched cells are collided after cells that follow them).
+fn note_non_finite(took: &mut CollisionTransfer, bad: Option<(u32, u32)>) {
+    if let Some(b) = bad {
+        if took.non_finite.is_none_or(|t| b.1 < t.1) {
+            took.non_finite = Some(b);
+        }
+    }
 }
 
 /// A cell's particles copied out of the arrays (structure of arrays on the stack).

@@ -9,6 +9,7 @@
 pub mod bench;
 pub mod checkpoint;
 pub mod collide;
+pub(crate) mod collide_lanes;
 pub mod colloid;
 pub mod colloid_collide;
 pub mod colloid_stream;

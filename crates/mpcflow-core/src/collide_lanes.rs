@@ -1,0 +1,533 @@
+//! The collision of fluid-only cells (SPEC §2 step 3; the AT±a rule of [`crate::collide`], paper
+//! eqs. (2)–(3)) on [`LANES`] cells at once: lane l of every vector holds cell l of a batch, so each
+//! instruction advances the same sum of four cells. Every sum of a cell still runs over its own
+//! particles in order with the same operations (no fused multiply-add), so a cell gets the bits of
+//! [`crate::collide`]'s one-cell kernel. Cells of different sizes share a batch: a lane past its
+//! cell's last particle reads zeros, whose terms (±0) leave the lane's sums unchanged (see
+//! [`Moments`]), and its results are not stored. The small solve Θ ω = L runs per cell, with the
+//! one-cell kernel's code.
+
+use crate::collide::{relative_to_corner, rotation_of, Moments, Period};
+use crate::par::SharedVelocities;
+use crate::params::CollisionRule;
+
+/// Cells per batch (one f64 vector of AVX2).
+pub(crate) const LANES: usize = 4;
+/// Largest cell taken into a batch; larger ones (rare at n = 10) take the one-cell kernel.
+pub(crate) const LANE_CELL: usize = 32;
+
+type Column = [[f64; LANES]; LANE_CELL];
+
+/// Up to [`LANES`] fluid cells in lanes: positions relative to each cell's corner, velocities and
+/// thermal draws, `x[k][i][l]` = component k of particle i of the cell in lane l.
+pub(crate) struct CellBatch {
+    held: usize,
+    n: [usize; LANES],
+    cell: [u32; LANES],
+    /// Where the cell's slots start in the sorted order.
+    start: [usize; LANES],
+    rel: [Column; 3],
+    v: [Column; 3],
+    vran: [Column; 3],
+}
+
+impl CellBatch {
+    pub fn new() -> Box<Self> {
+        Box::new(Self {
+            held: 0,
+            n: [0; LANES],
+            cell: [0; LANES],
+            start: [0; LANES],
+            rel: [[[0.0; LANES]; LANE_CELL]; 3],
+            v: [[[0.0; LANES]; LANE_CELL]; 3],
+            vran: [[[0.0; LANES]; LANE_CELL]; 3],
+        })
+    }
+
+    pub fn is_full(&self) -> bool {
+        self.held == LANES
+    }
+
+    /// Take cell `cell` (its slots `order[start..start + slots.len()]`, corner `corner`) into the
+    /// next lane, with its thermal draws `vran` (σ-scaled).
+    ///
+    /// # Safety
+    /// The slots must belong to the calling job alone.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    pub unsafe fn push(
+        &mut self,
+        cell: u32,
+        start: usize,
+        slots: &[u32],
+        pos: [&[f64]; 3],
+        vel: &SharedVelocities,
+        vran: &[[f64; 3]],
+        corner: [f64; 3],
+        period: &Period,
+    ) {
+        let l = self.held;
+        let n = slots.len();
+        debug_assert!(l < LANES && (2..=LANE_CELL).contains(&n) && vran.len() == n);
+        for (i, (&slot, g)) in slots.iter().zip(vran).enumerate() {
+            let j = slot as usize;
+            let r = relative_to_corner([pos[0][j], pos[1][j], pos[2][j]], corner, period);
+            // SAFETY: the caller owns the slot.
+            let v = unsafe { vel.get(j) };
+            for k in 0..3 {
+                self.rel[k][i][l] = r[k];
+                self.v[k][i][l] = v[k];
+                self.vran[k][i][l] = g[k];
+            }
+        }
+        self.n[l] = n;
+        self.cell[l] = cell;
+        self.start[l] = start;
+        self.held += 1;
+    }
+
+    /// Collide the cells held, write their velocities back to their slots in `order` and empty the
+    /// batch. Returns the first particle (position in `order`, cell) whose new velocity is not
+    /// finite, in cell order.
+    ///
+    /// # Safety
+    /// The slots of the cells held must belong to the calling job alone.
+    pub unsafe fn collide_and_store(
+        &mut self,
+        rule: CollisionRule,
+        order: &[u32],
+        vel: &SharedVelocities,
+    ) -> Option<(usize, u32)> {
+        let avx2 = crate::rng::simd_level() >= 1;
+        // SAFETY: passed on from the caller; AVX2 only when present.
+        unsafe { self.finish(rule, order, vel, avx2) }
+    }
+
+    /// [`CellBatch::collide_and_store`] with the AVX2 kernel or the portable one.
+    ///
+    /// # Safety
+    /// As [`CellBatch::collide_and_store`]; `avx2` only if the processor has AVX2.
+    unsafe fn finish(
+        &mut self,
+        rule: CollisionRule,
+        order: &[u32],
+        vel: &SharedVelocities,
+        avx2: bool,
+    ) -> Option<(usize, u32)> {
+        if self.held == 0 {
+            return None;
+        }
+        for l in self.held..LANES {
+            self.n[l] = 0;
+        }
+        let nmax = self.n.iter().copied().max().unwrap_or(0);
+        // Zeros past each cell's end, up to the longest cell.
+        for l in 0..LANES {
+            for i in self.n[l]..nmax {
+                for k in 0..3 {
+                    self.rel[k][i][l] = 0.0;
+                    self.v[k][i][l] = 0.0;
+                    self.vran[k][i][l] = 0.0;
+                }
+            }
+        }
+        #[cfg(target_arch = "x86_64")]
+        if avx2 {
+            // SAFETY: AVX2 is present (the caller's promise).
+            unsafe { self.collide_avx2(rule, nmax) };
+        } else {
+            self.collide(rule, nmax);
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            let _ = avx2;
+            self.collide(rule, nmax);
+        }
+        let mut bad = None;
+        for l in 0..self.held {
+            let slots = &order[self.start[l]..self.start[l] + self.n[l]];
+            for (i, &slot) in slots.iter().enumerate() {
+                let v = [self.v[0][i][l], self.v[1][i][l], self.v[2][i][l]];
+                if bad.is_none() && !v.iter().all(|x| x.is_finite()) {
+                    bad = Some((self.start[l] + i, self.cell[l]));
+                }
+                // SAFETY: the caller owns the slot.
+                unsafe { vel.set(slot as usize, v) };
+            }
+        }
+        self.held = 0;
+        bad
+    }
+
+    /// [`CellBatch::collide`] in AVX2 instructions, one cell per lane, with the sums in two passes
+    /// (nine accumulators each, so that they stay in the sixteen registers).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn collide_avx2(&mut self, rule: CollisionRule, nmax: usize) {
+        use std::arch::x86_64::*;
+        let ld = |a: &[f64; LANES]| unsafe { _mm256_loadu_pd(a.as_ptr()) };
+        let st = |a: &mut [f64; LANES], x: __m256d| unsafe { _mm256_storeu_pd(a.as_mut_ptr(), x) };
+        let (add, sub, mul) = (_mm256_add_pd, _mm256_sub_pd, _mm256_mul_pd);
+        let zero = _mm256_setzero_pd();
+        let (rel, v, vran) = (&self.rel, &mut self.v, &self.vran);
+        let mut sv = [zero; 3];
+        let mut sran = [zero; 3];
+        let mut sr = [zero; 3];
+        for i in 0..nmax {
+            for k in 0..3 {
+                sv[k] = add(sv[k], ld(&v[k][i]));
+                sran[k] = add(sran[k], ld(&vran[k][i]));
+                sr[k] = add(sr[k], ld(&rel[k][i]));
+            }
+        }
+        let out = |x: [__m256d; 3]| {
+            let mut a = [[0.0; LANES]; 3];
+            for k in 0..3 {
+                st(&mut a[k], x[k]);
+            }
+            a
+        };
+        let (sv, sran, sr) = (out(sv), out(sran), out(sr));
+        let mut base = [[0.0; LANES]; 3];
+        if rule == CollisionRule::AtMinusA {
+            for l in 0..LANES {
+                if self.n[l] == 0 {
+                    continue;
+                }
+                let inv_n = 1.0 / self.n[l] as f64;
+                for k in 0..3 {
+                    base[k][l] = (sv[k][l] - sran[k][l]) * inv_n;
+                }
+            }
+            let b = base.map(|x| ld(&x));
+            for i in 0..nmax {
+                for k in 0..3 {
+                    st(&mut v[k][i], add(b[k], ld(&vran[k][i])));
+                }
+            }
+            return;
+        }
+        let mut srr = [zero; 6];
+        let mut srw = [zero; 3];
+        for i in 0..nmax {
+            let r = [0, 1, 2].map(|k| ld(&rel[k][i]));
+            let w = [0, 1, 2].map(|k| sub(ld(&v[k][i]), ld(&vran[k][i])));
+            srr[0] = add(srr[0], mul(r[0], r[0]));
+            srr[1] = add(srr[1], mul(r[0], r[1]));
+            srr[2] = add(srr[2], mul(r[0], r[2]));
+            srr[3] = add(srr[3], mul(r[1], r[1]));
+            srr[4] = add(srr[4], mul(r[1], r[2]));
+            srr[5] = add(srr[5], mul(r[2], r[2]));
+            srw[0] = add(srw[0], sub(mul(r[1], w[2]), mul(r[2], w[1])));
+            srw[1] = add(srw[1], sub(mul(r[2], w[0]), mul(r[0], w[2])));
+            srw[2] = add(srw[2], sub(mul(r[0], w[1]), mul(r[1], w[0])));
+        }
+        let mut srr_a = [[0.0; LANES]; 6];
+        for k in 0..6 {
+            st(&mut srr_a[k], srr[k]);
+        }
+        let srw = out(srw);
+        let mut rc = [[0.0; LANES]; 3];
+        let mut om = [[0.0; LANES]; 3];
+        for l in 0..LANES {
+            if self.n[l] == 0 {
+                continue;
+            }
+            let m = Moments {
+                sv: [sv[0][l], sv[1][l], sv[2][l]],
+                sran: [sran[0][l], sran[1][l], sran[2][l]],
+                sr: [sr[0][l], sr[1][l], sr[2][l]],
+                srr: [0, 1, 2, 3, 4, 5].map(|k| srr_a[k][l]),
+                srw: [srw[0][l], srw[1][l], srw[2][l]],
+            };
+            let (b, c, o) = rotation_of(&m, self.n[l]);
+            for k in 0..3 {
+                base[k][l] = b[k];
+                rc[k][l] = c[k];
+                om[k][l] = o[k];
+            }
+        }
+        let (b, c, o) = (base.map(|x| ld(&x)), rc.map(|x| ld(&x)), om.map(|x| ld(&x)));
+        for i in 0..nmax {
+            let d = [0, 1, 2].map(|k| sub(ld(&rel[k][i]), c[k]));
+            let g = [0, 1, 2].map(|k| ld(&vran[k][i]));
+            st(
+                &mut v[0][i],
+                add(add(b[0], g[0]), sub(mul(o[1], d[2]), mul(o[2], d[1]))),
+            );
+            st(
+                &mut v[1][i],
+                add(add(b[1], g[1]), sub(mul(o[2], d[0]), mul(o[0], d[2]))),
+            );
+            st(
+                &mut v[2][i],
+                add(add(b[2], g[2]), sub(mul(o[0], d[1]), mul(o[1], d[0]))),
+            );
+        }
+    }
+
+    /// The rule on every lane (lanes without a cell compute zeros and are not stored).
+    #[inline(always)]
+    fn collide(&mut self, rule: CollisionRule, nmax: usize) {
+        let (rel, v, vran) = (&self.rel, &mut self.v, &self.vran);
+        match rule {
+            CollisionRule::AtMinusA => {
+                let mut sv = [[0.0; LANES]; 3];
+                let mut sran = [[0.0; LANES]; 3];
+                for i in 0..nmax {
+                    for k in 0..3 {
+                        for l in 0..LANES {
+                            sv[k][l] += v[k][i][l];
+                            sran[k][l] += vran[k][i][l];
+                        }
+                    }
+                }
+                let mut base = [[0.0; LANES]; 3];
+                for l in 0..LANES {
+                    if self.n[l] == 0 {
+                        continue;
+                    }
+                    let inv_n = 1.0 / self.n[l] as f64;
+                    for k in 0..3 {
+                        base[k][l] = (sv[k][l] - sran[k][l]) * inv_n;
+                    }
+                }
+                for i in 0..nmax {
+                    for k in 0..3 {
+                        for l in 0..LANES {
+                            v[k][i][l] = base[k][l] + vran[k][i][l];
+                        }
+                    }
+                }
+            }
+            CollisionRule::AtPlusA => {
+                let mut sv = [[0.0; LANES]; 3];
+                let mut sran = [[0.0; LANES]; 3];
+                let mut sr = [[0.0; LANES]; 3];
+                let mut srr = [[0.0; LANES]; 6];
+                let mut srw = [[0.0; LANES]; 3];
+                for i in 0..nmax {
+                    let r = [rel[0][i], rel[1][i], rel[2][i]];
+                    let u = [v[0][i], v[1][i], v[2][i]];
+                    let g = [vran[0][i], vran[1][i], vran[2][i]];
+                    for l in 0..LANES {
+                        let w = [u[0][l] - g[0][l], u[1][l] - g[1][l], u[2][l] - g[2][l]];
+                        for k in 0..3 {
+                            sv[k][l] += u[k][l];
+                            sran[k][l] += g[k][l];
+                            sr[k][l] += r[k][l];
+                        }
+                        srr[0][l] += r[0][l] * r[0][l];
+                        srr[1][l] += r[0][l] * r[1][l];
+                        srr[2][l] += r[0][l] * r[2][l];
+                        srr[3][l] += r[1][l] * r[1][l];
+                        srr[4][l] += r[1][l] * r[2][l];
+                        srr[5][l] += r[2][l] * r[2][l];
+                        srw[0][l] += r[1][l] * w[2] - r[2][l] * w[1];
+                        srw[1][l] += r[2][l] * w[0] - r[0][l] * w[2];
+                        srw[2][l] += r[0][l] * w[1] - r[1][l] * w[0];
+                    }
+                }
+                let mut base = [[0.0; LANES]; 3];
+                let mut rc = [[0.0; LANES]; 3];
+                let mut om = [[0.0; LANES]; 3];
+                for l in 0..LANES {
+                    if self.n[l] == 0 {
+                        continue;
+                    }
+                    let m = Moments {
+                        sv: sv.map(|s| s[l]),
+                        sran: sran.map(|s| s[l]),
+                        sr: sr.map(|s| s[l]),
+                        srr: srr.map(|s| s[l]),
+                        srw: srw.map(|s| s[l]),
+                    };
+                    let (b, c, o) = rotation_of(&m, self.n[l]);
+                    for k in 0..3 {
+                        base[k][l] = b[k];
+                        rc[k][l] = c[k];
+                        om[k][l] = o[k];
+                    }
+                }
+                for i in 0..nmax {
+                    for l in 0..LANES {
+                        let d = [
+                            rel[0][i][l] - rc[0][l],
+                            rel[1][i][l] - rc[1][l],
+                            rel[2][i][l] - rc[2][l],
+                        ];
+                        let b = [base[0][l], base[1][l], base[2][l]];
+                        let g = [vran[0][i][l], vran[1][i][l], vran[2][i][l]];
+                        let o = [om[0][l], om[1][l], om[2][l]];
+                        v[0][i][l] = b[0] + g[0] + (o[1] * d[2] - o[2] * d[1]);
+                        v[1][i][l] = b[1] + g[1] + (o[2] * d[0] - o[0] * d[2]);
+                        v[2][i][l] = b[2] + g[2] + (o[0] * d[1] - o[1] * d[0]);
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::collide::{collide_fluid_cell, period_of, STACK_CELL};
+    use crate::fluid::Particles;
+    use crate::geometry::PeriodicBox;
+    use crate::grid::Grid;
+
+    fn lcg(state: &mut u64) -> f64 {
+        *state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((*state >> 11) as f64) / (1u64 << 53) as f64
+    }
+
+    /// Eleven cells of a periodic grid (sizes 2 to [`LANE_CELL`], some wrapping around the box
+    /// end) stored one after the other, their thermal draws, and their (start, end, corner).
+    fn cells() -> (
+        Grid,
+        Particles,
+        Vec<[f64; 3]>,
+        Vec<(usize, usize, [f64; 3])>,
+    ) {
+        let grid = Grid::new(1.0, [4, 4, 4]);
+        let shift = [0.3, -0.2, 0.45];
+        let sizes = [2usize, 3, 10, LANE_CELL, 7, 12, 9, 2, 25, 10, 11];
+        let coords = [
+            [3, 0, 3],
+            [0, 0, 0],
+            [1, 2, 3],
+            [3, 3, 3],
+            [2, 1, 0],
+            [0, 3, 1],
+        ];
+        let mut parts = Particles::default();
+        let mut vran = Vec::new();
+        let mut cells = Vec::new();
+        let mut seed = 7u64;
+        for (c, &n) in sizes.iter().enumerate() {
+            let corner = grid.cell_corner(coords[c % coords.len()], shift);
+            let start = parts.len();
+            for _ in 0..n {
+                let r = [lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)];
+                let p = [0, 1, 2].map(|k| PeriodicBox::wrap(corner[k] + r[k], grid.len[k]));
+                parts.x.push(p[0]);
+                parts.y.push(p[1]);
+                parts.z.push(p[2]);
+                parts.vx.push(lcg(&mut seed) - 0.5);
+                parts.vy.push(lcg(&mut seed) + 0.2);
+                parts.vz.push(lcg(&mut seed) - 0.1);
+                parts.id.push(parts.id.len() as u32);
+                vran.push([0, 1, 2].map(|_| lcg(&mut seed) - 0.5));
+            }
+            cells.push((start, parts.len(), corner));
+        }
+        (grid, parts, vran, cells)
+    }
+
+    #[test]
+    fn lanes_give_the_bits_of_the_one_cell_kernel() {
+        let (grid, parts, vran, cells) = cells();
+        let order: Vec<u32> = (0..parts.len() as u32).collect();
+        let period = period_of(&grid);
+        let paths: &[bool] = if crate::rng::detected_simd_level() >= 1 {
+            &[false, true]
+        } else {
+            &[false]
+        };
+        for rule in [CollisionRule::AtPlusA, CollisionRule::AtMinusA] {
+            let mut reference = parts.clone();
+            for &(s, e, corner) in &cells {
+                let p = [&parts.x[s..e], &parts.y[s..e], &parts.z[s..e]];
+                let v = [
+                    &mut reference.vx[s..e],
+                    &mut reference.vy[s..e],
+                    &mut reference.vz[s..e],
+                ];
+                let finite = collide_fluid_cell(
+                    rule,
+                    &grid,
+                    corner,
+                    p,
+                    v,
+                    &vran[s..e],
+                    &mut [[0.0; 3]; STACK_CELL],
+                );
+                assert!(finite);
+            }
+            for &avx2 in paths {
+                let mut lanes = parts.clone();
+                let vel = SharedVelocities::new(&mut lanes);
+                let mut batch = CellBatch::new();
+                let pos = [&parts.x[..], &parts.y[..], &parts.z[..]];
+                for (c, &(s, e, corner)) in cells.iter().enumerate() {
+                    // SAFETY: one thread; every slot belongs to one cell.
+                    unsafe {
+                        batch.push(
+                            c as u32,
+                            s,
+                            &order[s..e],
+                            pos,
+                            &vel,
+                            &vran[s..e],
+                            corner,
+                            &period,
+                        )
+                    };
+                    if batch.is_full() {
+                        // SAFETY: as above; AVX2 only when detected.
+                        assert_eq!(unsafe { batch.finish(rule, &order, &vel, avx2) }, None);
+                    }
+                }
+                // The last batch holds 3 cells (11 = 4 + 4 + 3).
+                assert_eq!(batch.held, 3);
+                // SAFETY: as above.
+                assert_eq!(unsafe { batch.finish(rule, &order, &vel, avx2) }, None);
+                for (a, b) in [
+                    (&lanes.vx, &reference.vx),
+                    (&lanes.vy, &reference.vy),
+                    (&lanes.vz, &reference.vz),
+                ] {
+                    let bits = |x: &Vec<f64>| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(a), bits(b), "{rule:?} avx2 {avx2}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn lanes_report_the_first_non_finite_velocity_in_cell_order() {
+        let (grid, mut parts, vran, cells) = cells();
+        let order: Vec<u32> = (0..parts.len() as u32).collect();
+        let period = period_of(&grid);
+        // Cells 1 and 2 get a NaN velocity (in their 2nd and 4th particle).
+        parts.vy[cells[2].0 + 3] = f64::NAN;
+        parts.vx[cells[1].0 + 1] = f64::INFINITY;
+        let pos_arrays = parts.clone();
+        let pos = [&pos_arrays.x[..], &pos_arrays.y[..], &pos_arrays.z[..]];
+        let vel = SharedVelocities::new(&mut parts);
+        let mut batch = CellBatch::new();
+        for (c, &(s, e, corner)) in cells.iter().take(4).enumerate() {
+            // SAFETY: one thread; every slot belongs to one cell.
+            unsafe {
+                batch.push(
+                    c as u32,
+                    s,
+                    &order[s..e],
+                    pos,
+                    &vel,
+                    &vran[s..e],
+                    corner,
+                    &period,
+                )
+            };
+        }
+        // SAFETY: as above.
+        let bad = unsafe { batch.collide_and_store(CollisionRule::AtPlusA, &order, &vel) };
+        // The whole cell is non-finite after the collision; the first of cell 1 is reported.
+        assert_eq!(bad, Some((cells[1].0, 1)));
+        assert!(parts.vx[cells[0].0].is_finite());
+    }
+}
