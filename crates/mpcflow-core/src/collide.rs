@@ -24,7 +24,7 @@ use crate::ghosts::{fill_ghosts, wall_ghost_rng, WallCut};
 use crate::grid::Grid;
 use crate::par;
 use crate::params::{CollisionRule, Params};
-use crate::rng::{CounterRng, Stream};
+use crate::rng::{CounterRng, PoissonTable, Stream};
 use crate::stream::ColloidInStream;
 
 /// The particles of one cell: positions relative to the cell corner, velocities, thermal draws.
@@ -401,7 +401,8 @@ fn collide_block(n: usize) -> usize {
 pub(crate) struct Gather<'a> {
     pub grid: &'a Grid,
     pub shift: [f64; 3],
-    pub n: f64,
+    /// The Poisson table of the ghost candidates per cell (mean n).
+    pub ghost_count: PoissonTable,
     pub sigma: f64,
     pub rng: CounterRng,
     pub wall_rng: CounterRng,
@@ -467,7 +468,7 @@ impl Gather<'_> {
                 self.grid.lc,
                 wall,
                 |p| p,
-                self.n,
+                &self.ghost_count,
                 self.sigma,
                 &self.wall_rng,
             );
@@ -483,7 +484,7 @@ impl Gather<'_> {
                 self.grid.lc,
                 surface,
                 |p| col.offset(p, centre),
-                self.n,
+                &self.ghost_count,
                 self.sigma,
                 &self.colloid_rng,
             );
@@ -507,7 +508,7 @@ pub fn collide_all(
     let gather = Gather {
         grid: pass.grid,
         shift: pass.shift,
-        n: params.n,
+        ghost_count: PoissonTable::new(params.n),
         sigma: (params.kbt / params.m).sqrt(),
         rng: CounterRng::new(pass.seed, pass.step, Stream::CollisionVelocity),
         wall_rng: wall_ghost_rng(pass.seed, pass.step),

@@ -503,6 +503,7 @@ mod tests {
         // Cells covering the sphere's bounding box, many times over (different cell ids).
         let reps = 200u32;
         let mut id = 0u32;
+        let count = crate::rng::PoissonTable::new(10.0);
         for _ in 0..reps {
             for i in -3..3 {
                 for j in -3..3 {
@@ -522,7 +523,7 @@ mod tests {
                             lc,
                             &c.surface([0.0; 3], c.velocity),
                             |p| sub(p, c.position),
-                            10.0,
+                            &count,
                             1.0,
                             &rng,
                         );

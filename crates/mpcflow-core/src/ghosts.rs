@@ -13,7 +13,7 @@
 use crate::collide::CellScratch;
 use crate::geometry::{Cylinder, Wall};
 use crate::grid::Grid;
-use crate::rng::{CounterRng, Stream, WordStream};
+use crate::rng::{CounterRng, PoissonTable, Stream, WordStream};
 
 /// Which columns (ix, iy) of the shifted grid the cylinder wall cuts, for one step.
 #[derive(Debug, Default, Clone)]
@@ -59,8 +59,8 @@ impl WallCut {
 }
 
 /// Append to `scratch` the ghost particles of cell `cell` (lower corner `corner`, world frame)
-/// that lie inside the solid of `solid` (the wall's outside, or the colloid's inside), at density
-/// `density_per_cell` per cell volume, with velocities of the solid's surface motion plus Gaussian
+/// that lie inside the solid of `solid` (the wall's outside, or the colloid's inside), at the
+/// density per cell volume of `count` (the Poisson table of the candidates' number), with velocities of the solid's surface motion plus Gaussian
 /// noise of standard deviation `sigma` = (kBT/m)^½ per component. `frame` maps a world point to
 /// the frame of `solid` (identity for the wall; offset from the centre, nearest periodic image, for
 /// the colloid); the ghosts' positions in that frame are appended to `positions` when given (the
@@ -75,12 +75,12 @@ pub fn fill_ghosts<W: Wall>(
     lc: f64,
     solid: &W,
     frame: impl Fn([f64; 3]) -> [f64; 3],
-    density_per_cell: f64,
+    count: &PoissonTable,
     sigma: f64,
     rng: &CounterRng,
 ) -> usize {
-    let mut words = WordStream::new(rng, cell as u64);
-    let candidates = words.poisson(density_per_cell);
+    let mut words = WordStream::prefilled(rng, cell as u64);
+    let candidates = words.poisson_from(count);
     let mut added = 0;
     for _ in 0..candidates {
         let rel = [
@@ -156,7 +156,7 @@ mod tests {
                 lc,
                 &wall,
                 |p| p,
-                10.0,
+                &PoissonTable::new(10.0),
                 1.0,
                 &rng,
             );

@@ -109,13 +109,7 @@ impl CounterRng {
         if fa & fb & fc {
             return [a, b, c];
         }
-        let mut bits = WordStream {
-            rng: self,
-            index,
-            block: 0,
-            buf: w,
-            used: 0,
-        };
+        let mut bits = WordStream::from_first_block(self, index, w);
         [
             zig.sample(&mut bits),
             zig.sample(&mut bits),
@@ -344,6 +338,33 @@ mod simd {
         c
     }
 
+    /// Blocks 0 to 15 of `index` (as [`CounterRng::block`]), word k of block b at `out[4 b + k]`.
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn blocks16_avx2(rng: &CounterRng, index: u64, out: &mut [u32; 64]) {
+        let c0 = _mm256_set1_epi32(index as u32 as i32);
+        let hi = (index >> 32) as u32;
+        let c1 = [0u32, 8].map(|first| {
+            let lanes: [u32; 8] = std::array::from_fn(|b| hi ^ ((first + b as u32) << 16));
+            // SAFETY: 8 u32 are read from an 8-element array.
+            unsafe { _mm256_loadu_si256(lanes.as_ptr() as *const __m256i) }
+        });
+        let c2 = _mm256_set1_epi32(rng.step as u32 as i32);
+        let c3 = _mm256_set1_epi32(((rng.step >> 32) as u32 ^ (rng.stream << 16)) as i32);
+        let words = philox8x2(c1.map(|c1| [c0, c1, c2, c3]), rng.key);
+        let mut lanes = [[0u32; 8]; 4];
+        for (g, w) in words.iter().enumerate() {
+            for k in 0..4 {
+                // SAFETY: 8 u32 are written into an 8-element array.
+                unsafe { _mm256_storeu_si256(lanes[k].as_mut_ptr() as *mut __m256i, w[k]) };
+            }
+            for b in 0..8 {
+                for k in 0..4 {
+                    out[4 * (8 * g + b) + k] = lanes[k][b];
+                }
+            }
+        }
+    }
+
     /// [`rectangle8`] on 4 words: the draws and the 4-bit mask of accepted ones.
     #[inline]
     #[target_feature(enable = "avx2")]
@@ -443,28 +464,69 @@ mod simd {
 /// 2¹⁸ words; beyond that it repeats its last block (never reached: a cell needs a few hundred).
 pub struct WordStream<'a> {
     rng: &'a CounterRng,
+    zig: &'static Ziggurat,
     index: u64,
-    block: u32,
-    buf: [u32; 4],
+    /// The block after the last one in `buf`.
+    next_block: u32,
+    buf: [u32; PREFILL_WORDS],
+    /// Words held in `buf` and words of them used.
+    len: usize,
     used: usize,
 }
 
+/// Words a [`WordStream::prefilled`] stream computes at once: 16 blocks, about what a cell of
+/// ghost particles at n = 10 uses.
+const PREFILL_WORDS: usize = 64;
+
 impl<'a> WordStream<'a> {
     pub fn new(rng: &'a CounterRng, index: u64) -> Self {
+        Self::from_first_block(rng, index, rng.block(index, 0))
+    }
+
+    /// The stream of `index` whose block 0, `first`, is already computed.
+    fn from_first_block(rng: &'a CounterRng, index: u64, first: [u32; 4]) -> Self {
+        let mut buf = [0; PREFILL_WORDS];
+        buf[..4].copy_from_slice(&first);
         Self {
             rng,
+            zig: Ziggurat::get(),
             index,
-            block: 0,
-            buf: rng.block(index, 0),
+            next_block: 1,
+            buf,
+            len: 4,
             used: 0,
         }
     }
 
+    /// The same words as [`WordStream::new`], the first [`PREFILL_WORDS`] computed at once (16
+    /// blocks per AVX2 instruction when the processor has it).
+    pub fn prefilled(rng: &'a CounterRng, index: u64) -> Self {
+        #[cfg(target_arch = "x86_64")]
+        if simd_level() >= 1 {
+            let mut buf = [0; PREFILL_WORDS];
+            // SAFETY: AVX2 is present (checked at run time).
+            unsafe { simd::blocks16_avx2(rng, index, &mut buf) };
+            return Self {
+                rng,
+                zig: Ziggurat::get(),
+                index,
+                next_block: (PREFILL_WORDS / 4) as u32,
+                buf,
+                len: PREFILL_WORDS,
+                used: 0,
+            };
+        }
+        Self::new(rng, index)
+    }
+
     #[inline(always)]
     pub fn next_u32(&mut self) -> u32 {
-        if self.used == 4 {
-            self.block = (self.block + 1).min((1 << 16) - 1);
-            self.buf = self.rng.block(self.index, self.block);
+        if self.used == self.len {
+            // Past the last block (2¹⁶ − 1) the stream repeats it (never reached).
+            let block = self.next_block.min((1 << 16) - 1);
+            self.buf[..4].copy_from_slice(&self.rng.block(self.index, block));
+            self.next_block = block + 1;
+            self.len = 4;
             self.used = 0;
         }
         let w = self.buf[self.used];
@@ -481,26 +543,86 @@ impl<'a> WordStream<'a> {
     /// A standard normal number (ziggurat).
     #[inline(always)]
     pub fn normal(&mut self) -> f64 {
-        Ziggurat::get().sample(self)
+        let zig = self.zig;
+        zig.sample(self)
     }
 
     /// A Poisson number of mean `mean` by inversion (exact; `mean` ≤ 700 so that e^−mean is a
     /// normal f64).
     pub fn poisson(&mut self, mean: f64) -> u32 {
-        let u = self.uniform();
-        let mut k = 0u32;
+        poisson_by_recurrence(self.uniform(), mean)
+    }
+
+    /// [`WordStream::poisson`] of the table's mean from its tabulated sums: the same number (the
+    /// same word, the same comparisons with the same sums) without a division per term.
+    pub fn poisson_from(&mut self, table: &PoissonTable) -> u32 {
+        table.count(self.uniform())
+    }
+}
+
+/// The Poisson number of mean `mean` whose CDF first reaches `u`, summing the terms as they come.
+fn poisson_by_recurrence(u: f64, mean: f64) -> u32 {
+    let mut k = 0u32;
+    let mut p = (-mean).exp();
+    let mut cdf = p;
+    while u > cdf && k < POISSON_MAX {
+        k += 1;
+        p *= mean / k as f64;
+        cdf += p;
+        if p == 0.0 && cdf < u {
+            // Rounding left the summed CDF just below u at the far tail.
+            break;
+        }
+    }
+    k
+}
+
+/// The largest number [`WordStream::poisson`] returns.
+const POISSON_MAX: u32 = 100_000;
+
+/// The running sums of [`WordStream::poisson`]'s inversion for one mean, computed once by the same
+/// recurrence (p_0 = e^−mean, p_k = p_{k−1} · (mean / k), cdf_k = cdf_{k−1} + p_k) up to the first
+/// term that underflows to 0 (or k = 100 000).
+#[derive(Debug, Clone)]
+pub struct PoissonTable {
+    cdf: Vec<f64>,
+    /// The first k with p_k = 0 (the table's last entry), or past the table.
+    zero_from: usize,
+}
+
+impl PoissonTable {
+    pub fn new(mean: f64) -> Self {
         let mut p = (-mean).exp();
-        let mut cdf = p;
-        while u > cdf && k < 100_000 {
+        let mut cdf = vec![p];
+        let mut k = 0u32;
+        let mut zero_from = usize::MAX;
+        while k < POISSON_MAX {
             k += 1;
             p *= mean / k as f64;
-            cdf += p;
-            if p == 0.0 && cdf < u {
-                // Rounding left the summed CDF just below u at the far tail.
+            let c = cdf[cdf.len() - 1] + p;
+            cdf.push(c);
+            if p == 0.0 {
+                zero_from = k as usize;
                 break;
             }
         }
-        k
+        Self { cdf, zero_from }
+    }
+
+    /// [`poisson_by_recurrence`] of `u` from the table.
+    fn count(&self, u: f64) -> u32 {
+        let last = self.cdf.len() - 1;
+        let mut k = 0usize;
+        loop {
+            if !(u > self.cdf[k]) || k == POISSON_MAX as usize {
+                return k as u32;
+            }
+            k += 1;
+            // Beyond the table the terms are 0 and the sum is that of the last entry, below u.
+            if k > last || (self.zero_from <= k && self.cdf[k] < u) {
+                return k as u32;
+            }
+        }
     }
 }
 
@@ -779,6 +901,50 @@ mod tests {
             // Var of the sample variance of a Poisson ≈ (2 mean² + mean) / n.
             let sv = ((2.0 * mean * mean + mean) / n as f64).sqrt();
             assert!((var - mean).abs() < 5.0 * sv, "var {var} vs {mean}");
+        }
+    }
+
+    #[test]
+    fn prefilled_word_streams_and_tabulated_poisson_give_the_same_numbers() {
+        let rng = CounterRng::new(0xfeed_beef_1234, 7, Stream::WallGhost);
+        for index in [0u64, 5, 1 << 40, (1 << 48) - 1] {
+            let mut a = WordStream::new(&rng, index);
+            let mut b = WordStream::prefilled(&rng, index);
+            for w in 0..300 {
+                assert_eq!(a.next_u32(), b.next_u32(), "index {index} word {w}");
+            }
+        }
+        // The vector blocks equal the scalar ones wherever the processor has AVX2.
+        #[cfg(target_arch = "x86_64")]
+        if detected_simd_level() >= 1 {
+            let mut out = [0u32; 64];
+            // SAFETY: AVX2 is present.
+            unsafe { simd::blocks16_avx2(&rng, 123_456_789_012, &mut out) };
+            for b in 0..16 {
+                assert_eq!(out[4 * b..4 * b + 4], rng.block(123_456_789_012, b as u32));
+            }
+        }
+        for mean in [0.5, 3.0, 10.0, 50.0, 700.0] {
+            let table = PoissonTable::new(mean);
+            for i in 0..20_000u64 {
+                let (mut a, mut b) = (WordStream::new(&rng, i), WordStream::new(&rng, i));
+                assert_eq!(
+                    a.poisson(mean),
+                    b.poisson_from(&table),
+                    "mean {mean} index {i}"
+                );
+            }
+            // The extreme words: u just above 0 and just below 1 (the far tail), and u on
+            // the tabulated sums themselves.
+            let mut us = vec![uniform_open(0), uniform_open(u32::MAX), 1.0];
+            us.extend(table.cdf.iter().step_by(7).copied());
+            for u in us {
+                assert_eq!(
+                    table.count(u),
+                    poisson_by_recurrence(u, mean),
+                    "mean {mean} u {u}"
+                );
+            }
         }
     }
 

@@ -4,6 +4,7 @@
 use mpcflow_core::collide::{collide_cell, CellScratch};
 use mpcflow_core::colloid::{colloid_ghost_rng, cross, Colloid, ColloidMode};
 use mpcflow_core::ghosts::fill_ghosts;
+use mpcflow_core::rng::PoissonTable;
 use mpcflow_core::CollisionRule;
 
 fn lcg(s: &mut u64) -> f64 {
@@ -21,6 +22,7 @@ fn ghost_collisions_conserve_total_momentum_and_angular_momentum() {
     let rng = colloid_ghost_rng(5, 9);
     let mut seed = 17u64;
     let mut tested = 0;
+    let count = PoissonTable::new(10.0);
     for cell_id in 0..400u32 {
         // Cells around the sphere's surface.
         let corner = [
@@ -65,7 +67,7 @@ fn ghost_collisions_conserve_total_momentum_and_angular_momentum() {
             1.0,
             &c.surface([0.0; 3], c.velocity),
             |p| [p[0] - centre[0], p[1] - centre[1], p[2] - centre[2]],
-            10.0,
+            &count,
             1.0,
             &rng,
         );
