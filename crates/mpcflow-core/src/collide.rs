@@ -82,62 +82,51 @@ fn solve_inertia(theta: &Matrix3<f64>, l: &Vector3<f64>, n: usize) -> Vector3<f6
 }
 
 /// Apply the collision rule to one cell held in `cell` (velocities updated in place; unit mass,
-/// since m cancels in every term of the rule).
+/// since m cancels in every term of the rule). Positions are relative to the cell corner
+/// ([`relative_to_corner`]); the sums are [`Moments`], the rotation [`rotation_of`], and
+/// [`crate::collide_lanes`] computes the same bits on several cells at once.
 pub fn collide_cell(rule: CollisionRule, cell: &mut CellScratch) {
     let n = cell.len();
     if n < 2 {
         return;
     }
-    let inv_n = 1.0 / n as f64;
-    let mut sum_v = Vector3::zeros();
-    let mut sum_ran = Vector3::zeros();
-    for i in 0..n {
-        sum_v += Vector3::from(cell.v[i]);
-        sum_ran += Vector3::from(cell.vran[i]);
-    }
-    let u_c = sum_v * inv_n;
-    let mean_ran = sum_ran * inv_n;
-    let base = u_c - mean_ran;
     match rule {
         CollisionRule::AtMinusA => {
+            let (mut sv, mut sran) = ([0.0; 3], [0.0; 3]);
             for i in 0..n {
-                let v = base + Vector3::from(cell.vran[i]);
-                cell.v[i] = v.into();
+                for k in 0..3 {
+                    sv[k] += cell.v[i][k];
+                    sran[k] += cell.vran[i][k];
+                }
+            }
+            let inv_n = 1.0 / n as f64;
+            let base = [0, 1, 2].map(|k| (sv[k] - sran[k]) * inv_n);
+            for i in 0..n {
+                let g = cell.vran[i];
+                cell.v[i] = [base[0] + g[0], base[1] + g[1], base[2] + g[2]];
             }
         }
         CollisionRule::AtPlusA => {
             // Moments about the cell corner, shifted to the centre of mass afterwards; positions
             // are within one cell, so the shift loses no precision.
-            let mut sum_r = Vector3::zeros();
-            let mut sum_rr = Matrix3::zeros();
-            let mut sum_rxw = Vector3::zeros();
+            let mut m = Moments::default();
             for i in 0..n {
-                let r = Vector3::from(cell.rel[i]);
-                let w = Vector3::from(cell.v[i]) - Vector3::from(cell.vran[i]);
-                sum_r += r;
-                sum_rr += r * r.transpose();
-                sum_rxw += r.cross(&w);
+                m.add(cell.rel[i], cell.v[i], cell.vran[i]);
             }
-            let r_c = sum_r * inv_n;
-            let w_mean = (sum_v - sum_ran) * inv_n;
-            let nf = n as f64;
-            // Θ = Σ (|r_ic|² 1 − r_ic r_icᵀ),  Σ r_ic r_icᵀ = Σ r rᵀ − N r_c r_cᵀ.
-            let central = sum_rr - r_c * r_c.transpose() * nf;
-            let theta = Matrix3::identity() * central.trace() - central;
-            let l = sum_rxw - r_c.cross(&w_mean) * nf;
-            let omega = solve_inertia(&theta, &l, n);
+            let (base, rc, om) = rotation_of(&m, n);
             for i in 0..n {
-                let ric = Vector3::from(cell.rel[i]) - r_c;
-                let v = base + Vector3::from(cell.vran[i]) + omega.cross(&ric);
-                cell.v[i] = v.into();
+                let r = cell.rel[i];
+                let d = [r[0] - rc[0], r[1] - rc[1], r[2] - rc[2]];
+                let g = cell.vran[i];
+                cell.v[i] = [
+                    base[0] + g[0] + (om[1] * d[2] - om[2] * d[1]),
+                    base[1] + g[1] + (om[2] * d[0] - om[0] * d[2]),
+                    base[2] + g[2] + (om[0] * d[1] - om[1] * d[0]),
+                ];
             }
         }
     }
 }
-
-/// Largest cell handled on the stack by [`collide_fluid_cell`]; larger cells (far above the mean
-/// n, only in extreme scenes) go through [`collide_cell`].
-pub(crate) const STACK_CELL: usize = 64;
 
 /// The periodic image on each periodic axis of a grid: (periodic, length, half length).
 pub(crate) type Period = [(bool, f64, f64); 3];
@@ -179,6 +168,28 @@ pub(crate) struct Moments {
     pub srw: [f64; 3],
 }
 
+impl Moments {
+    /// Add the particle at `r` (relative to the corner) with velocity `v` and draw `g`.
+    #[inline(always)]
+    pub fn add(&mut self, r: [f64; 3], v: [f64; 3], g: [f64; 3]) {
+        let w = [v[0] - g[0], v[1] - g[1], v[2] - g[2]];
+        for k in 0..3 {
+            self.sv[k] += v[k];
+            self.sran[k] += g[k];
+            self.sr[k] += r[k];
+        }
+        self.srr[0] += r[0] * r[0];
+        self.srr[1] += r[0] * r[1];
+        self.srr[2] += r[0] * r[2];
+        self.srr[3] += r[1] * r[1];
+        self.srr[4] += r[1] * r[2];
+        self.srr[5] += r[2] * r[2];
+        self.srw[0] += r[1] * w[2] - r[2] * w[1];
+        self.srw[1] += r[2] * w[0] - r[0] * w[2];
+        self.srw[2] += r[0] * w[1] - r[1] * w[0];
+    }
+}
+
 /// What a cell's AT+a collision takes from its moments: `base` = (Σ v − Σ v_ran)/N, the centre of
 /// mass `rc` (relative to the corner) and ω = Θ⁻¹ L (paper eq. 3).
 #[inline]
@@ -218,89 +229,6 @@ pub(crate) fn rotation_of(m: &Moments, n: usize) -> ([f64; 3], [f64; 3], [f64; 3
     );
     let om = solve_inertia(&theta, &l, n);
     (base, rc, [om[0], om[1], om[2]])
-}
-
-/// The collision rule for a cell of fluid particles only (no ghosts, 2 ≤ N_c ≤ [`STACK_CELL`]),
-/// read from and written to the sorted arrays directly: the same rule as [`collide_cell`] (same
-/// sums; positions relative to the cell corner computed as r − corner, with the periodic image
-/// taken on periodic axes). `vran` holds the cell's thermal draws; `rel` is scratch for the relative
-/// positions (owned by the caller: zeroing it for every cell cost as much as a tenth of the kernel).
-/// Returns whether every new velocity is finite. [`crate::collide_lanes`] computes the same bits
-/// on several cells at once.
-#[inline]
-pub(crate) fn collide_fluid_cell(
-    rule: CollisionRule,
-    grid: &Grid,
-    corner: [f64; 3],
-    pos: [&[f64]; 3],
-    vel: [&mut [f64]; 3],
-    vran: &[[f64; 3]],
-    rel: &mut [[f64; 3]; STACK_CELL],
-) -> bool {
-    let n = pos[0].len();
-    debug_assert!((2..=STACK_CELL).contains(&n) && vran.len() == n);
-    let inv_n = 1.0 / n as f64;
-    let [vx, vy, vz] = vel;
-    let (vx, vy, vz, vran) = (&mut vx[..n], &mut vy[..n], &mut vz[..n], &vran[..n]);
-    let rel = &mut rel[..n];
-    match rule {
-        CollisionRule::AtMinusA => {
-            let mut sv = [0.0; 3];
-            let mut sran = [0.0; 3];
-            for i in 0..n {
-                sv[0] += vx[i];
-                sv[1] += vy[i];
-                sv[2] += vz[i];
-                for k in 0..3 {
-                    sran[k] += vran[i][k];
-                }
-            }
-            let base = [0, 1, 2].map(|k| (sv[k] - sran[k]) * inv_n);
-            for i in 0..n {
-                vx[i] = base[0] + vran[i][0];
-                vy[i] = base[1] + vran[i][1];
-                vz[i] = base[2] + vran[i][2];
-            }
-        }
-        CollisionRule::AtPlusA => {
-            // One pass: the positions relative to the corner and the moments about it.
-            let period = period_of(grid);
-            let mut m = Moments::default();
-            for i in 0..n {
-                let r = relative_to_corner([pos[0][i], pos[1][i], pos[2][i]], corner, &period);
-                rel[i] = r;
-                let v = [vx[i], vy[i], vz[i]];
-                let g = vran[i];
-                let w = [v[0] - g[0], v[1] - g[1], v[2] - g[2]];
-                for k in 0..3 {
-                    m.sv[k] += v[k];
-                    m.sran[k] += g[k];
-                    m.sr[k] += r[k];
-                }
-                m.srr[0] += r[0] * r[0];
-                m.srr[1] += r[0] * r[1];
-                m.srr[2] += r[0] * r[2];
-                m.srr[3] += r[1] * r[1];
-                m.srr[4] += r[1] * r[2];
-                m.srr[5] += r[2] * r[2];
-                m.srw[0] += r[1] * w[2] - r[2] * w[1];
-                m.srw[1] += r[2] * w[0] - r[0] * w[2];
-                m.srw[2] += r[0] * w[1] - r[1] * w[0];
-            }
-            let (base, rc, om) = rotation_of(&m, n);
-            for i in 0..n {
-                let d = [rel[i][0] - rc[0], rel[i][1] - rc[1], rel[i][2] - rc[2]];
-                vx[i] = base[0] + vran[i][0] + (om[1] * d[2] - om[2] * d[1]);
-                vy[i] = base[1] + vran[i][1] + (om[2] * d[0] - om[0] * d[2]);
-                vz[i] = base[2] + vran[i][2] + (om[0] * d[1] - om[1] * d[0]);
-            }
-        }
-    }
-    let mut finite = true;
-    for i in 0..n {
-        finite &= vx[i].is_finite() & vy[i].is_finite() & vz[i].is_finite();
-    }
-    finite
 }
 
 /// Thermal draws of a run of particles, computed [`RAN_WINDOW`] at a time so that the batched
@@ -403,6 +331,7 @@ pub(crate) struct Gather<'a> {
     pub shift: [f64; 3],
     /// The Poisson table of the ghost candidates per cell (mean n).
     pub ghost_count: PoissonTable,
+    pub period: Period,
     pub sigma: f64,
     pub rng: CounterRng,
     pub wall_rng: CounterRng,
@@ -449,7 +378,7 @@ impl Gather<'_> {
             self.rng.normal3_many(&ids[..m], g);
             for (&i, g) in group.iter().zip(g.iter()) {
                 let i = i as usize;
-                let rel = self.grid.locate([x[i], y[i], z[i]], self.shift).rel;
+                let rel = relative_to_corner([x[i], y[i], z[i]], corner, &self.period);
                 let s = self.sigma;
                 // SAFETY: the slots of this cell belong to the calling job alone.
                 let v = unsafe { parts.vel.get(i) };
@@ -509,6 +438,7 @@ pub fn collide_all(
         grid: pass.grid,
         shift: pass.shift,
         ghost_count: PoissonTable::new(params.n),
+        period: period_of(pass.grid),
         sigma: (params.kbt / params.m).sqrt(),
         rng: CounterRng::new(pass.seed, pass.step, Stream::CollisionVelocity),
         wall_rng: wall_ghost_rng(pass.seed, pass.step),
@@ -546,11 +476,10 @@ pub fn collide_all(
         let mut took = CollisionTransfer::default();
         let mut sphere_cells = Vec::new();
         let mut draws = DrawWindow::new();
-        let mut local = LocalCell::default();
-        // Fluid cells go through the lane kernel in batches when the processor has AVX2 (the
-        // same bits as the one-cell kernel, which takes them otherwise).
-        let mut batch = (crate::rng::simd_level() >= 1).then(CellBatch::new);
-        let period = period_of(grid);
+        // Cells of up to LANE_CELL particles (ghosts included) are collided in batches, on AVX2
+        // when the processor has it; larger ones one by one (the same bits either way).
+        let mut batch = CellBatch::new();
+        let period = gather.period;
         // Cell coordinates counted along (no integer division per cell).
         let mut next_coords = grid.cell_coords(c0);
         for c in c0..c1 {
@@ -584,67 +513,41 @@ pub fn collide_all(
                 continue;
             }
             let slots = &order[s..e];
-            if let Some(b) = batch.as_mut().filter(|_| !cut && real <= LANE_CELL) {
+            if !cut && real <= LANE_CELL {
                 let vran = draws.get(&gather.rng, gather.sigma, id, order, s, e);
                 let corner = grid.cell_corner(coords, pass.shift);
                 // SAFETY: the slots of this cell belong to this job alone.
-                unsafe { b.push(c as u32, s, slots, [x, y, z], &vel, vran, corner, &period) };
-                if b.is_full() {
-                    // SAFETY: as above, for every cell in the batch.
-                    let bad = unsafe { b.collide_and_store(rule, order, &vel) };
-                    note_non_finite(&mut took, bad.map(|(k, c)| (id[order[k] as usize], c)));
-                }
-                continue;
-            }
-            if !cut && real <= STACK_CELL {
-                let vran = draws.get(&gather.rng, gather.sigma, id, order, s, e);
-                let corner = grid.cell_corner(coords, pass.shift);
-                local.load(slots, [x, y, z], &vel);
-                let [lx, ly, lz] = &local.pos;
-                let [lvx, lvy, lvz] = &mut local.vel;
-                let finite = collide_fluid_cell(
-                    rule,
-                    grid,
-                    corner,
-                    [&lx[..real], &ly[..real], &lz[..real]],
-                    [&mut lvx[..real], &mut lvy[..real], &mut lvz[..real]],
-                    vran,
-                    &mut local.rel,
-                );
-                // SAFETY: the slots of this cell belong to this job alone.
-                unsafe { local.store(slots, &vel) };
-                if !finite {
-                    let k = (0..real)
-                        .find(|&j| !local.vel.iter().all(|a| a[j].is_finite()))
-                        .unwrap_or(0);
-                    note_non_finite(&mut took, Some((id[slots[k] as usize], c as u32)));
-                }
-                continue;
-            }
-            let wall_end = gather.cell(&mut cell, &mut offsets, c, view, slots, None);
-            if cell.len() == real {
-                collide_cell(rule, &mut cell);
+                unsafe { batch.push(c as u32, s, slots, [x, y, z], &vel, vran, corner, &period) };
             } else {
-                let before = ghost_sum(&cell.v[real..wall_end]);
-                collide_cell(rule, &mut cell);
-                let after = ghost_sum(&cell.v[real..wall_end]);
-                for k in 0..3 {
-                    took.wall[k] += m * (after[k] - before[k]);
+                let wall_end = gather.cell(&mut cell, &mut offsets, c, view, slots, None);
+                if cell.len() <= LANE_CELL {
+                    batch.push_scratch(c as u32, s, real, wall_end, &cell);
+                } else {
+                    let before = ghost_sum(&cell.v[real..wall_end]);
+                    collide_cell(rule, &mut cell);
+                    let after = ghost_sum(&cell.v[real..wall_end]);
+                    for k in 0..3 {
+                        took.wall[k] += m * (after[k] - before[k]);
+                    }
+                    for (k, &i) in slots.iter().enumerate() {
+                        // SAFETY: the slots of this cell belong to this job alone.
+                        unsafe { vel.set(i as usize, cell.v[k]) };
+                        if !cell.v[k].iter().all(|x| x.is_finite()) {
+                            note_non_finite(&mut took, Some((id[i as usize], c as u32)));
+                        }
+                    }
+                    continue;
                 }
             }
-            for (k, &i) in slots.iter().enumerate() {
-                // SAFETY: the slots of this cell belong to this job alone.
-                unsafe { vel.set(i as usize, cell.v[k]) };
-                if !cell.v[k].iter().all(|x| x.is_finite()) {
-                    note_non_finite(&mut took, Some((id[i as usize], c as u32)));
-                }
+            if batch.is_full() {
+                // SAFETY: the slots of the cells in the batch belong to this job alone.
+                let bad = unsafe { batch.collide_and_store(rule, order, &vel, m, &mut took.wall) };
+                note_non_finite(&mut took, bad.map(|(k, c)| (id[order[k] as usize], c)));
             }
         }
-        if let Some(b) = batch.as_mut() {
-            // SAFETY: the slots of the cells in the batch belong to this job alone.
-            let bad = unsafe { b.collide_and_store(rule, order, &vel) };
-            note_non_finite(&mut took, bad.map(|(k, c)| (id[order[k] as usize], c)));
-        }
+        // SAFETY: as above.
+        let bad = unsafe { batch.collide_and_store(rule, order, &vel, m, &mut took.wall) };
+        note_non_finite(&mut took, bad.map(|(k, c)| (id[order[k] as usize], c)));
         (took, sphere_cells)
     });
     let mut total = CollisionTransfer::default();
@@ -688,50 +591,6 @@ fn note_non_finite(took: &mut CollisionTransfer, bad: Option<(u32, u32)>) {
     if let Some(b) = bad {
         if took.non_finite.is_none_or(|t| b.1 < t.1) {
             took.non_finite = Some(b);
-        }
-    }
-}
-
-/// A cell's particles copied out of the arrays (structure of arrays on the stack).
-struct LocalCell {
-    pos: [[f64; STACK_CELL]; 3],
-    vel: [[f64; STACK_CELL]; 3],
-    /// Scratch of the kernel (positions relative to the cell corner).
-    rel: [[f64; 3]; STACK_CELL],
-}
-
-impl Default for LocalCell {
-    fn default() -> Self {
-        Self {
-            pos: [[0.0; STACK_CELL]; 3],
-            vel: [[0.0; STACK_CELL]; 3],
-            rel: [[0.0; 3]; STACK_CELL],
-        }
-    }
-}
-
-impl LocalCell {
-    #[inline(always)]
-    fn load(&mut self, slots: &[u32], pos: [&[f64]; 3], vel: &par::SharedVelocities) {
-        for (j, &i) in slots.iter().enumerate() {
-            let i = i as usize;
-            for k in 0..3 {
-                self.pos[k][j] = pos[k][i];
-            }
-            // SAFETY: the slots of this cell belong to the calling job alone.
-            let v = unsafe { vel.get(i) };
-            for k in 0..3 {
-                self.vel[k][j] = v[k];
-            }
-        }
-    }
-
-    /// # Safety
-    /// The slots must belong to the calling job alone.
-    #[inline(always)]
-    unsafe fn store(&self, slots: &[u32], vel: &par::SharedVelocities) {
-        for (j, &i) in slots.iter().enumerate() {
-            vel.set(i as usize, [self.vel[0][j], self.vel[1][j], self.vel[2][j]]);
         }
     }
 }
@@ -782,75 +641,30 @@ mod tests {
     }
 
     #[test]
-    fn fluid_cell_kernel_equals_the_scratch_rule_and_conserves() {
+    fn relative_positions_take_the_nearest_image_as_locate_does() {
         // A periodic grid whose shifted cell wraps around the box end: positions near L and near
-        // 0 belong to the same cell; the kernel must take the nearest image as `locate` does.
+        // 0 belong to the same cell; both must come out relative to the one corner.
         let grid = Grid::new(1.0, [4, 4, 4]);
         let shift = [0.3, -0.2, 0.45];
-        let corner = grid.cell_corner([3, 0, 3], shift);
-        for (n, seed) in [(2usize, 1u64), (3, 2), (10, 3), (STACK_CELL, 4)] {
-            for rule in [CollisionRule::AtPlusA, CollisionRule::AtMinusA] {
-                let scratch = random_cell(n, seed);
-                // Absolute wrapped positions of the relative ones.
-                let pos: [Vec<f64>; 3] = [0, 1, 2].map(|k| {
-                    scratch
-                        .rel
-                        .iter()
-                        .map(|r| PeriodicBox::wrap(corner[k] + r[k], grid.len[k]))
-                        .collect()
-                });
-                let mut vel: [Vec<f64>; 3] =
-                    [0, 1, 2].map(|k| scratch.v.iter().map(|v| v[k]).collect());
-                let mut reference = scratch.clone();
-                for i in 0..n {
-                    let p = [pos[0][i], pos[1][i], pos[2][i]];
-                    reference.rel[i] = grid.locate(p, shift).rel;
-                    assert_eq!(
-                        grid.locate(p, shift).cell,
-                        grid.locate(pos_of(&pos, 0), shift).cell
+        let period = period_of(&grid);
+        for coords in [[3, 0, 3], [0, 0, 0], [1, 2, 3]] {
+            let corner = grid.cell_corner(coords, shift);
+            let scratch = random_cell(200, 9);
+            for r in &scratch.rel {
+                let p = [0, 1, 2].map(|k| PeriodicBox::wrap(corner[k] + r[k], grid.len[k]));
+                let at = grid.locate(p, shift);
+                assert_eq!(grid.cell_coords(at.cell as usize), coords);
+                let rel = relative_to_corner(p, corner, &period);
+                for k in 0..3 {
+                    assert!((rel[k] - r[k]).abs() < 1e-12, "{rel:?} vs {r:?}");
+                    assert!(
+                        (rel[k] - at.rel[k]).abs() < 1e-12,
+                        "{rel:?} vs {:?}",
+                        at.rel
                     );
-                }
-                collide_cell(rule, &mut reference);
-                let [vx, vy, vz] = &mut vel;
-                let finite = collide_fluid_cell(
-                    rule,
-                    &grid,
-                    corner,
-                    [&pos[0], &pos[1], &pos[2]],
-                    [vx, vy, vz],
-                    &scratch.vran,
-                    &mut [[0.0; 3]; STACK_CELL],
-                );
-                assert!(finite);
-                for i in 0..n {
-                    for k in 0..3 {
-                        let d = (vel[k][i] - reference.v[i][k]).abs();
-                        assert!(d < 1e-12, "n {n} {rule:?} particle {i}: {d:e}");
-                    }
-                }
-                // Momentum and angular momentum (about the corner, relative positions) exactly.
-                let after = CellScratch {
-                    rel: reference.rel.clone(),
-                    v: (0..n).map(|i| [vel[0][i], vel[1][i], vel[2][i]]).collect(),
-                    vran: scratch.vran.clone(),
-                };
-                let dp = momentum(&after) - momentum(&scratch);
-                assert!(dp.norm() < 1e-12 * n as f64, "{dp}");
-                if rule == CollisionRule::AtPlusA {
-                    let before = CellScratch {
-                        rel: reference.rel.clone(),
-                        ..scratch.clone()
-                    };
-                    let dl =
-                        angular_momentum_about_com(&after) - angular_momentum_about_com(&before);
-                    assert!(dl.norm() < 1e-12 * n as f64, "{dl}");
                 }
             }
         }
-    }
-
-    fn pos_of(pos: &[Vec<f64>; 3], i: usize) -> [f64; 3] {
-        [pos[0][i], pos[1][i], pos[2][i]]
     }
 
     #[test]

@@ -7,7 +7,7 @@
 //! [`Moments`]), and its results are not stored. The small solve Θ ω = L runs per cell, with the
 //! one-cell kernel's code.
 
-use crate::collide::{relative_to_corner, rotation_of, Moments, Period};
+use crate::collide::{ghost_sum, relative_to_corner, rotation_of, CellScratch, Moments, Period};
 use crate::par::SharedVelocities;
 use crate::params::CollisionRule;
 
@@ -22,7 +22,13 @@ type Column = [[f64; LANES]; LANE_CELL];
 /// thermal draws, `x[k][i][l]` = component k of particle i of the cell in lane l.
 pub(crate) struct CellBatch {
     held: usize,
+    /// Particles of each cell, ghosts included, and of them the fluid ones (stored back; the
+    /// ghosts follow them, the wall's up to `ghosts_end`).
     n: [usize; LANES],
+    fluid: [usize; LANES],
+    ghosts_end: [usize; LANES],
+    /// Σ v of the wall's ghosts before the collision ([`ghost_sum`]'s order).
+    ghosts_before: [[f64; 3]; LANES],
     cell: [u32; LANES],
     /// Where the cell's slots start in the sorted order.
     start: [usize; LANES],
@@ -36,6 +42,9 @@ impl CellBatch {
         Box::new(Self {
             held: 0,
             n: [0; LANES],
+            fluid: [0; LANES],
+            ghosts_end: [0; LANES],
+            ghosts_before: [[0.0; 3]; LANES],
             cell: [0; LANES],
             start: [0; LANES],
             rel: [[[0.0; LANES]; LANE_CELL]; 3],
@@ -81,6 +90,37 @@ impl CellBatch {
             }
         }
         self.n[l] = n;
+        self.fluid[l] = n;
+        self.ghosts_end[l] = n;
+        self.cell[l] = cell;
+        self.start[l] = start;
+        self.held += 1;
+    }
+
+    /// Take a cell gathered into `scratch` (its `fluid` particles, whose slots start at
+    /// `order[start]`, then the wall's ghosts up to `ghosts_end`) into the next lane.
+    pub fn push_scratch(
+        &mut self,
+        cell: u32,
+        start: usize,
+        fluid: usize,
+        ghosts_end: usize,
+        scratch: &CellScratch,
+    ) {
+        let l = self.held;
+        let n = scratch.len();
+        debug_assert!(l < LANES && n <= LANE_CELL && fluid <= ghosts_end && ghosts_end <= n);
+        for i in 0..n {
+            for k in 0..3 {
+                self.rel[k][i][l] = scratch.rel[i][k];
+                self.v[k][i][l] = scratch.v[i][k];
+                self.vran[k][i][l] = scratch.vran[i][k];
+            }
+        }
+        self.ghosts_before[l] = ghost_sum(&scratch.v[fluid..ghosts_end]);
+        self.n[l] = n;
+        self.fluid[l] = fluid;
+        self.ghosts_end[l] = ghosts_end;
         self.cell[l] = cell;
         self.start[l] = start;
         self.held += 1;
@@ -97,22 +137,27 @@ impl CellBatch {
         rule: CollisionRule,
         order: &[u32],
         vel: &SharedVelocities,
+        m: f64,
+        wall: &mut [f64; 3],
     ) -> Option<(usize, u32)> {
         let avx2 = crate::rng::simd_level() >= 1;
         // SAFETY: passed on from the caller; AVX2 only when present.
-        unsafe { self.finish(rule, order, vel, avx2) }
+        unsafe { self.finish(rule, order, vel, avx2, m, wall) }
     }
 
     /// [`CellBatch::collide_and_store`] with the AVX2 kernel or the portable one.
     ///
     /// # Safety
     /// As [`CellBatch::collide_and_store`]; `avx2` only if the processor has AVX2.
+    #[allow(clippy::too_many_arguments)]
     unsafe fn finish(
         &mut self,
         rule: CollisionRule,
         order: &[u32],
         vel: &SharedVelocities,
         avx2: bool,
+        m: f64,
+        wall: &mut [f64; 3],
     ) -> Option<(usize, u32)> {
         if self.held == 0 {
             return None;
@@ -145,7 +190,23 @@ impl CellBatch {
         }
         let mut bad = None;
         for l in 0..self.held {
-            let slots = &order[self.start[l]..self.start[l] + self.n[l]];
+            if self.n[l] < 2 {
+                // The rule leaves a lone particle as it is (no ghosts: the cell has a fluid one).
+                continue;
+            }
+            if self.ghosts_end[l] > self.fluid[l] {
+                // What the wall's ghosts took up, m Σ (v' − v), cell by cell in cell order.
+                let mut after = [0.0; 3];
+                for i in self.fluid[l]..self.ghosts_end[l] {
+                    for k in 0..3 {
+                        after[k] += self.v[k][i][l];
+                    }
+                }
+                for k in 0..3 {
+                    wall[k] += m * (after[k] - self.ghosts_before[l][k]);
+                }
+            }
+            let slots = &order[self.start[l]..self.start[l] + self.fluid[l]];
             for (i, &slot) in slots.iter().enumerate() {
                 let v = [self.v[0][i][l], self.v[1][i][l], self.v[2][i][l]];
                 if bad.is_none() && !v.iter().all(|x| x.is_finite()) {
@@ -191,7 +252,7 @@ impl CellBatch {
         let mut base = [[0.0; LANES]; 3];
         if rule == CollisionRule::AtMinusA {
             for l in 0..LANES {
-                if self.n[l] == 0 {
+                if self.n[l] < 2 {
                     continue;
                 }
                 let inv_n = 1.0 / self.n[l] as f64;
@@ -230,7 +291,7 @@ impl CellBatch {
         let mut rc = [[0.0; LANES]; 3];
         let mut om = [[0.0; LANES]; 3];
         for l in 0..LANES {
-            if self.n[l] == 0 {
+            if self.n[l] < 2 {
                 continue;
             }
             let m = Moments {
@@ -284,7 +345,7 @@ impl CellBatch {
                 }
                 let mut base = [[0.0; LANES]; 3];
                 for l in 0..LANES {
-                    if self.n[l] == 0 {
+                    if self.n[l] < 2 {
                         continue;
                     }
                     let inv_n = 1.0 / self.n[l] as f64;
@@ -332,7 +393,7 @@ impl CellBatch {
                 let mut rc = [[0.0; LANES]; 3];
                 let mut om = [[0.0; LANES]; 3];
                 for l in 0..LANES {
-                    if self.n[l] == 0 {
+                    if self.n[l] < 2 {
                         continue;
                     }
                     let m = Moments {
@@ -372,10 +433,13 @@ impl CellBatch {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::collide::{collide_fluid_cell, period_of, STACK_CELL};
+    use crate::collide::{collide_cell, period_of};
     use crate::fluid::Particles;
+    use crate::geometry::Cylinder;
     use crate::geometry::PeriodicBox;
+    use crate::ghosts::fill_ghosts;
     use crate::grid::Grid;
+    use crate::rng::{CounterRng, PoissonTable, Stream};
 
     fn lcg(state: &mut u64) -> f64 {
         *state = state
@@ -438,24 +502,19 @@ mod tests {
             &[false]
         };
         for rule in [CollisionRule::AtPlusA, CollisionRule::AtMinusA] {
+            // The one-by-one rule on the same relative positions.
             let mut reference = parts.clone();
             for &(s, e, corner) in &cells {
-                let p = [&parts.x[s..e], &parts.y[s..e], &parts.z[s..e]];
-                let v = [
-                    &mut reference.vx[s..e],
-                    &mut reference.vy[s..e],
-                    &mut reference.vz[s..e],
-                ];
-                let finite = collide_fluid_cell(
-                    rule,
-                    &grid,
-                    corner,
-                    p,
-                    v,
-                    &vran[s..e],
-                    &mut [[0.0; 3]; STACK_CELL],
-                );
-                assert!(finite);
+                let mut cell = CellScratch::default();
+                for j in s..e {
+                    let p = [parts.x[j], parts.y[j], parts.z[j]];
+                    let v = [parts.vx[j], parts.vy[j], parts.vz[j]];
+                    cell.push(relative_to_corner(p, corner, &period), v, vran[j]);
+                }
+                collide_cell(rule, &mut cell);
+                for (j, v) in (s..e).zip(&cell.v) {
+                    (reference.vx[j], reference.vy[j], reference.vz[j]) = (v[0], v[1], v[2]);
+                }
             }
             for &avx2 in paths {
                 let mut lanes = parts.clone();
@@ -478,13 +537,19 @@ mod tests {
                     };
                     if batch.is_full() {
                         // SAFETY: as above; AVX2 only when detected.
-                        assert_eq!(unsafe { batch.finish(rule, &order, &vel, avx2) }, None);
+                        assert_eq!(
+                            unsafe { batch.finish(rule, &order, &vel, avx2, 1.0, &mut [0.0; 3]) },
+                            None
+                        );
                     }
                 }
                 // The last batch holds 3 cells (11 = 4 + 4 + 3).
                 assert_eq!(batch.held, 3);
                 // SAFETY: as above.
-                assert_eq!(unsafe { batch.finish(rule, &order, &vel, avx2) }, None);
+                assert_eq!(
+                    unsafe { batch.finish(rule, &order, &vel, avx2, 1.0, &mut [0.0; 3]) },
+                    None
+                );
                 for (a, b) in [
                     (&lanes.vx, &reference.vx),
                     (&lanes.vy, &reference.vy),
@@ -525,9 +590,114 @@ mod tests {
             };
         }
         // SAFETY: as above.
-        let bad = unsafe { batch.collide_and_store(CollisionRule::AtPlusA, &order, &vel) };
+        let bad = unsafe {
+            batch.collide_and_store(CollisionRule::AtPlusA, &order, &vel, 1.0, &mut [0.0; 3])
+        };
         // The whole cell is non-finite after the collision; the first of cell 1 is reported.
         assert_eq!(bad, Some((cells[1].0, 1)));
         assert!(parts.vx[cells[0].0].is_finite());
+    }
+
+    #[test]
+    fn lanes_with_wall_ghosts_give_the_bits_and_the_wall_momentum_of_the_one_cell_rule() {
+        // Cells straddling a channel wall of radius 3: fluid particles inside, ghosts outside
+        // (some cells with one fluid particle, some without ghosts).
+        let wall = Cylinder::new(3.0, 4.0, 1.0).unwrap();
+        let rng = CounterRng::new(11, 4, Stream::WallGhost);
+        let count = PoissonTable::new(10.0);
+        let mut seed = 3u64;
+        let mut parts = Particles::default();
+        let mut scratches = Vec::new();
+        for c in 0..13u32 {
+            let corner = [2.4 + 0.03 * c as f64, -0.5, 0.1 * c as f64];
+            let fluid = [1usize, 2, 5, 9][c as usize % 4];
+            let mut cell = CellScratch::default();
+            let start = parts.len();
+            while cell.len() < fluid {
+                let r = [lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)];
+                let p = [0, 1, 2].map(|k| corner[k] + r[k]);
+                if p[0] * p[0] + p[1] * p[1] < 9.0 {
+                    let v = [lcg(&mut seed) - 0.5, lcg(&mut seed), lcg(&mut seed) + 0.3];
+                    let g = [
+                        lcg(&mut seed) - 0.5,
+                        lcg(&mut seed) - 0.5,
+                        lcg(&mut seed) - 0.5,
+                    ];
+                    cell.push(r, v, g);
+                    parts.x.push(p[0]);
+                    parts.y.push(p[1]);
+                    parts.z.push(p[2]);
+                    parts.vx.push(v[0]);
+                    parts.vy.push(v[1]);
+                    parts.vz.push(v[2]);
+                    parts.id.push(parts.id.len() as u32);
+                }
+            }
+            fill_ghosts(
+                &mut cell,
+                None,
+                c,
+                corner,
+                1.0,
+                &wall,
+                |p| p,
+                &count,
+                1.0,
+                &rng,
+            );
+            scratches.push((start, fluid, cell));
+        }
+        assert!(scratches.iter().any(|(_, f, c)| c.len() > *f));
+        let order: Vec<u32> = (0..parts.len() as u32).collect();
+        let m = 1.7;
+        let paths: &[bool] = if crate::rng::detected_simd_level() >= 1 {
+            &[false, true]
+        } else {
+            &[false]
+        };
+        for rule in [CollisionRule::AtPlusA, CollisionRule::AtMinusA] {
+            let mut reference = parts.clone();
+            let mut wall_ref = [0.0; 3];
+            for (start, fluid, cell) in &scratches {
+                let mut cell = cell.clone();
+                let before = ghost_sum(&cell.v[*fluid..]);
+                collide_cell(rule, &mut cell);
+                let after = ghost_sum(&cell.v[*fluid..]);
+                for k in 0..3 {
+                    wall_ref[k] += m * (after[k] - before[k]);
+                }
+                for (j, v) in (*start..start + fluid).zip(&cell.v) {
+                    (reference.vx[j], reference.vy[j], reference.vz[j]) = (v[0], v[1], v[2]);
+                }
+            }
+            assert!(wall_ref.iter().all(|w| w.abs() > 0.0));
+            for &avx2 in paths {
+                let mut lanes = parts.clone();
+                let vel = SharedVelocities::new(&mut lanes);
+                let mut batch = CellBatch::new();
+                let mut wall_lanes = [0.0; 3];
+                for (c, (start, fluid, cell)) in scratches.iter().enumerate() {
+                    batch.push_scratch(c as u32, *start, *fluid, cell.len(), cell);
+                    if batch.is_full() {
+                        // SAFETY: one thread; AVX2 only when detected.
+                        let bad =
+                            unsafe { batch.finish(rule, &order, &vel, avx2, m, &mut wall_lanes) };
+                        assert_eq!(bad, None);
+                    }
+                }
+                // SAFETY: as above.
+                let bad = unsafe { batch.finish(rule, &order, &vel, avx2, m, &mut wall_lanes) };
+                assert_eq!(bad, None);
+                assert_eq!(wall_lanes.map(f64::to_bits), wall_ref.map(f64::to_bits));
+                for (a, b) in [
+                    (&lanes.vx, &reference.vx),
+                    (&lanes.vy, &reference.vy),
+                    (&lanes.vz, &reference.vz),
+                ] {
+                    let bits = |x: &Vec<f64>| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(a), bits(b), "{rule:?} avx2 {avx2}");
+                }
+            }
+        }
     }
 }
