@@ -251,13 +251,12 @@ impl DrawWindow {
             ran: Vec::with_capacity(RAN_WINDOW),
         }
     }
-    /// The draws (σ-scaled) of the particles `order[s..e]`; refills from s when e is past the
-    /// window.
+    /// The standard normal draws of the particles `order[s..e]` (σ is applied by
+    /// [`CellBatch::push`]); refills from s when e is past the window.
     #[inline]
     fn get(
         &mut self,
         rng: &CounterRng,
-        sigma: f64,
         id: &[u32],
         order: &[u32],
         s: usize,
@@ -271,9 +270,6 @@ impl DrawWindow {
             self.ids
                 .extend(order[self.lo..self.hi].iter().map(|&i| id[i as usize]));
             rng.normal3_many(&self.ids, &mut self.ran);
-            for g in self.ran.iter_mut() {
-                *g = [sigma * g[0], sigma * g[1], sigma * g[2]];
-            }
         }
         &self.ran[s - self.lo..e - self.lo]
     }
@@ -478,7 +474,7 @@ pub fn collide_all(
         let mut draws = DrawWindow::new();
         // Cells of up to LANE_CELL particles (ghosts included) are collided in batches, on AVX2
         // when the processor has it; larger ones one by one (the same bits either way).
-        let mut batch = CellBatch::new();
+        let mut batch = CellBatch::new(gather.sigma);
         let period = gather.period;
         // Cell coordinates counted along (no integer division per cell).
         let mut next_coords = grid.cell_coords(c0);
@@ -514,10 +510,21 @@ pub fn collide_all(
             }
             let slots = &order[s..e];
             if !cut && real <= LANE_CELL {
-                let vran = draws.get(&gather.rng, gather.sigma, id, order, s, e);
+                let normals = draws.get(&gather.rng, id, order, s, e);
                 let corner = grid.cell_corner(coords, pass.shift);
                 // SAFETY: the slots of this cell belong to this job alone.
-                unsafe { batch.push(c as u32, s, slots, [x, y, z], &vel, vran, corner, &period) };
+                unsafe {
+                    batch.push(
+                        c as u32,
+                        s,
+                        slots,
+                        [x, y, z],
+                        &vel,
+                        normals,
+                        corner,
+                        &period,
+                    )
+                };
             } else {
                 let wall_end = gather.cell(&mut cell, &mut offsets, c, view, slots, None);
                 if cell.len() <= LANE_CELL {

@@ -21,6 +21,7 @@ type Column = [[f64; LANES]; LANE_CELL];
 /// Up to [`LANES`] fluid cells in lanes: positions relative to each cell's corner, velocities and
 /// thermal draws, `x[k][i][l]` = component k of particle i of the cell in lane l.
 pub(crate) struct CellBatch {
+    sigma: f64,
     held: usize,
     /// Particles of each cell, ghosts included, and of them the fluid ones (stored back; the
     /// ghosts follow them, the wall's up to `ghosts_end`).
@@ -38,8 +39,10 @@ pub(crate) struct CellBatch {
 }
 
 impl CellBatch {
-    pub fn new() -> Box<Self> {
+    /// An empty batch whose thermal draws have standard deviation `sigma` per component.
+    pub fn new(sigma: f64) -> Box<Self> {
         Box::new(Self {
+            sigma,
             held: 0,
             n: [0; LANES],
             fluid: [0; LANES],
@@ -58,7 +61,8 @@ impl CellBatch {
     }
 
     /// Take cell `cell` (its slots `order[start..start + slots.len()]`, corner `corner`) into the
-    /// next lane, with its thermal draws `vran` (σ-scaled).
+    /// next lane, with the standard normal draws `normals` of its particles (the thermal draws are
+    /// σ times these).
     ///
     /// # Safety
     /// The slots must belong to the calling job alone.
@@ -71,14 +75,15 @@ impl CellBatch {
         slots: &[u32],
         pos: [&[f64]; 3],
         vel: &SharedVelocities,
-        vran: &[[f64; 3]],
+        normals: &[[f64; 3]],
         corner: [f64; 3],
         period: &Period,
     ) {
         let l = self.held;
         let n = slots.len();
-        debug_assert!(l < LANES && (2..=LANE_CELL).contains(&n) && vran.len() == n);
-        for (i, (&slot, g)) in slots.iter().zip(vran).enumerate() {
+        debug_assert!(l < LANES && (2..=LANE_CELL).contains(&n) && normals.len() == n);
+        let sigma = self.sigma;
+        for (i, (&slot, g)) in slots.iter().zip(normals).enumerate() {
             let j = slot as usize;
             let r = relative_to_corner([pos[0][j], pos[1][j], pos[2][j]], corner, period);
             // SAFETY: the caller owns the slot.
@@ -86,7 +91,7 @@ impl CellBatch {
             for k in 0..3 {
                 self.rel[k][i][l] = r[k];
                 self.v[k][i][l] = v[k];
-                self.vran[k][i][l] = g[k];
+                self.vran[k][i][l] = sigma * g[k];
             }
         }
         self.n[l] = n;
@@ -491,6 +496,9 @@ mod tests {
         (grid, parts, vran, cells)
     }
 
+    /// The thermal speed of the tests (the draws pushed are standard normal ones).
+    const SIGMA: f64 = 0.7;
+
     #[test]
     fn lanes_give_the_bits_of_the_one_cell_kernel() {
         let (grid, parts, vran, cells) = cells();
@@ -509,7 +517,8 @@ mod tests {
                 for j in s..e {
                     let p = [parts.x[j], parts.y[j], parts.z[j]];
                     let v = [parts.vx[j], parts.vy[j], parts.vz[j]];
-                    cell.push(relative_to_corner(p, corner, &period), v, vran[j]);
+                    let g = vran[j].map(|x| SIGMA * x);
+                    cell.push(relative_to_corner(p, corner, &period), v, g);
                 }
                 collide_cell(rule, &mut cell);
                 for (j, v) in (s..e).zip(&cell.v) {
@@ -519,7 +528,7 @@ mod tests {
             for &avx2 in paths {
                 let mut lanes = parts.clone();
                 let vel = SharedVelocities::new(&mut lanes);
-                let mut batch = CellBatch::new();
+                let mut batch = CellBatch::new(SIGMA);
                 let pos = [&parts.x[..], &parts.y[..], &parts.z[..]];
                 for (c, &(s, e, corner)) in cells.iter().enumerate() {
                     // SAFETY: one thread; every slot belongs to one cell.
@@ -573,7 +582,7 @@ mod tests {
         let pos_arrays = parts.clone();
         let pos = [&pos_arrays.x[..], &pos_arrays.y[..], &pos_arrays.z[..]];
         let vel = SharedVelocities::new(&mut parts);
-        let mut batch = CellBatch::new();
+        let mut batch = CellBatch::new(1.0);
         for (c, &(s, e, corner)) in cells.iter().take(4).enumerate() {
             // SAFETY: one thread; every slot belongs to one cell.
             unsafe {
@@ -674,7 +683,7 @@ mod tests {
             for &avx2 in paths {
                 let mut lanes = parts.clone();
                 let vel = SharedVelocities::new(&mut lanes);
-                let mut batch = CellBatch::new();
+                let mut batch = CellBatch::new(1.0);
                 let mut wall_lanes = [0.0; 3];
                 for (c, (start, fluid, cell)) in scratches.iter().enumerate() {
                     batch.push_scratch(c as u32, *start, *fluid, cell.len(), cell);
