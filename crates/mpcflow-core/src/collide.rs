@@ -608,11 +608,11 @@ pub(crate) fn ghost_sum(v: &[[f64; 3]]) -> [f64; 3] {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::geometry::PeriodicBox;
 
-    fn lcg(state: &mut u64) -> f64 {
+    pub(crate) fn lcg(state: &mut u64) -> f64 {
         *state = state
             .wrapping_mul(6364136223846793005)
             .wrapping_add(1442695040888963407);

@@ -438,6 +438,7 @@ impl CellBatch {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::collide::tests::lcg;
     use crate::collide::{collide_cell, period_of};
     use crate::fluid::Particles;
     use crate::geometry::Cylinder;
@@ -445,13 +446,6 @@ mod tests {
     use crate::ghosts::fill_ghosts;
     use crate::grid::Grid;
     use crate::rng::{CounterRng, PoissonTable, Stream};
-
-    fn lcg(state: &mut u64) -> f64 {
-        *state = state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((*state >> 11) as f64) / (1u64 << 53) as f64
-    }
 
     /// Eleven cells of a periodic grid (sizes 2 to [`LANE_CELL`], some wrapping around the box
     /// end) stored one after the other, their thermal draws, and their (start, end, corner).
@@ -494,6 +488,13 @@ mod tests {
             cells.push((start, parts.len(), corner));
         }
         (grid, parts, vran, cells)
+    }
+
+    fn assert_same_velocities(a: &Particles, b: &Particles, what: &str) {
+        for (x, y) in [(&a.vx, &b.vx), (&a.vy, &b.vy), (&a.vz, &b.vz)] {
+            let bits = |v: &Vec<f64>| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(x), bits(y), "{what}");
+        }
     }
 
     /// The thermal speed of the tests (the draws pushed are standard normal ones).
@@ -559,14 +560,7 @@ mod tests {
                     unsafe { batch.finish(rule, &order, &vel, avx2, 1.0, &mut [0.0; 3]) },
                     None
                 );
-                for (a, b) in [
-                    (&lanes.vx, &reference.vx),
-                    (&lanes.vy, &reference.vy),
-                    (&lanes.vz, &reference.vz),
-                ] {
-                    let bits = |x: &Vec<f64>| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-                    assert_eq!(bits(a), bits(b), "{rule:?} avx2 {avx2}");
-                }
+                assert_same_velocities(&lanes, &reference, &format!("{rule:?} avx2 {avx2}"));
             }
         }
     }
@@ -698,14 +692,7 @@ mod tests {
                 let bad = unsafe { batch.finish(rule, &order, &vel, avx2, m, &mut wall_lanes) };
                 assert_eq!(bad, None);
                 assert_eq!(wall_lanes.map(f64::to_bits), wall_ref.map(f64::to_bits));
-                for (a, b) in [
-                    (&lanes.vx, &reference.vx),
-                    (&lanes.vy, &reference.vy),
-                    (&lanes.vz, &reference.vz),
-                ] {
-                    let bits = |x: &Vec<f64>| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-                    assert_eq!(bits(a), bits(b), "{rule:?} avx2 {avx2}");
-                }
+                assert_same_velocities(&lanes, &reference, &format!("{rule:?} avx2 {avx2}"));
             }
         }
     }

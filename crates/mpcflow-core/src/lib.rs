@@ -2,7 +2,8 @@
 //! Andersen-thermostat rules MPC-AT±a (Noguchi & Gompper 2008), following Prohm, Gierlak & Stark,
 //! Eur. Phys. J. E 35, 80 (2012).
 //!
-//! One module per step of the algorithm: [`stream`], [`grid`] (shift, binning, sort), [`collide`];
+//! One module per step of the algorithm: [`stream`], [`grid`] (shift, binning, sort), [`collide`]
+//! (with `collide_lanes`, its kernel on four cells at once);
 //! [`params`] holds the fluid parameters and their derived quantities, [`rng`] the counter-based
 //! random streams, [`observe`] the measurements, [`sim`] the step loop.
 
