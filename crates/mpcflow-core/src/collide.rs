@@ -82,9 +82,9 @@ fn solve_inertia(theta: &Matrix3<f64>, l: &Vector3<f64>, n: usize) -> Vector3<f6
 }
 
 /// Apply the collision rule to one cell held in `cell` (velocities updated in place; unit mass,
-/// since m cancels in every term of the rule). Positions are relative to the cell corner
-/// ([`relative_to_corner`]); the sums are [`Moments`], the rotation [`rotation_of`], and
-/// [`crate::collide_lanes`] computes the same bits on several cells at once.
+/// since m cancels in every term of the rule). Positions are relative to the cell corner (the
+/// nearest image on periodic axes); the sums over the particles run in order from +0, and the
+/// crate's four-lane kernel computes the same bits on several cells at once.
 pub fn collide_cell(rule: CollisionRule, cell: &mut CellScratch) {
     let n = cell.len();
     if n < 2 {

@@ -1,11 +1,12 @@
-//! The collision of fluid-only cells (SPEC §2 step 3; the AT±a rule of [`crate::collide`], paper
-//! eqs. (2)–(3)) on [`LANES`] cells at once: lane l of every vector holds cell l of a batch, so each
-//! instruction advances the same sum of four cells. Every sum of a cell still runs over its own
-//! particles in order with the same operations (no fused multiply-add), so a cell gets the bits of
-//! [`crate::collide`]'s one-cell kernel. Cells of different sizes share a batch: a lane past its
-//! cell's last particle reads zeros, whose terms (±0) leave the lane's sums unchanged (see
+//! The collision of small cells (SPEC §2 step 3; the AT±a rule of [`crate::collide`], paper eqs.
+//! (2)–(3)) on [`LANES`] cells at once: lane l of every vector holds cell l of a batch, so each
+//! instruction advances the same sum of four cells. A cell is either fluid particles read from the
+//! arrays or a gathered scratch with the wall's ghost particles. Every sum of a cell still runs over
+//! its own particles in order with the same operations (no fused multiply-add), so a cell gets the
+//! bits of [`crate::collide::collide_cell`]. Cells of different sizes share a batch: a lane past
+//! its cell's last particle reads zeros, whose terms (±0) leave the lane's sums unchanged (see
 //! [`Moments`]), and its results are not stored. The small solve Θ ω = L runs per cell, with the
-//! one-cell kernel's code.
+//! one-cell code ([`rotation_of`]).
 
 use crate::collide::{ghost_sum, relative_to_corner, rotation_of, CellScratch, Moments, Period};
 use crate::par::SharedVelocities;
@@ -13,12 +14,13 @@ use crate::params::CollisionRule;
 
 /// Cells per batch (one f64 vector of AVX2).
 pub(crate) const LANES: usize = 4;
-/// Largest cell taken into a batch; larger ones (rare at n = 10) take the one-cell kernel.
+/// Largest cell taken into a batch, ghosts included; larger ones (rare at n = 10) take
+/// [`crate::collide::collide_cell`] one by one.
 pub(crate) const LANE_CELL: usize = 32;
 
 type Column = [[f64; LANES]; LANE_CELL];
 
-/// Up to [`LANES`] fluid cells in lanes: positions relative to each cell's corner, velocities and
+/// Up to [`LANES`] cells in lanes: positions relative to each cell's corner, velocities and
 /// thermal draws, `x[k][i][l]` = component k of particle i of the cell in lane l.
 pub(crate) struct CellBatch {
     sigma: f64,

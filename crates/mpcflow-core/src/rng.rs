@@ -133,7 +133,7 @@ impl CounterRng {
 impl CounterRng {
     /// `out[i] = self.normal3(ids[i])` for every i, bit for bit. With AVX-512 (detected at run
     /// time) Philox and the ziggurat's rectangle test run on 16 indices per instruction, with AVX2
-    /// on 8 ([`simd`]); the rare triples with a draw outside its rectangle, and processors without
+    /// on 8 (module `simd`); the rare triples with a draw outside its rectangle, and processors without
     /// either, take [`CounterRng::normal3`]. Ids are below 2³² (particle ids).
     pub fn normal3_many(&self, ids: &[u32], out: &mut [[f64; 3]]) {
         assert_eq!(ids.len(), out.len());
@@ -498,7 +498,7 @@ impl<'a> WordStream<'a> {
         }
     }
 
-    /// The same words as [`WordStream::new`], the first [`PREFILL_WORDS`] computed at once (16
+    /// The same words as [`WordStream::new`], the first 64 computed at once (16
     /// blocks per AVX2 instruction when the processor has it).
     pub fn prefilled(rng: &'a CounterRng, index: u64) -> Self {
         #[cfg(target_arch = "x86_64")]
