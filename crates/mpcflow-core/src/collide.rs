@@ -90,42 +90,50 @@ pub fn collide_cell(rule: CollisionRule, cell: &mut CellScratch) {
     if n < 2 {
         return;
     }
+    // Moments about the cell corner, shifted to the centre of mass afterwards; positions are
+    // within one cell, so the shift loses no precision.
+    let mut m = Moments::default();
+    for i in 0..n {
+        m.add(cell.rel[i], cell.v[i], cell.vran[i]);
+    }
     match rule {
         CollisionRule::AtMinusA => {
-            let (mut sv, mut sran) = ([0.0; 3], [0.0; 3]);
+            let base = m.base(n);
             for i in 0..n {
-                for k in 0..3 {
-                    sv[k] += cell.v[i][k];
-                    sran[k] += cell.vran[i][k];
-                }
-            }
-            let inv_n = 1.0 / n as f64;
-            let base = [0, 1, 2].map(|k| (sv[k] - sran[k]) * inv_n);
-            for i in 0..n {
-                let g = cell.vran[i];
-                cell.v[i] = [base[0] + g[0], base[1] + g[1], base[2] + g[2]];
+                cell.v[i] = at_minus_a_velocity(base, cell.vran[i]);
             }
         }
         CollisionRule::AtPlusA => {
-            // Moments about the cell corner, shifted to the centre of mass afterwards; positions
-            // are within one cell, so the shift loses no precision.
-            let mut m = Moments::default();
-            for i in 0..n {
-                m.add(cell.rel[i], cell.v[i], cell.vran[i]);
-            }
             let (base, rc, om) = rotation_of(&m, n);
             for i in 0..n {
-                let r = cell.rel[i];
-                let d = [r[0] - rc[0], r[1] - rc[1], r[2] - rc[2]];
-                let g = cell.vran[i];
-                cell.v[i] = [
-                    base[0] + g[0] + (om[1] * d[2] - om[2] * d[1]),
-                    base[1] + g[1] + (om[2] * d[0] - om[0] * d[2]),
-                    base[2] + g[2] + (om[0] * d[1] - om[1] * d[0]),
-                ];
+                cell.v[i] = new_velocity(base, cell.vran[i], om, cell.rel[i], rc);
             }
         }
     }
+}
+
+/// MPC-AT−a's new velocity: u_c − ⟨v_ran⟩ + v_ran (paper eq. 2 without the last term).
+#[inline(always)]
+pub(crate) fn at_minus_a_velocity(base: [f64; 3], g: [f64; 3]) -> [f64; 3] {
+    [base[0] + g[0], base[1] + g[1], base[2] + g[2]]
+}
+
+/// MPC-AT+a's new velocity of the particle at `r` (relative to the corner) with draw `g`:
+/// u_c − ⟨v_ran⟩ + v_ran + ω × (r − r_c) (paper eq. 2).
+#[inline(always)]
+pub(crate) fn new_velocity(
+    base: [f64; 3],
+    g: [f64; 3],
+    om: [f64; 3],
+    r: [f64; 3],
+    rc: [f64; 3],
+) -> [f64; 3] {
+    let d = [r[0] - rc[0], r[1] - rc[1], r[2] - rc[2]];
+    [
+        base[0] + g[0] + (om[1] * d[2] - om[2] * d[1]),
+        base[1] + g[1] + (om[2] * d[0] - om[0] * d[2]),
+        base[2] + g[2] + (om[0] * d[1] - om[1] * d[0]),
+    ]
 }
 
 /// The periodic image on each periodic axis of a grid: (periodic, length, half length).
@@ -169,6 +177,13 @@ pub(crate) struct Moments {
 }
 
 impl Moments {
+    /// u_c − ⟨v_ran⟩ = (Σ v − Σ v_ran)/N of a cell of `n` particles.
+    #[inline(always)]
+    pub fn base(&self, n: usize) -> [f64; 3] {
+        let inv_n = 1.0 / n as f64;
+        [0, 1, 2].map(|k| (self.sv[k] - self.sran[k]) * inv_n)
+    }
+
     /// Add the particle at `r` (relative to the corner) with velocity `v` and draw `g`.
     #[inline(always)]
     pub fn add(&mut self, r: [f64; 3], v: [f64; 3], g: [f64; 3]) {
@@ -195,8 +210,8 @@ impl Moments {
 #[inline]
 pub(crate) fn rotation_of(m: &Moments, n: usize) -> ([f64; 3], [f64; 3], [f64; 3]) {
     let inv_n = 1.0 / n as f64;
-    let (sv, sran, sr, srr, srw) = (m.sv, m.sran, m.sr, m.srr, m.srw);
-    let base = [0, 1, 2].map(|k| (sv[k] - sran[k]) * inv_n);
+    let (sr, srr, srw) = (m.sr, m.srr, m.srw);
+    let base = m.base(n);
     let nf = n as f64;
     let rc = sr.map(|x| x * inv_n);
     // Central second moments C = Σ r rᵀ − N r_c r_cᵀ; Θ = tr(C) 1 − C (paper eq. 3).

@@ -8,7 +8,10 @@
 //! [`Moments`]), and its results are not stored. The small solve Θ ω = L runs per cell, with the
 //! one-cell code ([`rotation_of`]).
 
-use crate::collide::{ghost_sum, relative_to_corner, rotation_of, CellScratch, Moments, Period};
+use crate::collide::{
+    at_minus_a_velocity, ghost_sum, new_velocity, relative_to_corner, rotation_of, CellScratch,
+    Moments, Period,
+};
 use crate::par::SharedVelocities;
 use crate::params::CollisionRule;
 
@@ -96,12 +99,7 @@ impl CellBatch {
                 self.vran[k][i][l] = sigma * g[k];
             }
         }
-        self.n[l] = n;
-        self.fluid[l] = n;
-        self.ghosts_end[l] = n;
-        self.cell[l] = cell;
-        self.start[l] = start;
-        self.held += 1;
+        self.close_lane(cell, start, n, n, n);
     }
 
     /// Take a cell gathered into `scratch` (its `fluid` particles, whose slots start at
@@ -125,6 +123,12 @@ impl CellBatch {
             }
         }
         self.ghosts_before[l] = ghost_sum(&scratch.v[fluid..ghosts_end]);
+        self.close_lane(cell, start, n, fluid, ghosts_end);
+    }
+
+    /// Record what the lane just filled holds and move on to the next.
+    fn close_lane(&mut self, cell: u32, start: usize, n: usize, fluid: usize, ghosts_end: usize) {
+        let l = self.held;
         self.n[l] = n;
         self.fluid[l] = fluid;
         self.ghosts_end[l] = ghosts_end;
@@ -172,28 +176,28 @@ impl CellBatch {
         for l in self.held..LANES {
             self.n[l] = 0;
         }
-        let nmax = self.n.iter().copied().max().unwrap_or(0);
-        // Zeros past each cell's end, up to the longest cell.
-        for l in 0..LANES {
-            for i in self.n[l]..nmax {
-                for k in 0..3 {
-                    self.rel[k][i][l] = 0.0;
-                    self.v[k][i][l] = 0.0;
-                    self.vran[k][i][l] = 0.0;
-                }
-            }
-        }
         #[cfg(target_arch = "x86_64")]
         if avx2 {
+            let nmax = self.n.iter().copied().max().unwrap_or(0);
+            // The vector kernel reads every lane up to the longest cell: zeros past each end.
+            for l in 0..LANES {
+                for i in self.n[l]..nmax {
+                    for k in 0..3 {
+                        self.rel[k][i][l] = 0.0;
+                        self.v[k][i][l] = 0.0;
+                        self.vran[k][i][l] = 0.0;
+                    }
+                }
+            }
             // SAFETY: AVX2 is present (the caller's promise).
             unsafe { self.collide_avx2(rule, nmax) };
         } else {
-            self.collide(rule, nmax);
+            self.collide(rule);
         }
         #[cfg(not(target_arch = "x86_64"))]
         {
             let _ = avx2;
-            self.collide(rule, nmax);
+            self.collide(rule);
         }
         let mut bad = None;
         for l in 0..self.held {
@@ -334,103 +338,33 @@ impl CellBatch {
         }
     }
 
-    /// The rule on every lane (lanes without a cell compute zeros and are not stored).
-    #[inline(always)]
-    fn collide(&mut self, rule: CollisionRule, nmax: usize) {
+    /// The rule on every lane, lane by lane with the one-cell code ([`Moments::add`],
+    /// [`rotation_of`], [`new_velocity`]); the portable twin of [`CellBatch::collide_avx2`].
+    fn collide(&mut self, rule: CollisionRule) {
         let (rel, v, vran) = (&self.rel, &mut self.v, &self.vran);
-        match rule {
-            CollisionRule::AtMinusA => {
-                let mut sv = [[0.0; LANES]; 3];
-                let mut sran = [[0.0; LANES]; 3];
-                for i in 0..nmax {
-                    for k in 0..3 {
-                        for l in 0..LANES {
-                            sv[k][l] += v[k][i][l];
-                            sran[k][l] += vran[k][i][l];
-                        }
-                    }
-                }
-                let mut base = [[0.0; LANES]; 3];
-                for l in 0..LANES {
-                    if self.n[l] < 2 {
-                        continue;
-                    }
-                    let inv_n = 1.0 / self.n[l] as f64;
-                    for k in 0..3 {
-                        base[k][l] = (sv[k][l] - sran[k][l]) * inv_n;
-                    }
-                }
-                for i in 0..nmax {
-                    for k in 0..3 {
-                        for l in 0..LANES {
-                            v[k][i][l] = base[k][l] + vran[k][i][l];
-                        }
-                    }
-                }
+        let at = |x: &[Column; 3], i: usize, l: usize| [x[0][i][l], x[1][i][l], x[2][i][l]];
+        for l in 0..LANES {
+            let n = self.n[l];
+            if n < 2 {
+                continue;
             }
-            CollisionRule::AtPlusA => {
-                let mut sv = [[0.0; LANES]; 3];
-                let mut sran = [[0.0; LANES]; 3];
-                let mut sr = [[0.0; LANES]; 3];
-                let mut srr = [[0.0; LANES]; 6];
-                let mut srw = [[0.0; LANES]; 3];
-                for i in 0..nmax {
-                    let r = [rel[0][i], rel[1][i], rel[2][i]];
-                    let u = [v[0][i], v[1][i], v[2][i]];
-                    let g = [vran[0][i], vran[1][i], vran[2][i]];
-                    for l in 0..LANES {
-                        let w = [u[0][l] - g[0][l], u[1][l] - g[1][l], u[2][l] - g[2][l]];
-                        for k in 0..3 {
-                            sv[k][l] += u[k][l];
-                            sran[k][l] += g[k][l];
-                            sr[k][l] += r[k][l];
-                        }
-                        srr[0][l] += r[0][l] * r[0][l];
-                        srr[1][l] += r[0][l] * r[1][l];
-                        srr[2][l] += r[0][l] * r[2][l];
-                        srr[3][l] += r[1][l] * r[1][l];
-                        srr[4][l] += r[1][l] * r[2][l];
-                        srr[5][l] += r[2][l] * r[2][l];
-                        srw[0][l] += r[1][l] * w[2] - r[2][l] * w[1];
-                        srw[1][l] += r[2][l] * w[0] - r[0][l] * w[2];
-                        srw[2][l] += r[0][l] * w[1] - r[1][l] * w[0];
+            let mut m = Moments::default();
+            for i in 0..n {
+                m.add(at(rel, i, l), at(v, i, l), at(vran, i, l));
+            }
+            let (base, rc, om) = match rule {
+                CollisionRule::AtMinusA => (m.base(n), [0.0; 3], [0.0; 3]),
+                CollisionRule::AtPlusA => rotation_of(&m, n),
+            };
+            for i in 0..n {
+                let u = match rule {
+                    CollisionRule::AtMinusA => at_minus_a_velocity(base, at(vran, i, l)),
+                    CollisionRule::AtPlusA => {
+                        new_velocity(base, at(vran, i, l), om, at(rel, i, l), rc)
                     }
-                }
-                let mut base = [[0.0; LANES]; 3];
-                let mut rc = [[0.0; LANES]; 3];
-                let mut om = [[0.0; LANES]; 3];
-                for l in 0..LANES {
-                    if self.n[l] < 2 {
-                        continue;
-                    }
-                    let m = Moments {
-                        sv: sv.map(|s| s[l]),
-                        sran: sran.map(|s| s[l]),
-                        sr: sr.map(|s| s[l]),
-                        srr: srr.map(|s| s[l]),
-                        srw: srw.map(|s| s[l]),
-                    };
-                    let (b, c, o) = rotation_of(&m, self.n[l]);
-                    for k in 0..3 {
-                        base[k][l] = b[k];
-                        rc[k][l] = c[k];
-                        om[k][l] = o[k];
-                    }
-                }
-                for i in 0..nmax {
-                    for l in 0..LANES {
-                        let d = [
-                            rel[0][i][l] - rc[0][l],
-                            rel[1][i][l] - rc[1][l],
-                            rel[2][i][l] - rc[2][l],
-                        ];
-                        let b = [base[0][l], base[1][l], base[2][l]];
-                        let g = [vran[0][i][l], vran[1][i][l], vran[2][i][l]];
-                        let o = [om[0][l], om[1][l], om[2][l]];
-                        v[0][i][l] = b[0] + g[0] + (o[1] * d[2] - o[2] * d[1]);
-                        v[1][i][l] = b[1] + g[1] + (o[2] * d[0] - o[0] * d[2]);
-                        v[2][i][l] = b[2] + g[2] + (o[0] * d[1] - o[1] * d[0]);
-                    }
+                };
+                for k in 0..3 {
+                    v[k][i][l] = u[k];
                 }
             }
         }
