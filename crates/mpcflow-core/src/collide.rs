@@ -16,7 +16,7 @@
 
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 
-use crate::collide_lanes::{CellBatch, LANE_CELL};
+use crate::collide_lanes::{cell_wraps, CellBatch, LANE_CELL};
 use crate::colloid::{colloid_ghost_rng, Impulse};
 use crate::fluid::Particles;
 use crate::geometry::Cylinder;
@@ -527,18 +527,14 @@ pub fn collide_all(
             if !cut && real <= LANE_CELL {
                 let normals = draws.get(&gather.rng, id, order, s, e);
                 let corner = grid.cell_corner(coords, pass.shift);
+                let pos = [x, y, z];
                 // SAFETY: the slots of this cell belong to this job alone.
                 unsafe {
-                    batch.push(
-                        c as u32,
-                        s,
-                        slots,
-                        [x, y, z],
-                        &vel,
-                        normals,
-                        corner,
-                        &period,
-                    )
+                    if cell_wraps(coords, grid.dims, &period) {
+                        batch.push::<true>(c as u32, s, slots, pos, &vel, normals, corner, &period)
+                    } else {
+                        batch.push::<false>(c as u32, s, slots, pos, &vel, normals, corner, &period)
+                    }
                 };
             } else {
                 let wall_end = gather.cell(&mut cell, &mut offsets, c, view, slots, None);

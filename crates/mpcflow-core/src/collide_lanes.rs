@@ -43,6 +43,16 @@ pub(crate) struct CellBatch {
     vran: [Column; 3],
 }
 
+/// Whether cell `coords` may hold particles whose nearest image relative to its corner differs from
+/// r − corner: only a cell at either end of a periodic axis does. A cell inside holds positions of
+/// one period image within about lc of its corner (the shift is below lc/2), and with three or
+/// more cells along the axis lc < L/2, the distance at which [`relative_to_corner`] wraps; with
+/// fewer, every cell is at an end.
+#[inline]
+pub(crate) fn cell_wraps(coords: [usize; 3], dims: [usize; 3], period: &Period) -> bool {
+    (0..3).any(|k| period[k].0 && (coords[k] == 0 || coords[k] + 1 >= dims[k]))
+}
+
 impl CellBatch {
     /// An empty batch whose thermal draws have standard deviation `sigma` per component.
     pub fn new(sigma: f64) -> Box<Self> {
@@ -69,11 +79,15 @@ impl CellBatch {
     /// next lane, with the standard normal draws `normals` of its particles (the thermal draws are
     /// σ times these).
     ///
+    /// `WRAP` false: the cell touches no periodic end of the grid, so no particle needs the nearest
+    /// image ([`relative_to_corner`] would not move any: see [`cell_wraps`]) and r − corner is taken
+    /// as it is (the same bits, fewer instructions).
+    ///
     /// # Safety
     /// The slots must belong to the calling job alone.
     #[allow(clippy::too_many_arguments)]
     #[inline]
-    pub unsafe fn push(
+    pub unsafe fn push<const WRAP: bool>(
         &mut self,
         cell: u32,
         start: usize,
@@ -90,7 +104,12 @@ impl CellBatch {
         let sigma = self.sigma;
         for (i, (&slot, g)) in slots.iter().zip(normals).enumerate() {
             let j = slot as usize;
-            let r = relative_to_corner([pos[0][j], pos[1][j], pos[2][j]], corner, period);
+            let p = [pos[0][j], pos[1][j], pos[2][j]];
+            let r = if WRAP {
+                relative_to_corner(p, corner, period)
+            } else {
+                [p[0] - corner[0], p[1] - corner[1], p[2] - corner[2]]
+            };
             // SAFETY: the caller owns the slot.
             let v = unsafe { vel.get(j) };
             for k in 0..3 {
@@ -470,7 +489,7 @@ mod tests {
                 for (c, &(s, e, corner)) in cells.iter().enumerate() {
                     // SAFETY: one thread; every slot belongs to one cell.
                     unsafe {
-                        batch.push(
+                        batch.push::<true>(
                             c as u32,
                             s,
                             &order[s..e],
@@ -501,6 +520,41 @@ mod tests {
         }
     }
 
+    /// A cell that [`cell_wraps`] clears needs no nearest image: for every position in it,
+    /// [`relative_to_corner`] gives r − corner bit for bit (what `push::<false>` takes).
+    #[test]
+    fn cells_inside_the_periodic_ends_need_no_nearest_image() {
+        let mut seed = 11u64;
+        let mut inside = 0;
+        for dims in [[3, 4, 7], [5, 3, 3], [1, 2, 6]] {
+            let grid = Grid::new(0.8, dims);
+            let period = period_of(&grid);
+            for _ in 0..20_000 {
+                let shift = [0, 1, 2].map(|_| (lcg(&mut seed) - 0.5) * grid.lc);
+                // Positions anywhere in [0, L), and exactly on the ends and cell boundaries.
+                let p = [0, 1, 2].map(|k| match (lcg(&mut seed) * 8.0) as u32 {
+                    0 => 0.0,
+                    1 => grid.len[k] * (1.0 - f64::EPSILON),
+                    2 => {
+                        let c = (lcg(&mut seed) * dims[k] as f64) as usize;
+                        (shift[k] + c as f64 * grid.lc).rem_euclid(grid.len[k])
+                    }
+                    _ => lcg(&mut seed) * grid.len[k],
+                });
+                let cell = grid.locate(p, shift).cell;
+                let coords = grid.cell_coords(cell as usize);
+                let corner = grid.cell_corner(coords, shift);
+                if !cell_wraps(coords, grid.dims, &period) {
+                    inside += 1;
+                    let plain = [0, 1, 2].map(|k| p[k] - corner[k]);
+                    let r = relative_to_corner(p, corner, &period);
+                    assert_eq!(r.map(f64::to_bits), plain.map(f64::to_bits), "{p:?} {shift:?}");
+                }
+            }
+        }
+        assert!(inside > 1000, "{inside}");
+    }
+
     #[test]
     fn lanes_report_the_first_non_finite_velocity_in_cell_order() {
         let (grid, mut parts, vran, cells) = cells();
@@ -516,7 +570,7 @@ mod tests {
         for (c, &(s, e, corner)) in cells.iter().take(4).enumerate() {
             // SAFETY: one thread; every slot belongs to one cell.
             unsafe {
-                batch.push(
+                batch.push::<true>(
                     c as u32,
                     s,
                     &order[s..e],
