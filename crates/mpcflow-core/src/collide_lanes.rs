@@ -53,6 +53,83 @@ pub(crate) fn cell_wraps(coords: [usize; 3], dims: [usize; 3], period: &Period) 
     (0..3).any(|k| period[k].0 && (coords[k] == 0 || coords[k] + 1 >= dims[k]))
 }
 
+/// [`rotation_of`] on four cells at once, with the same operations in the same order (nalgebra's
+/// trace, 3 × 3 determinant, cofactor inverse and Θ⁻¹ L, none fused), so that a lane gets the
+/// one-cell bits. Returns base, r_c, ω and the lanes whose ω it solved: those with n ≥ 3, a positive
+/// trace and det Θ above the one-cell code's threshold; any other lane's ω is not meaningful.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::type_complexity)]
+unsafe fn rotation_avx2(
+    sv: [std::arch::x86_64::__m256d; 3],
+    sran: [std::arch::x86_64::__m256d; 3],
+    sr: [std::arch::x86_64::__m256d; 3],
+    srr: [std::arch::x86_64::__m256d; 6],
+    srw: [std::arch::x86_64::__m256d; 3],
+    nf: std::arch::x86_64::__m256d,
+) -> (
+    [std::arch::x86_64::__m256d; 3],
+    [std::arch::x86_64::__m256d; 3],
+    [std::arch::x86_64::__m256d; 3],
+    u8,
+) {
+    use std::arch::x86_64::*;
+    let (add, sub, mul, div) = (_mm256_add_pd, _mm256_sub_pd, _mm256_mul_pd, _mm256_div_pd);
+    let neg = |x: __m256d| _mm256_xor_pd(x, _mm256_set1_pd(-0.0));
+    let inv_n = div(_mm256_set1_pd(1.0), nf);
+    // Moments::base and r_c.
+    let base = [0, 1, 2].map(|k| mul(sub(sv[k], sran[k]), inv_n));
+    let rc = sr.map(|x| mul(x, inv_n));
+    let cm = |k: usize, a: usize, b: usize| sub(srr[k], mul(mul(nf, rc[a]), rc[b]));
+    let c = [cm(0, 0, 0), cm(1, 0, 1), cm(2, 0, 2), cm(3, 1, 1), cm(4, 1, 2), cm(5, 2, 2)];
+    let tr = add(add(c[0], c[3]), c[5]);
+    // Θ row by row (m_ij of nalgebra's 3 × 3 code).
+    let (m11, m12, m13) = (sub(tr, c[0]), neg(c[1]), neg(c[2]));
+    let (m21, m22, m23) = (neg(c[1]), sub(tr, c[3]), neg(c[4]));
+    let (m31, m32, m33) = (neg(c[2]), neg(c[4]), sub(tr, c[5]));
+    let wm = base;
+    let cross = |a: usize, b: usize| sub(mul(rc[a], wm[b]), mul(rc[b], wm[a]));
+    let l = [
+        sub(srw[0], mul(nf, cross(1, 2))),
+        sub(srw[1], mul(nf, cross(2, 0))),
+        sub(srw[2], mul(nf, cross(0, 1))),
+    ];
+    // solve_inertia: the trace from +0, det Θ > 10⁻⁶ scale³, then the cofactor inverse.
+    let scale = div(add(add(add(_mm256_setzero_pd(), m11), m22), m33), _mm256_set1_pd(3.0));
+    let minor_12_23 = sub(mul(m22, m33), mul(m32, m23));
+    let minor_11_23 = sub(mul(m21, m33), mul(m31, m23));
+    let minor_11_22 = sub(mul(m21, m32), mul(m31, m22));
+    let det = add(sub(mul(m11, minor_12_23), mul(m12, minor_11_23)), mul(m13, minor_11_22));
+    let limit = mul(mul(mul(_mm256_set1_pd(1e-6), scale), scale), scale);
+    let ok = _mm256_and_pd(
+        _mm256_and_pd(
+            _mm256_cmp_pd::<_CMP_GE_OQ>(nf, _mm256_set1_pd(3.0)),
+            _mm256_cmp_pd::<_CMP_GT_OQ>(scale, _mm256_setzero_pd()),
+        ),
+        _mm256_cmp_pd::<_CMP_GT_OQ>(det, limit),
+    );
+    let inv = [
+        [
+            div(minor_12_23, det),
+            div(sub(mul(m13, m32), mul(m33, m12)), det),
+            div(sub(mul(m12, m23), mul(m22, m13)), det),
+        ],
+        [
+            div(neg(minor_11_23), det),
+            div(sub(mul(m11, m33), mul(m31, m13)), det),
+            div(sub(mul(m13, m21), mul(m23, m11)), det),
+        ],
+        [
+            div(minor_11_22, det),
+            div(sub(mul(m12, m31), mul(m32, m11)), det),
+            div(sub(mul(m11, m22), mul(m21, m12)), det),
+        ],
+    ];
+    // Θ⁻¹ L as nalgebra's gemv sums it: column by column.
+    let om = inv.map(|row| add(add(mul(l[0], row[0]), mul(l[1], row[1])), mul(l[2], row[2])));
+    (base, rc, om, _mm256_movemask_pd(ok) as u8)
+}
+
 impl CellBatch {
     /// An empty batch whose thermal draws have standard deviation `sigma` per component.
     pub fn new(sigma: f64) -> Box<Self> {
@@ -279,6 +356,7 @@ impl CellBatch {
             a
         };
         let (sv, sran, sr) = (out(sv), out(sran), out(sr));
+        let ld_all = |a: &[[f64; LANES]; 3]| [0, 1, 2].map(|k| ld(&a[k]));
         let mut base = [[0.0; LANES]; 3];
         if rule == CollisionRule::AtMinusA {
             for l in 0..LANES {
@@ -313,32 +391,34 @@ impl CellBatch {
             srw[1] = add(srw[1], sub(mul(r[2], w[0]), mul(r[0], w[2])));
             srw[2] = add(srw[2], sub(mul(r[0], w[1]), mul(r[1], w[0])));
         }
-        let mut srr_a = [[0.0; LANES]; 6];
-        for k in 0..6 {
-            st(&mut srr_a[k], srr[k]);
-        }
-        let srw = out(srw);
-        let mut rc = [[0.0; LANES]; 3];
-        let mut om = [[0.0; LANES]; 3];
-        for l in 0..LANES {
-            if self.n[l] < 2 {
-                continue;
+        let nf = ld(&self.n.map(|n| n as f64));
+        let (b, c, mut o, solved) = rotation_avx2(ld_all(&sv), ld_all(&sran), ld_all(&sr), srr, srw, nf);
+        // Lanes the vector solve does not cover (fewer than 3 particles, a nearly singular Θ, a
+        // non-finite sum) take the one-cell code: the pseudo-inverse there.
+        let fallback = (0..LANES).filter(|&l| self.n[l] >= 2 && solved & (1 << l) == 0);
+        if fallback.clone().next().is_some() {
+            let mut om = out(o);
+            let mut srr_a = [[0.0; LANES]; 6];
+            for k in 0..6 {
+                st(&mut srr_a[k], srr[k]);
             }
-            let m = Moments {
-                sv: [sv[0][l], sv[1][l], sv[2][l]],
-                sran: [sran[0][l], sran[1][l], sran[2][l]],
-                sr: [sr[0][l], sr[1][l], sr[2][l]],
-                srr: [0, 1, 2, 3, 4, 5].map(|k| srr_a[k][l]),
-                srw: [srw[0][l], srw[1][l], srw[2][l]],
-            };
-            let (b, c, o) = rotation_of(&m, self.n[l]);
-            for k in 0..3 {
-                base[k][l] = b[k];
-                rc[k][l] = c[k];
-                om[k][l] = o[k];
+            let srw = out(srw);
+            for l in fallback {
+                let m = Moments {
+                    sv: [sv[0][l], sv[1][l], sv[2][l]],
+                    sran: [sran[0][l], sran[1][l], sran[2][l]],
+                    sr: [sr[0][l], sr[1][l], sr[2][l]],
+                    srr: [0, 1, 2, 3, 4, 5].map(|k| srr_a[k][l]),
+                    srw: [srw[0][l], srw[1][l], srw[2][l]],
+                };
+                // base and r_c are the vector code's bits; only ω differs.
+                let (_, _, w) = rotation_of(&m, self.n[l]);
+                for k in 0..3 {
+                    om[k][l] = w[k];
+                }
             }
+            o = om.map(|x| ld(&x));
         }
-        let (b, c, o) = (base.map(|x| ld(&x)), rc.map(|x| ld(&x)), om.map(|x| ld(&x)));
         for i in 0..nmax {
             let d = [0, 1, 2].map(|k| sub(ld(&rel[k][i]), c[k]));
             let g = [0, 1, 2].map(|k| ld(&vran[k][i]));
@@ -518,6 +598,79 @@ mod tests {
                 assert_same_velocities(&lanes, &reference, &format!("{rule:?} avx2 {avx2}"));
             }
         }
+    }
+
+    /// The four-lane solve gives [`rotation_of`]'s bits on every lane it claims, and claims the
+    /// ordinary cells: random cells of 2 to 32 particles, some of them on a line, in a plane or on
+    /// one point (Θ singular), some far from the corner or with wild velocities.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn four_lane_solve_gives_the_bits_of_the_one_cell_solve() {
+        use std::arch::x86_64::*;
+        if crate::rng::simd_level() < 1 {
+            return;
+        }
+        let mut seed = 5u64;
+        let (mut solved_lanes, mut lanes) = (0, 0);
+        for _ in 0..4000 {
+            let mut m = [Moments::default(); LANES];
+            let mut n = [0usize; LANES];
+            for l in 0..LANES {
+                n[l] = 2 + (lcg(&mut seed) * 31.0) as usize;
+                let kind = (lcg(&mut seed) * 10.0) as u32;
+                let dir = [lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)];
+                let speed = if kind == 9 { 1e6 } else { 1.0 };
+                for _ in 0..n[l] {
+                    let t = lcg(&mut seed);
+                    let r = match kind {
+                        0 => dir.map(|d| d * t),                             // on a line
+                        1 => [lcg(&mut seed), t, 0.25],                      // in a plane
+                        2 => dir,                                            // one point
+                        _ => [lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)],
+                    };
+                    let v = [0, 1, 2].map(|_| speed * (lcg(&mut seed) - 0.5));
+                    let g = [0, 1, 2].map(|_| lcg(&mut seed) - 0.5);
+                    m[l].add(r, v, g);
+                }
+            }
+            let lane = |f: &dyn Fn(&Moments) -> f64| {
+                // SAFETY: 4 f64 are read from a 4-element array.
+                unsafe { _mm256_loadu_pd([0, 1, 2, 3].map(|l| f(&m[l])).as_ptr()) }
+            };
+            let v3 = |f: &dyn Fn(&Moments, usize) -> f64| {
+                [0, 1, 2].map(|k| lane(&|x: &Moments| f(x, k)))
+            };
+            let sv = v3(&|x, k| x.sv[k]);
+            let sran = v3(&|x, k| x.sran[k]);
+            let sr = v3(&|x, k| x.sr[k]);
+            let srw = v3(&|x, k| x.srw[k]);
+            let srr = [0, 1, 2, 3, 4, 5].map(|k| lane(&|x: &Moments| x.srr[k]));
+            // SAFETY: 4 f64 are read from a 4-element array.
+            let nf = unsafe { _mm256_loadu_pd(n.map(|x| x as f64).as_ptr()) };
+            // SAFETY: AVX2 is present (checked above).
+            let (b, c, o, solved) = unsafe { rotation_avx2(sv, sran, sr, srr, srw, nf) };
+            let get = |x: [__m256d; 3]| {
+                let mut a = [[0.0; LANES]; 3];
+                // SAFETY: 4 f64 are written into each 4-element row.
+                (0..3).for_each(|k| unsafe { _mm256_storeu_pd(a[k].as_mut_ptr(), x[k]) });
+                a
+            };
+            let (b, c, o) = (get(b), get(c), get(o));
+            for l in 0..LANES {
+                let (rb, rcm, ro) = rotation_of(&m[l], n[l]);
+                for k in 0..3 {
+                    assert_eq!(b[k][l].to_bits(), rb[k].to_bits(), "base, lane {l}");
+                    assert_eq!(c[k][l].to_bits(), rcm[k].to_bits(), "r_c, lane {l}");
+                    if solved & (1 << l) != 0 {
+                        assert_eq!(o[k][l].to_bits(), ro[k].to_bits(), "ω, lane {l}, n {}", n[l]);
+                    }
+                }
+                lanes += 1;
+                solved_lanes += (solved >> l) as usize & 1;
+            }
+        }
+        // About 3 cells in 10 are degenerate or have 2 particles; the rest must be solved here.
+        assert!(solved_lanes * 10 > lanes * 6, "{solved_lanes} of {lanes}");
     }
 
     /// A cell that [`cell_wraps`] clears needs no nearest image: for every position in it,
