@@ -81,7 +81,14 @@ unsafe fn rotation_avx2(
     let base = [0, 1, 2].map(|k| mul(sub(sv[k], sran[k]), inv_n));
     let rc = sr.map(|x| mul(x, inv_n));
     let cm = |k: usize, a: usize, b: usize| sub(srr[k], mul(mul(nf, rc[a]), rc[b]));
-    let c = [cm(0, 0, 0), cm(1, 0, 1), cm(2, 0, 2), cm(3, 1, 1), cm(4, 1, 2), cm(5, 2, 2)];
+    let c = [
+        cm(0, 0, 0),
+        cm(1, 0, 1),
+        cm(2, 0, 2),
+        cm(3, 1, 1),
+        cm(4, 1, 2),
+        cm(5, 2, 2),
+    ];
     let tr = add(add(c[0], c[3]), c[5]);
     // Θ row by row (m_ij of nalgebra's 3 × 3 code).
     let (m11, m12, m13) = (sub(tr, c[0]), neg(c[1]), neg(c[2]));
@@ -95,11 +102,17 @@ unsafe fn rotation_avx2(
         sub(srw[2], mul(nf, cross(0, 1))),
     ];
     // solve_inertia: the trace from +0, det Θ > 10⁻⁶ scale³, then the cofactor inverse.
-    let scale = div(add(add(add(_mm256_setzero_pd(), m11), m22), m33), _mm256_set1_pd(3.0));
+    let scale = div(
+        add(add(add(_mm256_setzero_pd(), m11), m22), m33),
+        _mm256_set1_pd(3.0),
+    );
     let minor_12_23 = sub(mul(m22, m33), mul(m32, m23));
     let minor_11_23 = sub(mul(m21, m33), mul(m31, m23));
     let minor_11_22 = sub(mul(m21, m32), mul(m31, m22));
-    let det = add(sub(mul(m11, minor_12_23), mul(m12, minor_11_23)), mul(m13, minor_11_22));
+    let det = add(
+        sub(mul(m11, minor_12_23), mul(m12, minor_11_23)),
+        mul(m13, minor_11_22),
+    );
     let limit = mul(mul(mul(_mm256_set1_pd(1e-6), scale), scale), scale);
     let ok = _mm256_and_pd(
         _mm256_and_pd(
@@ -392,7 +405,8 @@ impl CellBatch {
             srw[2] = add(srw[2], sub(mul(r[0], w[1]), mul(r[1], w[0])));
         }
         let nf = ld(&self.n.map(|n| n as f64));
-        let (b, c, mut o, solved) = rotation_avx2(ld_all(&sv), ld_all(&sran), ld_all(&sr), srr, srw, nf);
+        let (b, c, mut o, solved) =
+            rotation_avx2(ld_all(&sv), ld_all(&sran), ld_all(&sr), srr, srw, nf);
         // Lanes the vector solve does not cover (fewer than 3 particles, a nearly singular Θ, a
         // non-finite sum) take the one-cell code: the pseudo-inverse there.
         let fallback = (0..LANES).filter(|&l| self.n[l] >= 2 && solved & (1 << l) == 0);
@@ -623,9 +637,9 @@ mod tests {
                 for _ in 0..n[l] {
                     let t = lcg(&mut seed);
                     let r = match kind {
-                        0 => dir.map(|d| d * t),                             // on a line
-                        1 => [lcg(&mut seed), t, 0.25],                      // in a plane
-                        2 => dir,                                            // one point
+                        0 => dir.map(|d| d * t),        // on a line
+                        1 => [lcg(&mut seed), t, 0.25], // in a plane
+                        2 => dir,                       // one point
                         _ => [lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)],
                     };
                     let v = [0, 1, 2].map(|_| speed * (lcg(&mut seed) - 0.5));
@@ -662,7 +676,12 @@ mod tests {
                     assert_eq!(b[k][l].to_bits(), rb[k].to_bits(), "base, lane {l}");
                     assert_eq!(c[k][l].to_bits(), rcm[k].to_bits(), "r_c, lane {l}");
                     if solved & (1 << l) != 0 {
-                        assert_eq!(o[k][l].to_bits(), ro[k].to_bits(), "ω, lane {l}, n {}", n[l]);
+                        assert_eq!(
+                            o[k][l].to_bits(),
+                            ro[k].to_bits(),
+                            "ω, lane {l}, n {}",
+                            n[l]
+                        );
                     }
                 }
                 lanes += 1;
@@ -701,7 +720,11 @@ mod tests {
                     inside += 1;
                     let plain = [0, 1, 2].map(|k| p[k] - corner[k]);
                     let r = relative_to_corner(p, corner, &period);
-                    assert_eq!(r.map(f64::to_bits), plain.map(f64::to_bits), "{p:?} {shift:?}");
+                    assert_eq!(
+                        r.map(f64::to_bits),
+                        plain.map(f64::to_bits),
+                        "{p:?} {shift:?}"
+                    );
                 }
             }
         }

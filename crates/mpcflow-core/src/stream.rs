@@ -112,15 +112,17 @@ struct Straight {
 }
 
 /// A block of particles for [`Straight::run`]: their state (streamed in place), the colloid's
-/// far-particle filter if there is a colloid, and where the filter's verdicts, the cells and the
-/// outcome go (all of one length).
+/// far-particle filter if there is a colloid, where the filter's verdicts and the cells go (all of
+/// one length), the cell histogram the streamed particles are counted in, and the list of the
+/// particles left for the general path (their indices in the block, in order).
 struct Block<'a> {
     pos: [&'a mut [f64]; 3],
     vel: [&'a mut [f64]; 3],
     far: Option<&'a FarFilter>,
     near: &'a mut [bool],
     cells: &'a mut [u32],
-    done: &'a mut [bool],
+    hist: &'a mut [u32],
+    left: &'a mut Vec<u32>,
 }
 
 impl Straight {
@@ -150,8 +152,8 @@ impl Straight {
     }
 
     /// Stream the particles of `block` in place where the common case holds, with their cells in
-    /// the grid shifted by `shift`; `done[j]` tells whether particle j was streamed (a state it
-    /// streams is finite). With a colloid, `near[j]` is [`FarFilter::mark`]'s verdict on the
+    /// the grid shifted by `shift`, counted in `hist`; the others are appended to `left` in order,
+    /// untouched but for `cells`, which the general path sets (a state it streams is finite). With a colloid, `near[j]` is [`FarFilter::mark`]'s verdict on the
     /// particle's state before the step, and particles that may be near are left alone. AVX-512 when the processor has it, 8 particles
     /// per instruction, and the scalar twin otherwise: the same operations, so the same bits.
     fn run(&self, grid: &Grid, shift: [f64; 3], block: Block) {
@@ -178,9 +180,10 @@ impl Straight {
             far,
             near,
             cells,
-            done,
+            hist,
+            left,
         } = block;
-        let n = done.len();
+        let n = cells.len();
         let (t, a) = (self.dt, self.gravity);
         let h = 0.5 * t * t;
         let [tv, hv] = [t, h].map(|c| _mm256_set1_pd(c));
@@ -199,6 +202,7 @@ impl Straight {
         let full = n - n % 4;
         let (px, py, pz) = (x.as_mut_ptr(), y.as_mut_ptr(), z.as_mut_ptr());
         let (pvx, pvy, pvz) = (vx.as_mut_ptr(), vy.as_mut_ptr(), vz.as_mut_ptr());
+        let pc = cells.as_mut_ptr();
         assert!([
             x.len(),
             y.len(),
@@ -300,17 +304,11 @@ impl Straight {
                 // SAFETY: as above.
                 unsafe { _mm256_storeu_pd(a.add(j), _mm256_blendv_pd(v[k], u[k], ok)) };
             }
-            let mut lanes = [0u32; 4];
-            // SAFETY: 4 u32 are written into a 4-element array.
-            unsafe { _mm_storeu_si128(lanes.as_mut_ptr() as *mut __m128i, c) };
+            // Every lane's cell is stored; the general path sets those of the lanes left.
+            // SAFETY: lanes j..j + 4 are within `cells` (checked above).
+            unsafe { _mm_storeu_si128(pc.add(j) as *mut __m128i, c) };
             let ok_bits = _mm256_movemask_pd(ok);
-            for b in 0..4 {
-                let kept = ok_bits & (1 << b) != 0;
-                if kept {
-                    cells[j + b] = lanes[b];
-                }
-                done[j + b] = kept;
-            }
+            count_or_leave(ok_bits as u32, 4, j, &cells[j..j + 4], hist, left);
         }
         let rest = Block {
             pos: [&mut x[full..n], &mut y[full..n], &mut z[full..n]],
@@ -318,9 +316,10 @@ impl Straight {
             far,
             near: &mut near[full..n],
             cells: &mut cells[full..n],
-            done: &mut done[full..n],
+            hist,
+            left,
         };
-        self.run_generic(grid, shift, rest)
+        self.run_generic_from(full, grid, shift, rest)
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -333,9 +332,10 @@ impl Straight {
             far,
             near,
             cells,
-            done,
+            hist,
+            left,
         } = block;
-        let n = done.len();
+        let n = cells.len();
         let (t, a) = (self.dt, self.gravity);
         let h = 0.5 * t * t;
         let [tv, hv] = [t, h].map(|c| _mm512_set1_pd(c));
@@ -352,6 +352,7 @@ impl Straight {
         let full = n - n % 8;
         let (px, py, pz) = (x.as_mut_ptr(), y.as_mut_ptr(), z.as_mut_ptr());
         let (pvx, pvy, pvz) = (vx.as_mut_ptr(), vy.as_mut_ptr(), vz.as_mut_ptr());
+        let pc = cells.as_mut_ptr();
         assert!([
             x.len(),
             y.len(),
@@ -449,16 +450,10 @@ impl Straight {
                 // SAFETY: as above.
                 unsafe { _mm512_mask_storeu_pd(a.add(j), ok, u[k]) };
             }
-            let mut lanes = [0u32; 8];
-            // SAFETY: 8 u32 are written into an 8-element array.
-            unsafe { _mm256_storeu_si256(lanes.as_mut_ptr() as *mut __m256i, c) };
-            for b in 0..8 {
-                let kept = ok & (1 << b) != 0;
-                if kept {
-                    cells[j + b] = lanes[b];
-                }
-                done[j + b] = kept;
-            }
+            // Every lane's cell is stored; the general path sets those of the lanes left.
+            // SAFETY: lanes j..j + 8 are within `cells` (checked above).
+            unsafe { _mm256_storeu_si256(pc.add(j) as *mut __m256i, c) };
+            count_or_leave(ok as u32, 8, j, &cells[j..j + 8], hist, left);
         }
         let rest = Block {
             pos: [&mut x[full..n], &mut y[full..n], &mut z[full..n]],
@@ -466,22 +461,31 @@ impl Straight {
             far,
             near: &mut near[full..n],
             cells: &mut cells[full..n],
-            done: &mut done[full..n],
+            hist,
+            left,
         };
-        self.run_generic(grid, shift, rest)
+        self.run_generic_from(full, grid, shift, rest)
     }
 
     #[inline(always)]
     fn run_generic(&self, grid: &Grid, shift: [f64; 3], block: Block) {
+        self.run_generic_from(0, grid, shift, block)
+    }
+
+    /// [`Straight::run_generic`] on a block that starts at particle `first` of the caller's block
+    /// (the indices in `left` count from there).
+    #[inline(always)]
+    fn run_generic_from(&self, first: usize, grid: &Grid, shift: [f64; 3], block: Block) {
         let Block {
             pos: [x, y, z],
             vel: [vx, vy, vz],
             far,
             near,
             cells,
-            done,
+            hist,
+            left,
         } = block;
-        let n = done.len();
+        let n = cells.len();
         let (x, y, z) = (&mut x[..n], &mut y[..n], &mut z[..n]);
         let (vx, vy, vz) = (&mut vx[..n], &mut vy[..n], &mut vz[..n]);
         let (near, cells) = (&mut near[..n], &mut cells[..n]);
@@ -508,12 +512,40 @@ impl Straight {
                 }
             }
             let c = grid.cell_index(q, shift);
+            cells[j] = c;
             if ok {
                 (x[j], y[j], z[j]) = (q[0], q[1], q[2]);
                 (vx[j], vy[j], vz[j]) = (u[0], u[1], u[2]);
-                cells[j] = c;
+                hist[c as usize] += 1;
+            } else {
+                left.push((first + j) as u32);
             }
-            done[j] = ok;
+        }
+    }
+}
+
+/// Count the streamed lanes of a vector of `lanes` particles starting at `j` (bit b of `ok`: lane b
+/// was streamed) in `hist` by their `cells`, and append the others to `left`.
+#[inline(always)]
+fn count_or_leave(
+    ok: u32,
+    lanes: usize,
+    j: usize,
+    cells: &[u32],
+    hist: &mut [u32],
+    left: &mut Vec<u32>,
+) {
+    if ok == (1 << lanes) - 1 {
+        for &c in cells {
+            hist[c as usize] += 1;
+        }
+        return;
+    }
+    for (b, &c) in cells.iter().enumerate() {
+        if ok & (1 << b) != 0 {
+            hist[c as usize] += 1;
+        } else {
+            left.push((j + b) as u32);
         }
     }
 }
@@ -1069,10 +1101,11 @@ fn stream_chunks(
             let mut block_sums = vec![[0.0; 3]; x.len().div_ceil(IMPULSE_BLOCK)];
             let mut deferred = Vec::new();
             let mut maybe_near = [false; FAR_BLOCK];
-            let mut done = [false; FAR_BLOCK];
+            let mut left = Vec::with_capacity(FAR_BLOCK);
             for b in (0..x.len()).step_by(FAR_BLOCK) {
                 let e = (b + FAR_BLOCK).min(x.len());
                 let m = e - b;
+                left.clear();
                 match straight {
                     Some(s) => s.run(
                         grid,
@@ -1083,7 +1116,8 @@ fn stream_chunks(
                             far: far_filter,
                             near: &mut maybe_near[..m],
                             cells: &mut cell[b..e],
-                            done: &mut done[..m],
+                            hist: &mut hist[..],
+                            left: &mut left,
                         },
                     ),
                     None => {
@@ -1094,40 +1128,38 @@ fn stream_chunks(
                                 &mut maybe_near[..m],
                             );
                         }
-                        done[..m].fill(false);
+                        left.extend(0..m as u32);
                     }
                 }
-                // The particles that may meet the colloid are set aside; the rest one by one
-                // (bounces, wraps by more than a period, Kolmogorov forcing, the paper's bounce
-                // rule), then the histogram.
-                for j in 0..m {
-                    let i = b + j;
-                    if !done[j] {
-                        if far_filter.is_some()
-                            && maybe_near[j]
-                            && defer([x[i], y[i], z[i]], [vx[i], vy[i], vz[i]])
-                        {
-                            deferred.push(k * len + i);
-                            continue;
-                        }
-                        let mut p = [x[i], y[i], z[i]];
-                        let mut v = [vx[i], vy[i], vz[i]];
-                        let a = drive.acceleration(y[i]);
-                        if let Some(g) = move_one(&mut p, &mut v, a) {
-                            let s = &mut block_sums[i / IMPULSE_BLOCK];
-                            for q in 0..3 {
-                                s[q] += g[q];
-                            }
-                        }
-                        if !(p[0].is_finite() && p[1].is_finite() && p[2].is_finite())
-                            && first_bad.is_none()
-                        {
-                            first_bad = Some(i);
-                        }
-                        (x[i], y[i], z[i]) = (p[0], p[1], p[2]);
-                        (vx[i], vy[i], vz[i]) = (v[0], v[1], v[2]);
-                        cell[i] = grid.cell_index(p, shift);
+                // Of the particles left, those that may meet the colloid are set aside; the rest
+                // one by one (bounces, wraps by more than a period, Kolmogorov forcing, the
+                // paper's bounce rule), in order, and counted in the histogram.
+                for &j in &left {
+                    let (j, i) = (j as usize, b + j as usize);
+                    if far_filter.is_some()
+                        && maybe_near[j]
+                        && defer([x[i], y[i], z[i]], [vx[i], vy[i], vz[i]])
+                    {
+                        deferred.push(k * len + i);
+                        continue;
                     }
+                    let mut p = [x[i], y[i], z[i]];
+                    let mut v = [vx[i], vy[i], vz[i]];
+                    let a = drive.acceleration(y[i]);
+                    if let Some(g) = move_one(&mut p, &mut v, a) {
+                        let s = &mut block_sums[i / IMPULSE_BLOCK];
+                        for q in 0..3 {
+                            s[q] += g[q];
+                        }
+                    }
+                    if !(p[0].is_finite() && p[1].is_finite() && p[2].is_finite())
+                        && first_bad.is_none()
+                    {
+                        first_bad = Some(i);
+                    }
+                    (x[i], y[i], z[i]) = (p[0], p[1], p[2]);
+                    (vx[i], vy[i], vz[i]) = (v[0], v[1], v[2]);
+                    cell[i] = grid.cell_index(p, shift);
                     hist[cell[i] as usize] += 1;
                 }
             }
@@ -1248,7 +1280,8 @@ mod tests {
             // path: 0 scalar, 1 AVX2, 2 AVX-512 (each one the processor has), 3 the dispatch.
             let run = |path: u8| {
                 let (mut p, mut v) = (pos.clone(), vel.clone());
-                let (mut cells, mut done) = (vec![u32::MAX; n], vec![false; n]);
+                let mut cells = vec![u32::MAX; n];
+                let (mut hist, mut left) = (vec![0u32; grid.cell_count()], Vec::new());
                 let mut near = vec![false; n];
                 let [x, y, z] = &mut p;
                 let [vx, vy, vz] = &mut v;
@@ -1258,7 +1291,8 @@ mod tests {
                     far: with_filter.then_some(&far),
                     near: &mut near,
                     cells: &mut cells,
-                    done: &mut done,
+                    hist: &mut hist,
+                    left: &mut left,
                 };
                 match path {
                     0 => straight.run_generic(&grid, shift, block),
@@ -1271,6 +1305,19 @@ mod tests {
                     _ => straight.run(&grid, shift, block),
                 }
                 assert_eq!(near, marked, "path {path}");
+                // The particles left, in order; the streamed ones' cells are counted, and only
+                // theirs are compared (the general path sets the others).
+                assert!(left.windows(2).all(|w| w[0] < w[1]), "path {path}");
+                let mut done = vec![true; n];
+                left.iter().for_each(|&j| done[j as usize] = false);
+                let mut counted = vec![0u32; grid.cell_count()];
+                for j in (0..n).filter(|&j| done[j]) {
+                    counted[cells[j] as usize] += 1;
+                }
+                assert_eq!(hist, counted, "path {path}");
+                let cells = (0..n)
+                    .map(|j| if done[j] { cells[j] } else { u32::MAX })
+                    .collect();
                 (p, v, cells, done)
             };
             let scalar = run(0);
