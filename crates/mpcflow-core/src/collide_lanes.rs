@@ -285,6 +285,9 @@ impl CellBatch {
         for l in self.held..LANES {
             self.n[l] = 0;
         }
+        // Lanes whose new velocities may not all be finite (the AVX2 kernel tells; the portable
+        // one is checked particle by particle).
+        let mut may_be_bad = [true; LANES];
         #[cfg(target_arch = "x86_64")]
         if avx2 {
             let nmax = self.n.iter().copied().max().unwrap_or(0);
@@ -299,7 +302,7 @@ impl CellBatch {
                 }
             }
             // SAFETY: AVX2 is present (the caller's promise).
-            unsafe { self.collide_avx2(rule, nmax) };
+            unsafe { self.collide_avx2(rule, nmax, &mut may_be_bad) };
         } else {
             self.collide(rule);
         }
@@ -329,7 +332,7 @@ impl CellBatch {
             let slots = &order[self.start[l]..self.start[l] + self.fluid[l]];
             for (i, &slot) in slots.iter().enumerate() {
                 let v = [self.v[0][i][l], self.v[1][i][l], self.v[2][i][l]];
-                if bad.is_none() && !v.iter().all(|x| x.is_finite()) {
+                if may_be_bad[l] && bad.is_none() && !v.iter().all(|x| x.is_finite()) {
                     bad = Some((self.start[l] + i, self.cell[l]));
                 }
                 // SAFETY: the caller owns the slot.
@@ -341,15 +344,29 @@ impl CellBatch {
     }
 
     /// [`CellBatch::collide`] in AVX2 instructions, one cell per lane, with the sums in two passes
-    /// (nine accumulators each, so that they stay in the sixteen registers).
+    /// (nine accumulators each, so that they stay in the sixteen registers). Clears
+    /// `may_be_bad[l]` when every new velocity of lane l (up to `nmax`) is finite.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn collide_avx2(&mut self, rule: CollisionRule, nmax: usize) {
+    unsafe fn collide_avx2(
+        &mut self,
+        rule: CollisionRule,
+        nmax: usize,
+        may_be_bad: &mut [bool; LANES],
+    ) {
         use std::arch::x86_64::*;
         let ld = |a: &[f64; LANES]| unsafe { _mm256_loadu_pd(a.as_ptr()) };
         let st = |a: &mut [f64; LANES], x: __m256d| unsafe { _mm256_storeu_pd(a.as_mut_ptr(), x) };
         let (add, sub, mul) = (_mm256_add_pd, _mm256_sub_pd, _mm256_mul_pd);
         let zero = _mm256_setzero_pd();
+        // x − x is NaN exactly when x is ±∞ or NaN: OR-ed over the stored velocities, a lane
+        // whose result stays ordered holds only finite ones.
+        let mut unordered = zero;
+        let mut check = |x: __m256d| {
+            let d = sub(x, x);
+            unordered = _mm256_or_pd(unordered, _mm256_cmp_pd::<_CMP_UNORD_Q>(d, d));
+            x
+        };
         let (rel, v, vran) = (&self.rel, &mut self.v, &self.vran);
         let mut sv = [zero; 3];
         let mut sran = [zero; 3];
@@ -384,9 +401,11 @@ impl CellBatch {
             let b = base.map(|x| ld(&x));
             for i in 0..nmax {
                 for k in 0..3 {
-                    st(&mut v[k][i], add(b[k], ld(&vran[k][i])));
+                    st(&mut v[k][i], check(add(b[k], ld(&vran[k][i]))));
                 }
             }
+            let bits = _mm256_movemask_pd(unordered);
+            (0..LANES).for_each(|l| may_be_bad[l] = bits & (1 << l) != 0);
             return;
         }
         let mut srr = [zero; 6];
@@ -438,17 +457,19 @@ impl CellBatch {
             let g = [0, 1, 2].map(|k| ld(&vran[k][i]));
             st(
                 &mut v[0][i],
-                add(add(b[0], g[0]), sub(mul(o[1], d[2]), mul(o[2], d[1]))),
+                check(add(add(b[0], g[0]), sub(mul(o[1], d[2]), mul(o[2], d[1])))),
             );
             st(
                 &mut v[1][i],
-                add(add(b[1], g[1]), sub(mul(o[2], d[0]), mul(o[0], d[2]))),
+                check(add(add(b[1], g[1]), sub(mul(o[2], d[0]), mul(o[0], d[2])))),
             );
             st(
                 &mut v[2][i],
-                add(add(b[2], g[2]), sub(mul(o[0], d[1]), mul(o[1], d[0]))),
+                check(add(add(b[2], g[2]), sub(mul(o[0], d[1]), mul(o[1], d[0])))),
             );
         }
+        let bits = _mm256_movemask_pd(unordered);
+        (0..LANES).for_each(|l| may_be_bad[l] = bits & (1 << l) != 0);
     }
 
     /// The rule on every lane, lane by lane with the one-cell code ([`Moments::add`],
