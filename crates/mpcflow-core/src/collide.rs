@@ -373,6 +373,22 @@ impl Gather<'_> {
         slots: &[u32],
         sphere: Option<(&ColloidInStream, &crate::colloid::SphereSurface)>,
     ) -> usize {
+        self.cell_with_normals(cell, offsets, c, parts, slots, None, sphere)
+    }
+
+    /// [`Gather::cell`] with the standard normal draws of the fluid particles given when `normals`
+    /// is (the same numbers, drawn with their neighbours' in [`collide_all`]).
+    #[allow(clippy::too_many_arguments)]
+    pub fn cell_with_normals(
+        &self,
+        cell: &mut CellScratch,
+        offsets: &mut Vec<[f64; 3]>,
+        c: usize,
+        parts: ParticleView,
+        slots: &[u32],
+        normals: Option<&[[f64; 3]]>,
+        sphere: Option<(&ColloidInStream, &crate::colloid::SphereSurface)>,
+    ) -> usize {
         let coords = self.grid.cell_coords(c);
         let corner = self.grid.cell_corner(coords, self.shift);
         cell.clear();
@@ -380,13 +396,18 @@ impl Gather<'_> {
         let [x, y, z] = parts.pos;
         let mut ids = [0u32; 16];
         let mut draws = [[0.0; 3]; 16];
-        for group in slots.chunks(16) {
+        for (k, group) in slots.chunks(16).enumerate() {
             let m = group.len();
-            for (d, &i) in ids.iter_mut().zip(group) {
-                *d = parts.id[i as usize];
-            }
-            let g = &mut draws[..m];
-            self.rng.normal3_many(&ids[..m], g);
+            let g = match normals {
+                Some(given) => &given[16 * k..16 * k + m],
+                None => {
+                    for (d, &i) in ids.iter_mut().zip(group) {
+                        *d = parts.id[i as usize];
+                    }
+                    self.rng.normal3_many(&ids[..m], &mut draws[..m]);
+                    &draws[..m]
+                }
+            };
             for (&i, g) in group.iter().zip(g.iter()) {
                 let i = i as usize;
                 let rel = relative_to_corner([x[i], y[i], z[i]], corner, &self.period);
@@ -479,7 +500,23 @@ pub fn collide_all(
     let grid = pass.grid;
     let rule = pass.rule;
     let m = params.m;
-    let blocks = par::map(jobs, |(c0, c1)| {
+    let root = params.n.sqrt();
+    let limits = [params.n - root, params.n, params.n + root];
+    let size_class = |k: usize| limits.iter().filter(|&&b| k as f64 >= b).count();
+    // Cells of up to LANE_CELL particles (ghosts included) are collided in batches, on AVX2 when
+    // the processor has it; larger ones one by one (the same bits either way). Fluid cells go to
+    // one of SIZE_CLASSES batches by their size, so that a batch's lanes have about the same length
+    // (the vector kernel runs every lane to the longest: 75 % of its work is used at n = 10 with
+    // cells taken in order, 91 % with the classes); the cut cells keep one batch of their own, so
+    // that the wall's momentum is summed in cell order as before. Each cell's velocities are its
+    // own, whichever batch it is in. The batches (9 KB each) are lent from job to job, and every
+    // job leaves them empty.
+    let new_batches = || {
+        let classes: [Box<CellBatch>; SIZE_CLASSES] =
+            std::array::from_fn(|_| CellBatch::new(gather.sigma));
+        (classes, CellBatch::new(gather.sigma))
+    };
+    let blocks = par::map_init(jobs, new_batches, |(batches, cut_batch), (c0, c1)| {
         let [x, y, z] = view.pos;
         let id = view.id;
         let mut cell = CellScratch::default();
@@ -487,9 +524,6 @@ pub fn collide_all(
         let mut took = CollisionTransfer::default();
         let mut sphere_cells = Vec::new();
         let mut draws = DrawWindow::new();
-        // Cells of up to LANE_CELL particles (ghosts included) are collided in batches, on AVX2
-        // when the processor has it; larger ones one by one (the same bits either way).
-        let mut batch = CellBatch::new(gather.sigma);
         let period = gather.period;
         // Cell coordinates counted along (no integer division per cell).
         let mut next_coords = grid.cell_coords(c0);
@@ -528,6 +562,7 @@ pub fn collide_all(
                 let normals = draws.get(&gather.rng, id, order, s, e);
                 let corner = grid.cell_corner(coords, pass.shift);
                 let pos = [x, y, z];
+                let batch = &mut batches[size_class(real)];
                 // SAFETY: the slots of this cell belong to this job alone.
                 unsafe {
                     if cell_wraps(coords, grid.dims, &period) {
@@ -536,10 +571,32 @@ pub fn collide_all(
                         batch.push::<false>(c as u32, s, slots, pos, &vel, normals, corner, &period)
                     }
                 };
+                if batch.is_full() {
+                    // SAFETY: the slots of the cells in the batch belong to this job alone.
+                    let bad =
+                        unsafe { batch.collide_and_store(rule, order, &vel, m, &mut took.wall) };
+                    note_non_finite(&mut took, bad.map(|(k, c)| (id[order[k] as usize], c)));
+                }
             } else {
-                let wall_end = gather.cell(&mut cell, &mut offsets, c, view, slots, None);
+                let normals = draws.get(&gather.rng, id, order, s, e);
+                let wall_end = gather.cell_with_normals(
+                    &mut cell,
+                    &mut offsets,
+                    c,
+                    view,
+                    slots,
+                    Some(normals),
+                    None,
+                );
                 if cell.len() <= LANE_CELL {
-                    batch.push_scratch(c as u32, s, real, wall_end, &cell);
+                    cut_batch.push_scratch(c as u32, s, real, wall_end, &cell);
+                    if cut_batch.is_full() {
+                        // SAFETY: as above.
+                        let bad = unsafe {
+                            cut_batch.collide_and_store(rule, order, &vel, m, &mut took.wall)
+                        };
+                        note_non_finite(&mut took, bad.map(|(k, c)| (id[order[k] as usize], c)));
+                    }
                 } else {
                     let before = ghost_sum(&cell.v[real..wall_end]);
                     collide_cell(rule, &mut cell);
@@ -554,18 +611,14 @@ pub fn collide_all(
                             note_non_finite(&mut took, Some((id[i as usize], c as u32)));
                         }
                     }
-                    continue;
                 }
             }
-            if batch.is_full() {
-                // SAFETY: the slots of the cells in the batch belong to this job alone.
-                let bad = unsafe { batch.collide_and_store(rule, order, &vel, m, &mut took.wall) };
-                note_non_finite(&mut took, bad.map(|(k, c)| (id[order[k] as usize], c)));
-            }
         }
-        // SAFETY: as above.
-        let bad = unsafe { batch.collide_and_store(rule, order, &vel, m, &mut took.wall) };
-        note_non_finite(&mut took, bad.map(|(k, c)| (id[order[k] as usize], c)));
+        for batch in batches.iter_mut().chain([cut_batch]) {
+            // SAFETY: as above.
+            let bad = unsafe { batch.collide_and_store(rule, order, &vel, m, &mut took.wall) };
+            note_non_finite(&mut took, bad.map(|(k, c)| (id[order[k] as usize], c)));
+        }
         (took, sphere_cells)
     });
     let mut total = CollisionTransfer::default();
@@ -602,6 +655,9 @@ pub fn collide_all(
     }
     total
 }
+
+/// Batches of fluid cells by size in [`collide_all`]: below n − √n, below n, below n + √n, the rest.
+const SIZE_CLASSES: usize = 4;
 
 /// Keep the non-finite velocity `bad` (particle id, cell) if it is the first in cell order so far
 /// (batched cells are collided after cells that follow them).

@@ -27,6 +27,25 @@ pub fn map<T: Send, R: Send>(jobs: Vec<T>, f: impl Fn(T) -> R + Sync + Send) -> 
     jobs.into_iter().map(f).collect()
 }
 
+/// [`map`] with a scratch state made by `init` and lent to every job of one thread's share (made
+/// afresh for some shares: a job must leave the state as it found it, up to its contents' use).
+pub fn map_init<T: Send, S, R: Send>(
+    jobs: Vec<T>,
+    init: impl Fn() -> S + Sync + Send,
+    f: impl Fn(&mut S, T) -> R + Sync + Send,
+) -> Vec<R> {
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        jobs.into_par_iter().map_init(init, f).collect()
+    }
+    #[cfg(not(feature = "parallel"))]
+    {
+        let mut state = init();
+        jobs.into_iter().map(|t| f(&mut state, t)).collect()
+    }
+}
+
 /// Number of worker threads the current pool offers.
 pub fn threads() -> usize {
     #[cfg(feature = "parallel")]
