@@ -414,10 +414,16 @@ mod simd {
         let mut lane_ids = [0u32; 16];
         let mut x = [[0.0f64; 8]; 3];
         for (idc, outc) in ids.chunks(16).zip(out.chunks_mut(16)) {
-            lane_ids[..idc.len()].copy_from_slice(idc);
-            // SAFETY: 2 × 8 u32 are read from a 16-element array.
-            let id_v = [0, 8]
-                .map(|o| unsafe { _mm256_loadu_si256(lane_ids.as_ptr().add(o) as *const __m256i) });
+            // A full chunk is read in place; a short one through a copy (no call to memcpy for
+            // every chunk).
+            let src = if idc.len() == 16 {
+                idc.as_ptr()
+            } else {
+                lane_ids[..idc.len()].copy_from_slice(idc);
+                lane_ids.as_ptr()
+            };
+            // SAFETY: 2 × 8 u32 are read from 16 (a full chunk, or the 16-element copy).
+            let id_v = [0, 8].map(|o| unsafe { _mm256_loadu_si256(src.add(o) as *const __m256i) });
             let zero = _mm256_setzero_si256();
             let words = philox8x2(id_v.map(|id| [id, zero, step_lo, step_hi]), rng.key);
             for (g, w) in words.iter().enumerate() {

@@ -169,10 +169,65 @@ impl Straight {
     }
 
     /// [`Straight::run_avx512`] with AVX2: 4 particles per instruction, masks as vectors, and
-    /// blends of the loaded state instead of masked stores.
+    /// blends of the loaded state instead of masked stores. The box and the channel (and each with
+    /// or without the far-particle filter) get code of their own, without the tests of axes and
+    /// walls they do not have; other cases take the code that reads them at run time.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn run_avx2(&self, grid: &Grid, shift: [f64; 3], block: Block) {
+        let far = block.far.is_some();
+        let geometry = (self.periodic, grid.periodic, self.r2.is_finite());
+        const BOX: ([bool; 3], [bool; 3], bool) = ([true; 3], [true; 3], false);
+        const CHANNEL: ([bool; 3], [bool; 3], bool) =
+            ([false, false, true], [false, false, true], true);
+        // SAFETY (all arms): AVX2 is present (the caller's promise).
+        unsafe {
+            match (geometry == BOX, geometry == CHANNEL, far) {
+                (true, _, false) => self.run_avx2_for::<true, false>(grid, shift, block),
+                (true, _, true) => self.run_avx2_for::<true, true>(grid, shift, block),
+                (_, true, false) => self.run_avx2_for::<false, false>(grid, shift, block),
+                (_, true, true) => self.run_avx2_for::<false, true>(grid, shift, block),
+                _ => self.run_avx2_any(grid, shift, block),
+            }
+        }
+    }
+
+    /// [`Straight::run_avx2`] for the box (`BOX`: periodic on every axis, no wall) or the channel
+    /// (periodic along z only, the wall), with the far-particle filter when `FAR`.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn run_avx2_for<const BOX: bool, const FAR: bool>(
+        &self,
+        grid: &Grid,
+        shift: [f64; 3],
+        block: Block,
+    ) {
+        let periodic = if BOX { [true; 3] } else { [false, false, true] };
+        // SAFETY: passed on.
+        unsafe { self.run_avx2_with::<true, BOX, FAR>(periodic, grid, shift, block) }
+    }
+
+    /// [`Straight::run_avx2`] with the axes, the wall and the filter read at run time.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn run_avx2_any(&self, grid: &Grid, shift: [f64; 3], block: Block) {
+        // SAFETY: passed on.
+        unsafe { self.run_avx2_with::<false, false, false>(self.periodic, grid, shift, block) }
+    }
+
+    /// The AVX2 flight. `FIXED`: `periodic` (the flight's and the grid's axes alike), the wall
+    /// (none when `BOX`) and the filter (`FAR`) are fixed at compile time; otherwise read from
+    /// `self`, `grid` and `block`.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn run_avx2_with<const FIXED: bool, const BOX: bool, const FAR: bool>(
+        &self,
+        periodic: [bool; 3],
+        grid: &Grid,
+        shift: [f64; 3],
+        block: Block,
+    ) {
         use std::arch::x86_64::*;
         let Block {
             pos: [x, y, z],
@@ -227,9 +282,14 @@ impl Straight {
                 )
             });
             let u: [__m256d; 3] = [0, 1, 2].map(|k| _mm256_add_pd(v[k], _mm256_mul_pd(av[k], tv)));
-            let rr = _mm256_add_pd(_mm256_mul_pd(f[0], f[0]), _mm256_mul_pd(f[1], f[1]));
-            let mut ok = _mm256_cmp_pd::<_CMP_LE_OQ>(rr, r2);
-            if let Some(ff) = far {
+            let mut ok = if FIXED && BOX {
+                // No wall: every lane passes (a NaN or infinite one fails the wrap test below).
+                _mm256_castsi256_pd(_mm256_set1_epi32(-1))
+            } else {
+                let rr = _mm256_add_pd(_mm256_mul_pd(f[0], f[0]), _mm256_mul_pd(f[1], f[1]));
+                _mm256_cmp_pd::<_CMP_LE_OQ>(rr, r2)
+            };
+            if let (true, Some(ff)) = (!FIXED || FAR, far) {
                 // FarFilter::maybe_near on the state before the step, lane by lane.
                 let speed = _mm256_add_pd(
                     _mm256_add_pd(_mm256_add_pd(abs(v[0]), abs(v[1])), abs(v[2])),
@@ -258,7 +318,7 @@ impl Straight {
             let mut q = f;
             let mut idx = [_mm_setzero_si128(); 3];
             for k in 0..3 {
-                if self.periodic[k] {
+                if (FIXED && periodic[k]) || (!FIXED && self.periodic[k]) {
                     let l = _mm256_set1_pd(self.len[k]);
                     let above = _mm256_cmp_pd::<_CMP_GE_OQ>(f[k], l);
                     let below = _mm256_cmp_pd::<_CMP_LT_OQ>(f[k], zero);
@@ -279,7 +339,7 @@ impl Straight {
                 let c = _mm256_mul_pd(_mm256_add_pd(d, lc), inv_lc);
                 let c = _mm256_min_pd(_mm256_max_pd(c, zero), top[k]);
                 let mut i = _mm_sub_epi32(_mm256_cvttpd_epi32(c), one);
-                if grid.periodic[k] {
+                if (FIXED && periodic[k]) || (!FIXED && grid.periodic[k]) {
                     let neg = _mm_cmpgt_epi32(_mm_setzero_si128(), i);
                     i = _mm_add_epi32(i, _mm_and_si128(neg, dims[k]));
                     let high = _mm_cmpgt_epi32(i, _mm_sub_epi32(dims[k], one));
@@ -1277,7 +1337,8 @@ mod tests {
                 );
             }
             let shift = grid.random_shift(4, 9);
-            // path: 0 scalar, 1 AVX2, 2 AVX-512 (each one the processor has), 3 the dispatch.
+            // path: 0 scalar, 1 AVX2 (the box's or the channel's own code), 2 AVX-512 (each one
+            // the processor has), 3 the dispatch, 4 AVX2 with the geometry read at run time.
             let run = |path: u8| {
                 let (mut p, mut v) = (pos.clone(), vel.clone());
                 let mut cells = vec![u32::MAX; n];
@@ -1299,6 +1360,9 @@ mod tests {
                     // SAFETY: AVX2 is present (path 1 runs only then).
                     #[cfg(target_arch = "x86_64")]
                     1 => unsafe { straight.run_avx2(&grid, shift, block) },
+                    // SAFETY: AVX2 is present (path 4 runs only then).
+                    #[cfg(target_arch = "x86_64")]
+                    4 => unsafe { straight.run_avx2_any(&grid, shift, block) },
                     // SAFETY: AVX-512F is present (path 2 runs only then).
                     #[cfg(target_arch = "x86_64")]
                     2 => unsafe { straight.run_avx512(&grid, shift, block) },
@@ -1322,7 +1386,7 @@ mod tests {
             };
             let scalar = run(0);
             let level = crate::rng::detected_simd_level();
-            for path in (1..=level).chain([3]) {
+            for path in (1..=level).chain([3]).chain((level >= 1).then_some(4)) {
                 let bits = |s: &(Vec3s, Vec3s, Vec<u32>, Vec<bool>)| {
                     let f = |a: &Vec3s| a.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
                     (f(&s.0), f(&s.1), s.2.clone(), s.3.clone())
