@@ -246,11 +246,13 @@ pub(crate) fn rotation_of(m: &Moments, n: usize) -> ([f64; 3], [f64; 3], [f64; 3
     (base, rc, [om[0], om[1], om[2]])
 }
 
-/// Thermal draws of a run of particles, computed [`RAN_WINDOW`] at a time so that the batched
-/// generator fills its vector lanes (cells hold ~10 particles).
+/// Thermal draws of a job's run of particles (slots up to `end`), computed [`RAN_WINDOW`] at a
+/// time so that the batched generator fills its vector lanes (cells hold ~10 particles). Each
+/// particle is drawn once: a refill keeps the draws it already holds past the cell asked for.
 struct DrawWindow {
     lo: usize,
     hi: usize,
+    end: usize,
     ids: Vec<u32>,
     ran: Vec<[f64; 3]>,
 }
@@ -258,12 +260,13 @@ struct DrawWindow {
 const RAN_WINDOW: usize = 256;
 
 impl DrawWindow {
-    fn new() -> Self {
+    fn new(end: usize) -> Self {
         Self {
             lo: 0,
             hi: 0,
+            end,
             ids: Vec::with_capacity(RAN_WINDOW),
-            ran: Vec::with_capacity(RAN_WINDOW),
+            ran: Vec::with_capacity(RAN_WINDOW + LANE_CELL),
         }
     }
     /// The standard normal draws of the particles `order[s..e]` (σ is applied by
@@ -278,13 +281,20 @@ impl DrawWindow {
         e: usize,
     ) -> &[[f64; 3]] {
         if s < self.lo || e > self.hi {
-            self.lo = s;
-            self.hi = e.max((s + RAN_WINDOW).min(order.len()));
-            self.ran.resize(self.hi - self.lo, [0.0; 3]);
+            let hi = e.max((s + RAN_WINDOW).min(self.end));
+            // The draws of slots s.. that the window holds already (cells come in order).
+            let kept = if (self.lo..self.hi).contains(&s) {
+                self.ran.copy_within(s - self.lo.., 0);
+                self.hi - s
+            } else {
+                0
+            };
+            self.ran.resize(hi - s, [0.0; 3]);
             self.ids.clear();
             self.ids
-                .extend(order[self.lo..self.hi].iter().map(|&i| id[i as usize]));
-            rng.normal3_many(&self.ids, &mut self.ran);
+                .extend(order[s + kept..hi].iter().map(|&i| id[i as usize]));
+            rng.normal3_many(&self.ids, &mut self.ran[kept..]);
+            (self.lo, self.hi) = (s, hi);
         }
         &self.ran[s - self.lo..e - self.lo]
     }
@@ -523,7 +533,7 @@ pub fn collide_all(
         let mut offsets: Vec<[f64; 3]> = Vec::new();
         let mut took = CollisionTransfer::default();
         let mut sphere_cells = Vec::new();
-        let mut draws = DrawWindow::new();
+        let mut draws = DrawWindow::new(cell_start[c1] as usize);
         let period = gather.period;
         // Cell coordinates counted along (no integer division per cell).
         let mut next_coords = grid.cell_coords(c0);
@@ -677,6 +687,33 @@ pub(crate) fn ghost_sum(v: &[[f64; 3]]) -> [f64; 3] {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+
+    /// The window gives every slot of every cell its particle's draws, across refills (cells of
+    /// 1 to 40 slots, one past the window's end now and then) and up to the job's end.
+    #[test]
+    fn draw_window_gives_each_particle_its_draws() {
+        let rng = CounterRng::new(3, 8, Stream::CollisionVelocity);
+        let n = 3000;
+        let id: Vec<u32> = (0..n as u32)
+            .map(|i| i.wrapping_mul(2_654_435_761))
+            .collect();
+        // A permutation of the slots, as the sort's order is.
+        let order: Vec<u32> = (0..n as u32).map(|i| (i * 7) % n as u32).collect();
+        let mut seed = 1u64;
+        let (start, end) = (100, 2900);
+        let mut w = DrawWindow::new(end);
+        let mut s = start;
+        while s < end {
+            let e = (s + 1 + (lcg(&mut seed) * 40.0) as usize).min(end);
+            let got = w.get(&rng, &id, &order, s, e).to_vec();
+            for (k, g) in (s..e).zip(&got) {
+                let want = rng.normal3(id[order[k] as usize] as u64);
+                assert_eq!(g.map(f64::to_bits), want.map(f64::to_bits), "slot {k}");
+            }
+            assert!(w.hi <= end);
+            s = e;
+        }
+    }
     use crate::geometry::PeriodicBox;
 
     pub(crate) fn lcg(state: &mut u64) -> f64 {
