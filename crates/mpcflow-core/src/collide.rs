@@ -339,6 +339,42 @@ fn cell_overlaps_sphere(corner: [f64; 3], lc: f64, col: &ColloidInStream) -> boo
     dist2 < col.colloid.radius * col.colloid.radius
 }
 
+/// Which slabs of the shifted grid, axis by axis, come within the sphere's radius: a cell can
+/// overlap the sphere only if its three slabs do (each axis's term of [`cell_overlaps_sphere`]'s sum
+/// of non-negative terms is at most the sum), so the exact test runs only for those cells.
+struct SphereSlabs {
+    hit: [Vec<bool>; 3],
+}
+
+impl SphereSlabs {
+    fn new(grid: &Grid, shift: [f64; 3], col: &ColloidInStream) -> Self {
+        let h = 0.5 * grid.lc;
+        let at = col.colloid.position;
+        let r2 = col.colloid.radius * col.colloid.radius;
+        let hit = [0, 1, 2].map(|k| {
+            (0..grid.dims[k])
+                .map(|i| {
+                    // The slab's centre on axis k and the sphere's elsewhere: offset's own
+                    // nearest image on this axis, the same arithmetic as for a cell.
+                    let mut corner = [0usize; 3];
+                    corner[k] = i;
+                    let mut centre = at;
+                    centre[k] = grid.cell_corner(corner, shift)[k] + h;
+                    let d = col.offset(centre, at)[k];
+                    let e = (d.abs() - h).max(0.0);
+                    e * e < r2
+                })
+                .collect()
+        });
+        Self { hit }
+    }
+
+    #[inline]
+    fn may_overlap(&self, coords: [usize; 3]) -> bool {
+        self.hit[0][coords[0]] && self.hit[1][coords[1]] && self.hit[2][coords[2]]
+    }
+}
+
 /// Particles per block of the collision pass: blocks hold whole cells; their size depends on the
 /// particle count only (so that the order of every sum is independent of the thread count): 1/64 of
 /// the particles, between 2¹¹ (small scenes still give the threads work) and 2¹⁵.
@@ -510,6 +546,9 @@ pub fn collide_all(
     let grid = pass.grid;
     let rule = pass.rule;
     let m = params.m;
+    let slabs = pass
+        .colloid
+        .map(|col| SphereSlabs::new(grid, pass.shift, col));
     let root = params.n.sqrt();
     let limits = [params.n - root, params.n, params.n + root];
     let size_class = |k: usize| limits.iter().filter(|&&b| k as f64 >= b).count();
@@ -556,7 +595,8 @@ pub fn collide_all(
             }
             debug_assert_eq!(coords, grid.cell_coords(c));
             if pass.colloid.is_some_and(|col| {
-                cell_overlaps_sphere(grid.cell_corner(coords, pass.shift), grid.lc, col)
+                slabs.as_ref().is_some_and(|s| s.may_overlap(coords))
+                    && cell_overlaps_sphere(grid.cell_corner(coords, pass.shift), grid.lc, col)
             }) {
                 sphere_cells.push(c as u32);
                 continue;
@@ -687,6 +727,43 @@ pub(crate) fn ghost_sum(v: &[[f64; 3]]) -> [f64; 3] {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+
+    /// The slab filter passes every cell the exact test finds overlapping the sphere, and few
+    /// others: spheres anywhere in a periodic box (also across its ends), of radii from below a cell
+    /// to a third of the box, under random shifts.
+    #[test]
+    fn sphere_slabs_pass_every_overlapping_cell() {
+        use crate::colloid::{Colloid, ColloidMode};
+        let grid = Grid::new(1.0, [12, 9, 16]);
+        let mut seed = 9u64;
+        let (mut overlapping, mut passed, mut cells) = (0, 0, 0);
+        for _ in 0..60 {
+            let radius = 0.3 + 4.0 * lcg(&mut seed);
+            let at = [0, 1, 2].map(|k| grid.len[k] * lcg(&mut seed));
+            let colloid = Colloid::new(radius, 1.0, ColloidMode::Free, at).unwrap();
+            let col = ColloidInStream {
+                colloid,
+                periodic: [true; 3],
+                len: grid.len,
+                margin: 0.0,
+            };
+            let shift = [0, 1, 2].map(|_| lcg(&mut seed) - 0.5);
+            let slabs = SphereSlabs::new(&grid, shift, &col);
+            for c in 0..grid.cell_count() {
+                let coords = grid.cell_coords(c);
+                let exact = cell_overlaps_sphere(grid.cell_corner(coords, shift), grid.lc, &col);
+                let may = slabs.may_overlap(coords);
+                assert!(
+                    may || !exact,
+                    "cell {coords:?}, sphere {at:?} radius {radius}"
+                );
+                overlapping += exact as usize;
+                passed += may as usize;
+                cells += 1;
+            }
+        }
+        assert!(overlapping > 100 && passed < 3 * overlapping && passed * 4 < cells);
+    }
 
     /// The window gives every slot of every cell its particle's draws, across refills (cells of
     /// 1 to 40 slots, one past the window's end now and then) and up to the job's end.

@@ -154,7 +154,8 @@ impl Straight {
     /// Stream the particles of `block` in place where the common case holds, with their cells in
     /// the grid shifted by `shift`, counted in `hist`; the others are appended to `left` in order,
     /// untouched but for `cells`, which the general path sets (a state it streams is finite). With a colloid, `near[j]` is [`FarFilter::mark`]'s verdict on the
-    /// particle's state before the step, and particles that may be near are left alone. AVX-512 when the processor has it, 8 particles
+    /// particle's state before the step (set at least for the particles left), and particles
+    /// that may be near are left alone. AVX-512 when the processor has it, 8 particles
     /// per instruction, and the scalar twin otherwise: the same operations, so the same bits.
     fn run(&self, grid: &Grid, shift: [f64; 3], block: Block) {
         #[cfg(target_arch = "x86_64")]
@@ -282,6 +283,7 @@ impl Straight {
                 )
             });
             let u: [__m256d; 3] = [0, 1, 2].map(|k| _mm256_add_pd(v[k], _mm256_mul_pd(av[k], tv)));
+            let mut far_bits = 0xf;
             let mut ok = if FIXED && BOX {
                 // No wall: every lane passes (a NaN or infinite one fails the wrap test below).
                 _mm256_castsi256_pd(_mm256_set1_epi32(-1))
@@ -310,10 +312,7 @@ impl Straight {
                 let short = _mm256_cmp_pd::<_CMP_LT_OQ>(reach, _mm256_set1_pd(ff.half_period));
                 let certainly_far = _mm256_and_pd(is_far, short);
                 ok = _mm256_and_pd(ok, certainly_far);
-                let far_bits = _mm256_movemask_pd(certainly_far);
-                for b in 0..4 {
-                    near[j + b] = far_bits & (1 << b) == 0;
-                }
+                far_bits = _mm256_movemask_pd(certainly_far);
             }
             let mut q = f;
             let mut idx = [_mm_setzero_si128(); 3];
@@ -368,6 +367,12 @@ impl Straight {
             // SAFETY: lanes j..j + 4 are within `cells` (checked above).
             unsafe { _mm_storeu_si128(pc.add(j) as *mut __m128i, c) };
             let ok_bits = _mm256_movemask_pd(ok);
+            if far.is_some() && (!FIXED || FAR) && ok_bits != 0xf {
+                // The filter's verdicts, read only for the particles left.
+                for b in 0..4 {
+                    near[j + b] = far_bits & (1 << b) == 0;
+                }
+            }
             count_or_leave(ok_bits as u32, 4, j, &cells[j..j + 4], hist, left);
         }
         let rest = Block {
@@ -1368,7 +1373,10 @@ mod tests {
                     2 => unsafe { straight.run_avx512(&grid, shift, block) },
                     _ => straight.run(&grid, shift, block),
                 }
-                assert_eq!(near, marked, "path {path}");
+                for &j in &left {
+                    let j = j as usize;
+                    assert_eq!(near[j], marked[j], "path {path}, particle {j}");
+                }
                 // The particles left, in order; the streamed ones' cells are counted, and only
                 // theirs are compared (the general path sets the others).
                 assert!(left.windows(2).all(|w| w[0] < w[1]), "path {path}");
