@@ -174,7 +174,8 @@ impl CellBatch {
     /// as it is (the same bits, fewer instructions).
     ///
     /// # Safety
-    /// The slots must belong to the calling job alone.
+    /// The slots must belong to the calling job alone and be below the particle count (the length
+    /// of `pos` and of `vel`), as the sort's order gives them.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     pub unsafe fn push<const WRAP: bool>(
@@ -190,11 +191,14 @@ impl CellBatch {
     ) {
         let l = self.held;
         let n = slots.len();
-        debug_assert!(l < LANES && (2..=LANE_CELL).contains(&n) && normals.len() == n);
+        // One check for the cell (the lanes' rows and the draws), none per particle.
+        assert!(l < LANES && (2..=LANE_CELL).contains(&n) && normals.len() == n);
         let sigma = self.sigma;
         for (i, (&slot, g)) in slots.iter().zip(normals).enumerate() {
             let j = slot as usize;
-            let p = [pos[0][j], pos[1][j], pos[2][j]];
+            debug_assert!(pos.iter().all(|a| j < a.len()));
+            // SAFETY: the slot is below the particle count (the caller's promise).
+            let p = unsafe { pos.map(|a| *a.get_unchecked(j)) };
             let r = if WRAP {
                 relative_to_corner(p, corner, period)
             } else {
@@ -330,6 +334,7 @@ impl CellBatch {
                 }
             }
             let slots = &order[self.start[l]..self.start[l] + self.fluid[l]];
+            assert!(slots.len() <= LANE_CELL);
             for (i, &slot) in slots.iter().enumerate() {
                 let v = [self.v[0][i][l], self.v[1][i][l], self.v[2][i][l]];
                 if may_be_bad[l] && bad.is_none() && !v.iter().all(|x| x.is_finite()) {
