@@ -406,26 +406,13 @@ pub(crate) struct ParticleView<'a> {
 }
 
 impl Gather<'_> {
-    /// Fill `cell` with the fluid particles in `slots` of cell `c` (their thermal draws included), the
-    /// wall's ghosts if the wall cuts the cell, and the colloid's ghosts when `sphere` is given (its
-    /// view and surface motion; their offsets from the centre go to `offsets`). Returns where the
-    /// wall's ghosts end and the colloid's begin.
-    pub fn cell(
-        &self,
-        cell: &mut CellScratch,
-        offsets: &mut Vec<[f64; 3]>,
-        c: usize,
-        parts: ParticleView,
-        slots: &[u32],
-        sphere: Option<(&ColloidInStream, &crate::colloid::SphereSurface)>,
-    ) -> usize {
-        self.cell_with_normals(cell, offsets, c, parts, slots, None, sphere)
-    }
-
-    /// [`Gather::cell`] with the standard normal draws of the fluid particles given when `normals`
-    /// is (the same numbers, drawn with their neighbours' in [`collide_all`]).
+    /// Fill `cell` with the fluid particles in `slots` of cell `c` (their thermal draws included:
+    /// drawn here, or given as `normals`, the same numbers drawn with their neighbours' in
+    /// [`collide_all`]), the wall's ghosts if the wall cuts the cell, and the colloid's ghosts when
+    /// `sphere` is given (its view and surface motion; their offsets from the centre go to
+    /// `offsets`). Returns where the wall's ghosts end and the colloid's begin.
     #[allow(clippy::too_many_arguments)]
-    pub fn cell_with_normals(
+    pub fn cell(
         &self,
         cell: &mut CellScratch,
         offsets: &mut Vec<[f64; 3]>,
@@ -629,15 +616,8 @@ pub fn collide_all(
                 }
             } else {
                 let normals = draws.get(&gather.rng, id, order, s, e);
-                let wall_end = gather.cell_with_normals(
-                    &mut cell,
-                    &mut offsets,
-                    c,
-                    view,
-                    slots,
-                    Some(normals),
-                    None,
-                );
+                let wall_end =
+                    gather.cell(&mut cell, &mut offsets, c, view, slots, Some(normals), None);
                 if cell.len() <= LANE_CELL {
                     cut_batch.push_scratch(c as u32, s, real, wall_end, &cell);
                     if cut_batch.is_full() {

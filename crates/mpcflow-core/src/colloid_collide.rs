@@ -112,6 +112,7 @@ pub(crate) fn collide_sphere_cells(
                     k as usize,
                     view,
                     slots(k),
+                    None,
                     Some((col, &at_rest)),
                 );
                 (k, cell.clone(), offsets.clone(), start)
