@@ -252,6 +252,10 @@ impl CellSort {
         self.scratch.resize(n, 0.0);
         let len = Self::chunk_len(n, par::threads()).clamp(1, 1 << 16);
         let order = &self.order;
+        // One check of the whole order (a vectorized pass) instead of one per element and array.
+        assert!(
+            order.len() == n && (order.iter().fold(0u32, |m, &i| m.max(i)) as usize) < n.max(1)
+        );
         for a in [
             &mut parts.x,
             &mut parts.y,
@@ -260,10 +264,12 @@ impl CellSort {
             &mut parts.vy,
             &mut parts.vz,
         ] {
-            gather_in_order(a, &mut self.scratch, order, len);
+            // SAFETY: every entry of `order` is below n, the length of every array (checked above).
+            unsafe { gather_in_order(a, &mut self.scratch, order, len) };
             std::mem::swap(a, &mut self.scratch);
         }
-        gather_in_order(&parts.id, &mut self.cell_of, order, len);
+        // SAFETY: as above.
+        unsafe { gather_in_order(&parts.id, &mut self.cell_of, order, len) };
         std::mem::swap(&mut parts.id, &mut self.cell_of);
         let jobs: Vec<_> = self.order.chunks_mut(len).enumerate().collect();
         par::for_each(jobs, |(k, ord)| {
@@ -274,12 +280,22 @@ impl CellSort {
     }
 }
 
-/// `dst[j] = src[order[j]]`, in parallel pieces of `len`.
-fn gather_in_order<T: Copy + Send + Sync>(src: &[T], dst: &mut [T], order: &[u32], len: usize) {
+/// `dst[j] = src[order[j]]`, in parallel pieces of `len`, without a bounds check per element.
+///
+/// # Safety
+/// Every entry of `order` must be below `src.len()` ([`CellSort::reorder`] checks it once for all
+/// its arrays).
+unsafe fn gather_in_order<T: Copy + Send + Sync>(
+    src: &[T],
+    dst: &mut [T],
+    order: &[u32],
+    len: usize,
+) {
     let jobs: Vec<_> = dst.chunks_mut(len).zip(order.chunks(len)).collect();
     par::for_each(jobs, |(dst, ord)| {
         for (d, &i) in dst.iter_mut().zip(ord) {
-            *d = src[i as usize];
+            // SAFETY: every entry of `order` is below src.len() (the caller's promise).
+            *d = unsafe { *src.get_unchecked(i as usize) };
         }
     });
 }
