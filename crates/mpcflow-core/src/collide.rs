@@ -558,6 +558,12 @@ pub fn collide_all(
         let mut cell = CellScratch::default();
         let mut offsets: Vec<[f64; 3]> = Vec::new();
         let mut took = CollisionTransfer::default();
+        // Collide a batch, store its velocities and note its first non-finite one.
+        let flush = |batch: &mut CellBatch, took: &mut CollisionTransfer| {
+            // SAFETY: the slots of the cells in the batch belong to this job alone.
+            let bad = unsafe { batch.collide_and_store(rule, order, &vel, m, &mut took.wall) };
+            note_non_finite(took, bad.map(|(k, c)| (id[order[k] as usize], c)));
+        };
         let mut sphere_cells = Vec::new();
         let mut draws = DrawWindow::new(cell_start[c1] as usize);
         let period = gather.period;
@@ -609,10 +615,7 @@ pub fn collide_all(
                     }
                 };
                 if batch.is_full() {
-                    // SAFETY: the slots of the cells in the batch belong to this job alone.
-                    let bad =
-                        unsafe { batch.collide_and_store(rule, order, &vel, m, &mut took.wall) };
-                    note_non_finite(&mut took, bad.map(|(k, c)| (id[order[k] as usize], c)));
+                    flush(batch, &mut took);
                 }
             } else {
                 let normals = draws.get(&gather.rng, id, order, s, e);
@@ -621,11 +624,7 @@ pub fn collide_all(
                 if cell.len() <= LANE_CELL {
                     cut_batch.push_scratch(c as u32, s, real, wall_end, &cell);
                     if cut_batch.is_full() {
-                        // SAFETY: as above.
-                        let bad = unsafe {
-                            cut_batch.collide_and_store(rule, order, &vel, m, &mut took.wall)
-                        };
-                        note_non_finite(&mut took, bad.map(|(k, c)| (id[order[k] as usize], c)));
+                        flush(cut_batch, &mut took);
                     }
                 } else {
                     let before = ghost_sum(&cell.v[real..wall_end]);
@@ -645,9 +644,7 @@ pub fn collide_all(
             }
         }
         for batch in batches.iter_mut().chain([cut_batch]) {
-            // SAFETY: as above.
-            let bad = unsafe { batch.collide_and_store(rule, order, &vel, m, &mut took.wall) };
-            note_non_finite(&mut took, bad.map(|(k, c)| (id[order[k] as usize], c)));
+            flush(batch, &mut took);
         }
         (took, sphere_cells)
     });

@@ -390,8 +390,9 @@ impl CellBatch {
             }
             a
         };
+        // The sums as vectors for the solve, and lane by lane for AT−a and the fallback lanes.
+        let sums = (sv, sran, sr);
         let (sv, sran, sr) = (out(sv), out(sran), out(sr));
-        let ld_all = |a: &[[f64; LANES]; 3]| [0, 1, 2].map(|k| ld(&a[k]));
         let mut base = [[0.0; LANES]; 3];
         if rule == CollisionRule::AtMinusA {
             for l in 0..LANES {
@@ -429,8 +430,7 @@ impl CellBatch {
             srw[2] = add(srw[2], sub(mul(r[0], w[1]), mul(r[1], w[0])));
         }
         let nf = ld(&self.n.map(|n| n as f64));
-        let (b, c, mut o, solved) =
-            rotation_avx2(ld_all(&sv), ld_all(&sran), ld_all(&sr), srr, srw, nf);
+        let (b, c, mut o, solved) = rotation_avx2(sums.0, sums.1, sums.2, srr, srw, nf);
         // Lanes the vector solve does not cover (fewer than 3 particles, a nearly singular Θ, a
         // non-finite sum) take the one-cell code: the pseudo-inverse there.
         let fallback = (0..LANES).filter(|&l| self.n[l] >= 2 && solved & (1 << l) == 0);
@@ -565,6 +565,33 @@ mod tests {
         (grid, parts, vran, cells)
     }
 
+    /// Push test cell `c` ((start, end, corner) of [`cells`]) into `batch`, on one thread.
+    #[allow(clippy::too_many_arguments)]
+    fn push_test_cell(
+        batch: &mut CellBatch,
+        c: usize,
+        (s, e, corner): (usize, usize, [f64; 3]),
+        order: &[u32],
+        pos: [&[f64]; 3],
+        vel: &SharedVelocities,
+        vran: &[[f64; 3]],
+        period: &Period,
+    ) {
+        // SAFETY: one thread; every slot belongs to one cell and is below the particle count.
+        unsafe {
+            batch.push::<true>(
+                c as u32,
+                s,
+                &order[s..e],
+                pos,
+                vel,
+                &vran[s..e],
+                corner,
+                period,
+            )
+        };
+    }
+
     fn assert_same_velocities(a: &Particles, b: &Particles, what: &str) {
         for (x, y) in [(&a.vx, &b.vx), (&a.vy, &b.vy), (&a.vz, &b.vz)] {
             let bits = |v: &Vec<f64>| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
@@ -606,20 +633,8 @@ mod tests {
                 let vel = SharedVelocities::new(&mut lanes);
                 let mut batch = CellBatch::new(SIGMA);
                 let pos = [&parts.x[..], &parts.y[..], &parts.z[..]];
-                for (c, &(s, e, corner)) in cells.iter().enumerate() {
-                    // SAFETY: one thread; every slot belongs to one cell.
-                    unsafe {
-                        batch.push::<true>(
-                            c as u32,
-                            s,
-                            &order[s..e],
-                            pos,
-                            &vel,
-                            &vran[s..e],
-                            corner,
-                            &period,
-                        )
-                    };
+                for (c, &cell) in cells.iter().enumerate() {
+                    push_test_cell(&mut batch, c, cell, &order, pos, &vel, &vran, &period);
                     if batch.is_full() {
                         // SAFETY: as above; AVX2 only when detected.
                         assert_eq!(
@@ -769,20 +784,8 @@ mod tests {
         let pos = [&pos_arrays.x[..], &pos_arrays.y[..], &pos_arrays.z[..]];
         let vel = SharedVelocities::new(&mut parts);
         let mut batch = CellBatch::new(1.0);
-        for (c, &(s, e, corner)) in cells.iter().take(4).enumerate() {
-            // SAFETY: one thread; every slot belongs to one cell.
-            unsafe {
-                batch.push::<true>(
-                    c as u32,
-                    s,
-                    &order[s..e],
-                    pos,
-                    &vel,
-                    &vran[s..e],
-                    corner,
-                    &period,
-                )
-            };
+        for (c, &cell) in cells.iter().take(4).enumerate() {
+            push_test_cell(&mut batch, c, cell, &order, pos, &vel, &vran, &period);
         }
         // SAFETY: as above.
         let bad = unsafe {
