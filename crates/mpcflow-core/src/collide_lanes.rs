@@ -602,16 +602,21 @@ mod tests {
     /// The thermal speed of the tests (the draws pushed are standard normal ones).
     const SIGMA: f64 = 0.7;
 
+    /// The kernels to compare: the portable one, and the AVX2 one when the processor has it.
+    fn kernel_paths() -> &'static [bool] {
+        if crate::rng::detected_simd_level() >= 1 {
+            &[false, true]
+        } else {
+            &[false]
+        }
+    }
+
     #[test]
     fn lanes_give_the_bits_of_the_one_cell_kernel() {
         let (grid, parts, vran, cells) = cells();
         let order: Vec<u32> = (0..parts.len() as u32).collect();
         let period = period_of(&grid);
-        let paths: &[bool] = if crate::rng::detected_simd_level() >= 1 {
-            &[false, true]
-        } else {
-            &[false]
-        };
+        let paths = kernel_paths();
         for rule in [CollisionRule::AtPlusA, CollisionRule::AtMinusA] {
             // The one-by-one rule on the same relative positions.
             let mut reference = parts.clone();
@@ -848,11 +853,7 @@ mod tests {
         assert!(scratches.iter().any(|(_, f, c)| c.len() > *f));
         let order: Vec<u32> = (0..parts.len() as u32).collect();
         let m = 1.7;
-        let paths: &[bool] = if crate::rng::detected_simd_level() >= 1 {
-            &[false, true]
-        } else {
-            &[false]
-        };
+        let paths = kernel_paths();
         for rule in [CollisionRule::AtPlusA, CollisionRule::AtMinusA] {
             let mut reference = parts.clone();
             let mut wall_ref = [0.0; 3];
