@@ -123,7 +123,7 @@ fn random_numbers(c: &mut Criterion) {
             out[0]
         })
     });
-    g.bench_function("philox_block", |b| {
+    g.bench_function("ars_block", |b| {
         b.iter(|| {
             let mut s = 0u32;
             for i in 0..n {

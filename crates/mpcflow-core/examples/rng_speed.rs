@@ -10,7 +10,7 @@ fn main() {
         acc ^= b[0] ^ b[3];
     }
     let dt = t.elapsed().as_secs_f64();
-    println!("philox block: {:.2} ns ({acc})", 1e9 * dt / n as f64);
+    println!("one block (ARS-7): {:.2} ns ({acc})", 1e9 * dt / n as f64);
     let t = std::time::Instant::now();
     let mut s = 0.0;
     for i in 0..n {
@@ -21,13 +21,18 @@ fn main() {
     println!("normal3: {:.2} ns per call ({s})", 1e9 * dt / n as f64);
     let ids: Vec<u32> = (0..256u32).map(|i| i.wrapping_mul(2_654_435_761)).collect();
     let mut out = vec![[0.0; 3]; 256];
-    let t = std::time::Instant::now();
+    // The best of 20 repetitions: this machine kind is shared, and its speed moves by tens of
+    // per cent from second to second.
     let mut s2 = 0.0;
-    for _ in 0..n / 256 {
-        rng.normal3_many(&ids, &mut out);
-        s2 += out[7][1];
+    let mut dt_many = f64::INFINITY;
+    for _ in 0..20 {
+        let t = std::time::Instant::now();
+        for _ in 0..n / 256 / 20 {
+            rng.normal3_many(&ids, &mut out);
+            s2 += out[7][1];
+        }
+        dt_many = dt_many.min(20.0 * t.elapsed().as_secs_f64());
     }
-    let dt_many = t.elapsed().as_secs_f64();
     println!(
         "normal3_many (simd level {}): {:.2} ns per triple ({s2})",
         mpcflow_core::rng::simd_level(),

@@ -9,8 +9,9 @@
 use crate::error::{Error, Result};
 
 pub const MAGIC: &[u8; 8] = b"MPCFLOW\0";
-/// 2: the colloid record counts `reach_misses`.
-pub const FORMAT_VERSION: u32 = 2;
+/// 2: the colloid record counts `reach_misses`. 3: the random numbers are ARS-7 (format 2's runs
+/// drew Philox4x32-10, so they cannot continue bit for bit with this mpcflow).
+pub const FORMAT_VERSION: u32 = 3;
 
 /// FNV-1a, 64 bit.
 pub fn fnv1a(bytes: &[u8]) -> u64 {
@@ -94,8 +95,14 @@ impl<'a> Reader<'a> {
         let mut r = Self { buf: body, pos: 8 };
         let version = r.u32()?;
         if version != FORMAT_VERSION {
+            let why = if version < 3 {
+                " (its run drew Philox4x32-10 random numbers, this mpcflow draws ARS-7: resume it \
+                 with the mpcflow that wrote it)"
+            } else {
+                ""
+            };
             return Err(corrupt(&format!(
-                "format version {version}, this mpcflow reads {FORMAT_VERSION}"
+                "format version {version}, this mpcflow reads {FORMAT_VERSION}{why}"
             )));
         }
         Ok(r)

@@ -7,6 +7,7 @@
 //! [`params`] holds the fluid parameters and their derived quantities, [`rng`] the counter-based
 //! random streams, [`observe`] the measurements, [`sim`] the step loop.
 
+pub mod ars;
 pub mod bench;
 pub mod checkpoint;
 pub mod collide;

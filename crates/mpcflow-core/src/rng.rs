@@ -1,10 +1,12 @@
-//! Counter-based random numbers: Philox4x32-10 (Salmon, Moraes, Dror & Shaw, "Parallel random
-//! numbers: as easy as 1, 2, 3", SC'11). A draw is a pure function of (seed, step, stream, index),
-//! so results do not depend on the number of threads or on the order in which particles are
-//! visited, and a checkpoint needs only the step counter.
+//! Counter-based random numbers: ARS-7, AES rounds on a 128-bit counter (Salmon, Moraes, Dror &
+//! Shaw, "Parallel random numbers: as easy as 1, 2, 3", SC'11; see [`crate::ars`]). A draw is a
+//! pure function of (seed, step, stream, index), so results do not depend on the number of threads
+//! or on the order in which particles are visited, and a checkpoint needs only the step counter.
 //!
 //! Every stream id used anywhere in mpcflow is listed in [`Stream`]; never reuse an id for two
 //! purposes.
+
+use crate::ars;
 
 /// The random streams of mpcflow (the `stream` part of the counter).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -25,37 +27,11 @@ pub enum Stream {
     ColloidGhost = 6,
 }
 
-const PHILOX_M0: u64 = 0xD251_1F53;
-const PHILOX_M1: u64 = 0xCD9E_8D57;
-const PHILOX_W0: u32 = 0x9E37_79B9;
-const PHILOX_W1: u32 = 0xBB67_AE85;
-
-/// Philox4x32 with 10 rounds on a 128-bit counter and a 64-bit key.
-#[inline(always)]
-pub fn philox4x32(counter: [u32; 4], key: [u32; 2]) -> [u32; 4] {
-    let mut c = counter;
-    let mut k = key;
-    for round in 0..10 {
-        if round > 0 {
-            k[0] = k[0].wrapping_add(PHILOX_W0);
-            k[1] = k[1].wrapping_add(PHILOX_W1);
-        }
-        let p0 = PHILOX_M0 * c[0] as u64;
-        let p1 = PHILOX_M1 * c[2] as u64;
-        c = [
-            ((p1 >> 32) as u32) ^ c[1] ^ k[0],
-            p1 as u32,
-            ((p0 >> 32) as u32) ^ c[3] ^ k[1],
-            p0 as u32,
-        ];
-    }
-    c
-}
-
 /// A keyed source of random blocks for one (seed, step, stream).
 #[derive(Debug, Clone, Copy)]
 pub struct CounterRng {
-    key: [u32; 2],
+    /// ARS's round keys for the key (seed, 0): computed once, used by every block.
+    keys: [[u32; 4]; ars::ROUNDS + 1],
     step: u64,
     stream: u32,
 }
@@ -76,10 +52,16 @@ pub fn uniform53(hi: u32, lo: u32) -> f64 {
 impl CounterRng {
     pub fn new(seed: u64, step: u64, stream: Stream) -> Self {
         Self {
-            key: [seed as u32, (seed >> 32) as u32],
+            keys: ars::round_keys([seed as u32, (seed >> 32) as u32, 0, 0]),
             step,
             stream: stream as u32,
         }
+    }
+
+    /// Word 3 of every counter: the step's high half and the stream.
+    #[inline(always)]
+    fn counter_word3(&self) -> u32 {
+        (self.step >> 32) as u32 ^ (self.stream << 16)
     }
 
     /// The `block`-th block of four words for `index` (index < 2⁴⁸, block < 2¹⁶).
@@ -90,13 +72,18 @@ impl CounterRng {
             index as u32,
             (index >> 32) as u32 ^ (block << 16),
             self.step as u32,
-            (self.step >> 32) as u32 ^ (self.stream << 16),
+            self.counter_word3(),
         ];
-        philox4x32(counter, self.key)
+        #[cfg(target_arch = "x86_64")]
+        if aes_level() >= 1 {
+            // SAFETY: the processor has AES-NI (checked at run time).
+            return unsafe { ars::x86::encrypt_aesni(counter, &self.keys) };
+        }
+        ars::encrypt_soft(counter, &self.keys)
     }
 
     /// Three standard normal numbers for `index` by the ziggurat method (see [`Ziggurat`]); usually
-    /// one Philox block, more only when a draw falls outside a layer's rectangle.
+    /// one block, more only when a draw falls outside a layer's rectangle.
     #[inline(always)]
     pub fn normal3(&self, index: u64) -> [f64; 3] {
         let zig = Ziggurat::get();
@@ -131,19 +118,22 @@ impl CounterRng {
 }
 
 impl CounterRng {
-    /// `out[i] = self.normal3(ids[i])` for every i, bit for bit. With AVX-512 (detected at run
-    /// time) Philox and the ziggurat's rectangle test run on 16 indices per instruction, with AVX2
-    /// on 8 (module `simd`); the rare triples with a draw outside its rectangle, and processors without
-    /// either, take [`CounterRng::normal3`]. Ids are below 2³² (particle ids).
+    /// `out[i] = self.normal3(ids[i])` for every i, bit for bit. With AVX2 and AES instructions
+    /// (detected at run time) ARS runs on two blocks per instruction (VAES) or one (AES-NI) and the
+    /// ziggurat's rectangle test on 4 words per instruction (module `simd`); the rare triples with
+    /// a draw outside its rectangle, and other processors, take [`CounterRng::normal3`]. Ids are
+    /// below 2³² (particle ids).
     pub fn normal3_many(&self, ids: &[u32], out: &mut [[f64; 3]]) {
         assert_eq!(ids.len(), out.len());
         #[cfg(target_arch = "x86_64")]
-        match simd_level() {
-            // SAFETY: the processor has AVX-512F (checked at run time).
-            2 => return unsafe { simd::normal3_many_avx512(self, Ziggurat::get(), ids, out) },
-            // SAFETY: the processor has AVX2 (checked at run time).
-            1 => return unsafe { simd::normal3_many_avx2(self, Ziggurat::get(), ids, out) },
-            _ => {}
+        if simd_level() >= 1 {
+            match aes_level() {
+                // SAFETY: the processor has AVX2, AES-NI and VAES (checked at run time).
+                2 => return unsafe { simd::normal3_many_vaes(self, Ziggurat::get(), ids, out) },
+                // SAFETY: the processor has AVX2 and AES-NI (checked at run time).
+                1 => return unsafe { simd::normal3_many_aesni(self, Ziggurat::get(), ids, out) },
+                _ => {}
+            }
         }
         self.normal3_many_scalar(ids, out)
     }
@@ -177,6 +167,43 @@ pub fn simd_level() -> u8 {
     level
 }
 
+/// The AES instructions the generator uses (detected once): 2 for VAES with AVX2 (two blocks per
+/// instruction), 1 for AES-NI, 0 for the portable software rounds (also under `MPCFLOW_SIMD=0`).
+/// Every level gives the same numbers.
+pub fn aes_level() -> u8 {
+    use std::sync::atomic::{AtomicU8, Ordering};
+    static LEVEL: AtomicU8 = AtomicU8::new(u8::MAX);
+    let l = LEVEL.load(Ordering::Relaxed);
+    if l != u8::MAX {
+        return l;
+    }
+    let level = if simd_level() == 0 {
+        0
+    } else {
+        detected_aes_level()
+    };
+    LEVEL.store(level, Ordering::Relaxed);
+    level
+}
+
+/// What the processor supports, as in [`aes_level`] but without the environment's cap.
+pub fn detected_aes_level() -> u8 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let aes = std::arch::is_x86_feature_detected!("aes");
+        if aes
+            && std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("vaes")
+        {
+            return 2;
+        }
+        if aes {
+            return 1;
+        }
+    }
+    0
+}
+
 /// What the processor supports, as in [`simd_level`] but without the environment's cap.
 pub fn detected_simd_level() -> u8 {
     #[cfg(target_arch = "x86_64")]
@@ -191,181 +218,17 @@ pub fn detected_simd_level() -> u8 {
     0
 }
 
-/// AVX-512 and AVX2 versions of Philox4x32-10 and of the ziggurat's rectangle draw (the same
-/// integer and floating-point operations as the scalar code, so the same bits).
+/// AVX2 versions of the batched draws: ARS on two blocks per instruction (VAES) or one (AES-NI),
+/// and the ziggurat's rectangle draw with the same floating-point operations as the scalar code,
+/// so the same bits. Processors with AVX-512 use these too.
 #[cfg(target_arch = "x86_64")]
 mod simd {
     use super::*;
+    use crate::ars::x86::{counters8, encrypt2_aesni, encrypt2_vaes, keys2, words012, Keys2};
     use std::arch::x86_64::*;
 
-    /// The high and low 32-bit halves of m · c for 16 lanes of c (32 × 32 → 64-bit products).
-    #[inline]
-    #[target_feature(enable = "avx512f")]
-    fn mul_hi_lo(c: __m512i, m: __m512i) -> (__m512i, __m512i) {
-        let even = _mm512_mul_epu32(c, m); // lanes 0, 2, … as 64-bit products
-        let odd = _mm512_mul_epu32(_mm512_srli_epi64::<32>(c), m); // lanes 1, 3, …
-        let hi = _mm512_mask_blend_epi32(0xAAAA, _mm512_srli_epi64::<32>(even), odd);
-        let lo = _mm512_mask_blend_epi32(0xAAAA, even, _mm512_slli_epi64::<32>(odd));
-        (hi, lo)
-    }
-
-    /// Philox4x32-10 of 16 counters (word k of lane j in `c[k]`, lane j).
-    #[inline]
-    #[target_feature(enable = "avx512f")]
-    fn philox16(mut c: [__m512i; 4], key: [u32; 2]) -> [__m512i; 4] {
-        let m0 = _mm512_set1_epi32(PHILOX_M0 as i32);
-        let m1 = _mm512_set1_epi32(PHILOX_M1 as i32);
-        let mut k = key;
-        for round in 0..10 {
-            if round > 0 {
-                k[0] = k[0].wrapping_add(PHILOX_W0);
-                k[1] = k[1].wrapping_add(PHILOX_W1);
-            }
-            let (hi0, lo0) = mul_hi_lo(c[0], m0);
-            let (hi1, lo1) = mul_hi_lo(c[2], m1);
-            let k0 = _mm512_set1_epi32(k[0] as i32);
-            let k1 = _mm512_set1_epi32(k[1] as i32);
-            c = [
-                _mm512_xor_si512(_mm512_xor_si512(hi1, c[1]), k0),
-                lo1,
-                _mm512_xor_si512(_mm512_xor_si512(hi0, c[3]), k1),
-                lo0,
-            ];
-        }
-        c
-    }
-
-    /// The rectangle draws of 8 words (as `Ziggurat::rectangle_draw`) and the mask of accepted ones.
-    #[inline]
-    #[target_feature(enable = "avx512f")]
-    unsafe fn rectangle8(zig: &Ziggurat, w: __m256i) -> (__m512d, __mmask8) {
-        let layer = _mm256_and_si256(w, _mm256_set1_epi32(0xff));
-        let j = _mm256_srli_epi32::<9>(w);
-        // SAFETY: layer < 256 indexes the 256-entry tables.
-        let scale = _mm512_i32gather_pd::<8>(layer, zig.scale.as_ptr());
-        let accept = _mm256_i32gather_epi32::<4>(zig.accept.as_ptr() as *const i32, layer);
-        let jf = _mm512_cvtepu32_pd(j);
-        let x = _mm512_mul_pd(_mm512_add_pd(jf, _mm512_set1_pd(0.5)), scale);
-        let sign = _mm512_slli_epi64::<55>(_mm512_cvtepu32_epi64(_mm256_and_si256(
-            w,
-            _mm256_set1_epi32(0x100),
-        )));
-        let signed = _mm512_castsi512_pd(_mm512_or_si512(_mm512_castpd_si512(x), sign));
-        // j < accept as unsigned 32-bit numbers (both below 2²⁴, so the signed compare is exact).
-        let inside = _mm256_cmpgt_epi32(accept, j);
-        let mask = _mm256_movemask_ps(_mm256_castsi256_ps(inside)) as u8;
-        (signed, mask)
-    }
-
-    /// See [`CounterRng::normal3_many`].
-    #[target_feature(enable = "avx512f,avx2")]
-    pub unsafe fn normal3_many_avx512(
-        rng: &CounterRng,
-        zig: &Ziggurat,
-        ids: &[u32],
-        out: &mut [[f64; 3]],
-    ) {
-        let step_lo = _mm512_set1_epi32(rng.step as u32 as i32);
-        let step_hi = _mm512_set1_epi32(((rng.step >> 32) as u32 ^ (rng.stream << 16)) as i32);
-        let mut lane_ids = [0u32; 16];
-        let mut x = [[0.0f64; 16]; 3];
-        for (idc, outc) in ids.chunks(16).zip(out.chunks_mut(16)) {
-            lane_ids[..idc.len()].copy_from_slice(idc);
-            // SAFETY: 16 u32 are read from a 16-element array.
-            let id_v = unsafe { _mm512_loadu_si512(lane_ids.as_ptr() as *const __m512i) };
-            let w = philox16([id_v, _mm512_setzero_si512(), step_lo, step_hi], rng.key);
-            let mut inside: u16 = 0xffff;
-            for k in 0..3 {
-                for half in 0..2 {
-                    let wh = if half == 0 {
-                        _mm512_castsi512_si256(w[k])
-                    } else {
-                        _mm512_extracti64x4_epi64::<1>(w[k])
-                    };
-                    let (v, m) = unsafe { rectangle8(zig, wh) };
-                    // SAFETY: 8 f64 are written into the 16-element row at 8 · half.
-                    unsafe { _mm512_storeu_pd(x[k].as_mut_ptr().add(8 * half), v) };
-                    inside &= !((!m as u16) << (8 * half));
-                }
-            }
-            for (j, o) in outc.iter_mut().enumerate() {
-                *o = if inside & (1 << j) != 0 {
-                    [x[0][j], x[1][j], x[2][j]]
-                } else {
-                    rng.normal3(idc[j] as u64)
-                };
-            }
-        }
-    }
-
-    /// [`mul_hi_lo`] on 8 lanes.
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    fn mul_hi_lo8(c: __m256i, m: __m256i) -> (__m256i, __m256i) {
-        let even = _mm256_mul_epu32(c, m);
-        let odd = _mm256_mul_epu32(_mm256_srli_epi64::<32>(c), m);
-        let hi = _mm256_blend_epi32::<0xAA>(_mm256_srli_epi64::<32>(even), odd);
-        let lo = _mm256_blend_epi32::<0xAA>(even, _mm256_slli_epi64::<32>(odd));
-        (hi, lo)
-    }
-
-    /// [`philox16`] on two sets of 8 counters, round by round (two independent chains keep the
-    /// multipliers busy: one chain alone waits on each round's latency).
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    fn philox8x2(mut c: [[__m256i; 4]; 2], key: [u32; 2]) -> [[__m256i; 4]; 2] {
-        let m0 = _mm256_set1_epi32(PHILOX_M0 as i32);
-        let m1 = _mm256_set1_epi32(PHILOX_M1 as i32);
-        let mut k = key;
-        for round in 0..10 {
-            if round > 0 {
-                k[0] = k[0].wrapping_add(PHILOX_W0);
-                k[1] = k[1].wrapping_add(PHILOX_W1);
-            }
-            let k0 = _mm256_set1_epi32(k[0] as i32);
-            let k1 = _mm256_set1_epi32(k[1] as i32);
-            c = c.map(|c| {
-                let (hi0, lo0) = mul_hi_lo8(c[0], m0);
-                let (hi1, lo1) = mul_hi_lo8(c[2], m1);
-                [
-                    _mm256_xor_si256(_mm256_xor_si256(hi1, c[1]), k0),
-                    lo1,
-                    _mm256_xor_si256(_mm256_xor_si256(hi0, c[3]), k1),
-                    lo0,
-                ]
-            });
-        }
-        c
-    }
-
-    /// Blocks 0 to 15 of `index` (as [`CounterRng::block`]), word k of block b at `out[4 b + k]`.
-    #[target_feature(enable = "avx2")]
-    pub unsafe fn blocks16_avx2(rng: &CounterRng, index: u64, out: &mut [u32; 64]) {
-        let c0 = _mm256_set1_epi32(index as u32 as i32);
-        let hi = (index >> 32) as u32;
-        let c1 = [0u32, 8].map(|first| {
-            let lanes: [u32; 8] = std::array::from_fn(|b| hi ^ ((first + b as u32) << 16));
-            // SAFETY: 8 u32 are read from an 8-element array.
-            unsafe { _mm256_loadu_si256(lanes.as_ptr() as *const __m256i) }
-        });
-        let c2 = _mm256_set1_epi32(rng.step as u32 as i32);
-        let c3 = _mm256_set1_epi32(((rng.step >> 32) as u32 ^ (rng.stream << 16)) as i32);
-        let words = philox8x2(c1.map(|c1| [c0, c1, c2, c3]), rng.key);
-        let mut lanes = [[0u32; 8]; 4];
-        for (g, w) in words.iter().enumerate() {
-            for k in 0..4 {
-                // SAFETY: 8 u32 are written into an 8-element array.
-                unsafe { _mm256_storeu_si256(lanes[k].as_mut_ptr() as *mut __m256i, w[k]) };
-            }
-            for b in 0..8 {
-                for k in 0..4 {
-                    out[4 * (8 * g + b) + k] = lanes[k][b];
-                }
-            }
-        }
-    }
-
-    /// [`rectangle8`] on 4 words: the draws and the 4-bit mask of accepted ones.
+    /// The rectangle draws of 4 words (as `Ziggurat::rectangle_draw`) and the 4-bit mask of
+    /// accepted ones.
     #[inline]
     #[target_feature(enable = "avx2")]
     unsafe fn rectangle4(zig: &Ziggurat, w: __m128i) -> (__m256d, u8) {
@@ -397,72 +260,122 @@ mod simd {
             _mm_set1_epi32(0x100),
         )));
         let signed = _mm256_castsi256_pd(_mm256_or_si256(_mm256_castpd_si256(x), sign));
+        // j < accept as unsigned 32-bit numbers (both below 2²⁴, so the signed compare is exact).
         let inside = _mm_cmpgt_epi32(accept, j);
         (signed, _mm_movemask_ps(_mm_castsi128_ps(inside)) as u8)
     }
 
-    /// See [`CounterRng::normal3_many`].
+    /// The (0, 0, step, step ^ stream) tail of every counter of `rng`, in both halves.
+    #[inline]
     #[target_feature(enable = "avx2")]
-    pub unsafe fn normal3_many_avx2(
-        rng: &CounterRng,
-        zig: &Ziggurat,
-        ids: &[u32],
-        out: &mut [[f64; 3]],
-    ) {
-        let step_lo = _mm256_set1_epi32(rng.step as u32 as i32);
-        let step_hi = _mm256_set1_epi32(((rng.step >> 32) as u32 ^ (rng.stream << 16)) as i32);
-        let mut lane_ids = [0u32; 16];
-        let mut x = [[0.0f64; 8]; 3];
-        for (idc, outc) in ids.chunks(16).zip(out.chunks_mut(16)) {
-            // A full chunk is read in place; a short one through a copy (no call to memcpy for
-            // every chunk).
-            let src = if idc.len() == 16 {
-                idc.as_ptr()
-            } else {
-                lane_ids[..idc.len()].copy_from_slice(idc);
-                lane_ids.as_ptr()
-            };
-            // SAFETY: 2 × 8 u32 are read from 16 (a full chunk, or the 16-element copy).
-            let id_v = [0, 8].map(|o| unsafe { _mm256_loadu_si256(src.add(o) as *const __m256i) });
-            let zero = _mm256_setzero_si256();
-            let words = philox8x2(id_v.map(|id| [id, zero, step_lo, step_hi]), rng.key);
-            for (g, w) in words.iter().enumerate() {
-                let lo = 8 * g;
-                if lo >= idc.len() {
-                    break;
-                }
-                let hi = idc.len().min(lo + 8);
-                let (idg, outg) = (&idc[lo..hi], &mut outc[lo..hi]);
-                let mut inside: u8 = 0xff;
-                for k in 0..3 {
-                    for half in 0..2 {
-                        let wh = if half == 0 {
-                            _mm256_castsi256_si128(w[k])
-                        } else {
-                            _mm256_extracti128_si256::<1>(w[k])
-                        };
-                        let (v, m) = unsafe { rectangle4(zig, wh) };
-                        // SAFETY: 4 f64 are written into the 8-element row at 4 · half.
-                        unsafe { _mm256_storeu_pd(x[k].as_mut_ptr().add(4 * half), v) };
-                        inside &= !((!m & 0xf) << (4 * half));
-                    }
-                }
-                if inside == 0xff && outg.len() == 8 {
-                    for (j, o) in outg.iter_mut().enumerate() {
-                        *o = [x[0][j], x[1][j], x[2][j]];
-                    }
-                    continue;
-                }
-                for (j, o) in outg.iter_mut().enumerate() {
-                    *o = if inside & (1 << j) != 0 {
-                        [x[0][j], x[1][j], x[2][j]]
+    fn counter_tail(rng: &CounterRng) -> __m256i {
+        let (c2, c3) = (rng.step as u32 as i32, rng.counter_word3() as i32);
+        _mm256_setr_epi32(0, 0, c2, c3, 0, 0, c2, c3)
+    }
+
+    /// The batched draws for one way of encrypting two blocks (`$encrypt2`, which needs
+    /// `$features`): one copy of the code per instruction set, each compiled with its own
+    /// features so that the encryption is inlined.
+    macro_rules! batched_draws {
+        ($features:literal, $encrypt2:ident, $normal3_many:ident, $blocks16:ident) => {
+            /// See [`CounterRng::normal3_many`].
+            #[target_feature(enable = $features)]
+            pub unsafe fn $normal3_many(
+                rng: &CounterRng,
+                zig: &Ziggurat,
+                ids: &[u32],
+                out: &mut [[f64; 3]],
+            ) {
+                let keys: Keys2 = keys2(&rng.keys);
+                let tail = counter_tail(rng);
+                let mut lane_ids = [0u32; 16];
+                let mut x = [[0.0f64; 8]; 3];
+                for (idc, outc) in ids.chunks(16).zip(out.chunks_mut(16)) {
+                    // A full chunk is read in place; a short one through a copy (no call to memcpy
+                    // for every chunk).
+                    let src = if idc.len() == 16 {
+                        idc.as_ptr()
                     } else {
-                        rng.normal3(idg[j] as u64)
+                        lane_ids[..idc.len()].copy_from_slice(idc);
+                        lane_ids.as_ptr()
+                    };
+                    // SAFETY: 2 × 8 u32 are read from 16 (a full chunk, or the 16-element copy).
+                    let id_v =
+                        [0, 8].map(|o| unsafe { _mm256_loadu_si256(src.add(o) as *const __m256i) });
+                    // Eight independent blocks in flight (two groups of four), enough to hide the
+                    // latency of an AES round.
+                    let blocks = id_v.map(|id| counters8(id, tail).map(|b| $encrypt2(b, &keys)));
+                    let words = blocks.map(|b| words012(b));
+                    for (g, w) in words.iter().enumerate() {
+                        let lo = 8 * g;
+                        if lo >= idc.len() {
+                            break;
+                        }
+                        let hi = idc.len().min(lo + 8);
+                        let (idg, outg) = (&idc[lo..hi], &mut outc[lo..hi]);
+                        let mut inside: u8 = 0xff;
+                        for k in 0..3 {
+                            for half in 0..2 {
+                                let wh = if half == 0 {
+                                    _mm256_castsi256_si128(w[k])
+                                } else {
+                                    _mm256_extracti128_si256::<1>(w[k])
+                                };
+                                let (v, m) = unsafe { rectangle4(zig, wh) };
+                                // SAFETY: 4 f64 are written into the 8-element row at 4 · half.
+                                unsafe { _mm256_storeu_pd(x[k].as_mut_ptr().add(4 * half), v) };
+                                inside &= !((!m & 0xf) << (4 * half));
+                            }
+                        }
+                        if inside == 0xff && outg.len() == 8 {
+                            for (j, o) in outg.iter_mut().enumerate() {
+                                *o = [x[0][j], x[1][j], x[2][j]];
+                            }
+                            continue;
+                        }
+                        for (j, o) in outg.iter_mut().enumerate() {
+                            *o = if inside & (1 << j) != 0 {
+                                [x[0][j], x[1][j], x[2][j]]
+                            } else {
+                                rng.normal3(idg[j] as u64)
+                            };
+                        }
+                    }
+                }
+            }
+
+            /// Blocks `first` to `first` + 15 of `index` (as [`CounterRng::block`]), word k of
+            /// block `first` + b at `out[4 b + k]` (`first` + 15 < 2¹⁶).
+            #[target_feature(enable = $features)]
+            pub unsafe fn $blocks16(rng: &CounterRng, index: u64, first: u32, out: &mut [u32; 64]) {
+                let keys: Keys2 = keys2(&rng.keys);
+                let (c0, hi) = (index as u32 as i32, (index >> 32) as u32);
+                let (c2, c3) = (rng.step as u32 as i32, rng.counter_word3() as i32);
+                for (p, o) in out.chunks_exact_mut(8).enumerate() {
+                    let b = first + 2 * p as u32;
+                    let c1 = [hi ^ (b << 16), hi ^ ((b + 1) << 16)].map(|c| c as i32);
+                    let x = _mm256_setr_epi32(c0, c1[0], c2, c3, c0, c1[1], c2, c3);
+                    // SAFETY: 8 u32 are written into an 8-element chunk.
+                    unsafe {
+                        _mm256_storeu_si256(o.as_mut_ptr() as *mut __m256i, $encrypt2(x, &keys))
                     };
                 }
             }
-        }
+        };
     }
+
+    batched_draws!(
+        "avx2,aes,vaes",
+        encrypt2_vaes,
+        normal3_many_vaes,
+        blocks16_vaes
+    );
+    batched_draws!(
+        "avx2,aes",
+        encrypt2_aesni,
+        normal3_many_aesni,
+        blocks16_aesni
+    );
 }
 
 /// Successive 32-bit words of the blocks of one (seed, step, stream, index): a sequential source
@@ -504,40 +417,40 @@ impl<'a> WordStream<'a> {
         }
     }
 
-    /// The same words as [`WordStream::new`], the first 64 computed at once (16
-    /// blocks per AVX2 instruction when the processor has it).
+    /// The same words as [`WordStream::new`], the first 64 computed at once (two blocks per
+    /// instruction when the processor has AVX2 and AES instructions).
     pub fn prefilled(rng: &'a CounterRng, index: u64) -> Self {
-        #[cfg(target_arch = "x86_64")]
-        if simd_level() >= 1 {
-            let mut buf = [0; PREFILL_WORDS];
-            // SAFETY: AVX2 is present (checked at run time).
-            unsafe { simd::blocks16_avx2(rng, index, &mut buf) };
-            return Self {
-                rng,
-                zig: Ziggurat::get(),
-                index,
-                next_block: (PREFILL_WORDS / 4) as u32,
-                buf,
-                len: PREFILL_WORDS,
-                used: 0,
-            };
+        let mut buf = [0; PREFILL_WORDS];
+        let len = fill_words(rng, index, 0, &mut buf);
+        Self {
+            rng,
+            zig: Ziggurat::get(),
+            index,
+            next_block: (len / 4) as u32,
+            buf,
+            len,
+            used: 0,
         }
-        Self::new(rng, index)
     }
 
     #[inline(always)]
     pub fn next_u32(&mut self) -> u32 {
         if self.used == self.len {
-            // Past the last block (2¹⁶ − 1) the stream repeats it (never reached).
-            let block = self.next_block.min((1 << 16) - 1);
-            self.buf[..4].copy_from_slice(&self.rng.block(self.index, block));
-            self.next_block = block + 1;
-            self.len = 4;
-            self.used = 0;
+            self.refill();
         }
         let w = self.buf[self.used];
         self.used += 1;
         w
+    }
+
+    /// The next blocks into `buf`. Past the last block (2¹⁶ − 1) the stream repeats it (never
+    /// reached).
+    #[inline(never)]
+    fn refill(&mut self) {
+        let block = self.next_block.min((1 << 16) - 1);
+        self.len = fill_words(self.rng, self.index, block, &mut self.buf);
+        self.next_block = block + (self.len / 4) as u32;
+        self.used = 0;
     }
 
     /// Uniform in (0, 1) with 32-bit resolution.
@@ -564,6 +477,29 @@ impl<'a> WordStream<'a> {
     pub fn poisson_from(&mut self, table: &PoissonTable) -> u32 {
         table.count(self.uniform())
     }
+}
+
+/// Blocks `first`, `first` + 1, … of `index` into `buf`: 16 of them with the vector code (when
+/// the processor has it and they stay below 2¹⁶), else one. Returns the number of words written.
+fn fill_words(rng: &CounterRng, index: u64, first: u32, buf: &mut [u32; PREFILL_WORDS]) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    if first + 16 <= 1 << 16 && simd_level() >= 1 {
+        match aes_level() {
+            2 => {
+                // SAFETY: AVX2, AES-NI and VAES are present (checked at run time).
+                unsafe { simd::blocks16_vaes(rng, index, first, buf) };
+                return PREFILL_WORDS;
+            }
+            1 => {
+                // SAFETY: AVX2 and AES-NI are present (checked at run time).
+                unsafe { simd::blocks16_aesni(rng, index, first, buf) };
+                return PREFILL_WORDS;
+            }
+            _ => {}
+        }
+    }
+    buf[..4].copy_from_slice(&rng.block(index, first));
+    4
 }
 
 /// The Poisson number of mean `mean` whose CDF first reaches `u`, summing the terms as they come.
@@ -770,56 +706,43 @@ mod tests {
             // Each vector path the processor has, whatever the level in use.
             #[cfg(target_arch = "x86_64")]
             {
-                let level = detected_simd_level();
                 let zig = Ziggurat::get();
-                if level >= 1 {
+                let bits =
+                    |v: &[[f64; 3]]| v.concat().iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                if detected_simd_level() >= 1 && detected_aes_level() >= 1 {
                     let mut v = vec![[0.0; 3]; len];
-                    // SAFETY: AVX2 is present.
-                    unsafe { simd::normal3_many_avx2(&rng, zig, &ids, &mut v) };
-                    assert_eq!(
-                        v.concat().iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
-                        scalar
-                            .concat()
-                            .iter()
-                            .map(|x| x.to_bits())
-                            .collect::<Vec<_>>()
-                    );
+                    // SAFETY: AVX2 and AES-NI are present.
+                    unsafe { simd::normal3_many_aesni(&rng, zig, &ids, &mut v) };
+                    assert_eq!(bits(&v), bits(&scalar));
                 }
-                if level >= 2 {
+                if detected_aes_level() >= 2 {
                     let mut v = vec![[0.0; 3]; len];
-                    // SAFETY: AVX-512F is present.
-                    unsafe { simd::normal3_many_avx512(&rng, zig, &ids, &mut v) };
-                    assert_eq!(
-                        v.concat().iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
-                        scalar
-                            .concat()
-                            .iter()
-                            .map(|x| x.to_bits())
-                            .collect::<Vec<_>>()
-                    );
+                    // SAFETY: AVX2, AES-NI and VAES are present.
+                    unsafe { simd::normal3_many_vaes(&rng, zig, &ids, &mut v) };
+                    assert_eq!(bits(&v), bits(&scalar));
                 }
             }
         }
     }
 
     #[test]
-    fn philox_known_answer() {
-        // Known-answer vectors of the Random123 distribution (kat_vectors, philox4x32_10).
-        assert_eq!(
-            philox4x32([0, 0, 0, 0], [0, 0]),
-            [0x6627e8d5, 0xe169c58d, 0xbc57ac4c, 0x9b00dbd8]
-        );
-        assert_eq!(
-            philox4x32([0xffffffff; 4], [0xffffffff; 2]),
-            [0x408f276d, 0x41c83b0e, 0xa20bc7c6, 0x6d5451fd]
-        );
-        assert_eq!(
-            philox4x32(
-                [0x243f6a88, 0x85a308d3, 0x13198a2e, 0x03707344],
-                [0xa4093822, 0x299f31d0]
-            ),
-            [0xd16cfe09, 0x94fdcceb, 0x5001e420, 0x24126ea1]
-        );
+    fn blocks_are_ars7_of_the_counter_in_every_implementation() {
+        let rng = CounterRng::new(0xfeed_beef_1234_5678, (7 << 32) + 3, Stream::ColloidGhost);
+        let keys = ars::round_keys::<{ ars::ROUNDS + 1 }>([0x1234_5678, 0xfeed_beef, 0, 0]);
+        for (index, block) in [
+            (0u64, 0u32),
+            (5, 1),
+            (1 << 40, 17),
+            ((1 << 48) - 1, (1 << 16) - 1),
+        ] {
+            let counter = [
+                index as u32,
+                (index >> 32) as u32 ^ (block << 16),
+                3,
+                7 ^ ((Stream::ColloidGhost as u32) << 16),
+            ];
+            assert_eq!(rng.block(index, block), ars::encrypt_soft(counter, &keys));
+        }
     }
 
     #[test]
@@ -920,14 +843,27 @@ mod tests {
                 assert_eq!(a.next_u32(), b.next_u32(), "index {index} word {w}");
             }
         }
-        // The vector blocks equal the scalar ones wherever the processor has AVX2.
+        // The vector blocks equal the scalar ones wherever the processor has AVX2 and AES.
         #[cfg(target_arch = "x86_64")]
         if detected_simd_level() >= 1 {
+            let index = 123_456_789_012;
+            let check = |out: &[u32; 64], first: u32| {
+                for b in 0..16 {
+                    assert_eq!(out[4 * b..4 * b + 4], rng.block(index, first + b as u32));
+                }
+            };
             let mut out = [0u32; 64];
-            // SAFETY: AVX2 is present.
-            unsafe { simd::blocks16_avx2(&rng, 123_456_789_012, &mut out) };
-            for b in 0..16 {
-                assert_eq!(out[4 * b..4 * b + 4], rng.block(123_456_789_012, b as u32));
+            for first in [0, 40, (1 << 16) - 16] {
+                if detected_aes_level() >= 1 {
+                    // SAFETY: AVX2 and AES-NI are present.
+                    unsafe { simd::blocks16_aesni(&rng, index, first, &mut out) };
+                    check(&out, first);
+                }
+                if detected_aes_level() >= 2 {
+                    // SAFETY: AVX2, AES-NI and VAES are present.
+                    unsafe { simd::blocks16_vaes(&rng, index, first, &mut out) };
+                    check(&out, first);
+                }
             }
         }
         for mean in [0.5, 3.0, 10.0, 50.0, 700.0] {
@@ -950,6 +886,24 @@ mod tests {
                     poisson_by_recurrence(u, mean),
                     "mean {mean} u {u}"
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn word_streams_end_by_repeating_their_last_block() {
+        let rng = CounterRng::new(9, 2, Stream::WallGhost);
+        let last = rng.block(3, (1 << 16) - 1);
+        for mut ws in [WordStream::new(&rng, 3), WordStream::prefilled(&rng, 3)] {
+            for b in 0..(1u32 << 16) {
+                let words: [u32; 4] = std::array::from_fn(|_| ws.next_u32());
+                if b % 4099 == 0 {
+                    assert_eq!(words, rng.block(3, b), "block {b}");
+                }
+            }
+            for _ in 0..3 {
+                let words: [u32; 4] = std::array::from_fn(|_| ws.next_u32());
+                assert_eq!(words, last);
             }
         }
     }
