@@ -172,7 +172,7 @@ pub(crate) mod x86 {
     }
 
     /// The counters (ids[j], 0, tail) of 8 ids as four vectors of two blocks: vector k holds the
-    /// blocks of ids k and k + 4, so that [`words012`] gives the words in id order. `tail` holds
+    /// blocks of ids k and k + 4, so that [`words0123`] gives the words in id order. `tail` holds
     /// (0, 0, c2, c3) in each half.
     #[inline]
     #[target_feature(enable = "avx2")]
@@ -184,11 +184,11 @@ pub(crate) mod x86 {
         })
     }
 
-    /// Words 0, 1 and 2 of the 8 blocks [`counters8`] laid out (a 4 × 4 transpose within each
-    /// half; word 3 is not used): lane j of vector k is word k of the block of id j.
+    /// The words of the 8 blocks [`counters8`] laid out (a 4 × 4 transpose within each half):
+    /// lane j of vector k is word k of the block of id j.
     #[inline]
     #[target_feature(enable = "avx2")]
-    pub fn words012(b: [__m256i; 4]) -> [__m256i; 3] {
+    pub fn words0123(b: [__m256i; 4]) -> [__m256i; 4] {
         let t0 = _mm256_unpacklo_epi32(b[0], b[1]);
         let t1 = _mm256_unpackhi_epi32(b[0], b[1]);
         let t2 = _mm256_unpacklo_epi32(b[2], b[3]);
@@ -197,6 +197,7 @@ pub(crate) mod x86 {
             _mm256_unpacklo_epi64(t0, t2),
             _mm256_unpackhi_epi64(t0, t2),
             _mm256_unpacklo_epi64(t1, t3),
+            _mm256_unpackhi_epi64(t1, t3),
         ]
     }
 }
@@ -331,7 +332,7 @@ mod tests {
                     x86::encrypt2_aesni(x, &k2)
                 }
             });
-            x86::words012(b).map(|w| {
+            x86::words0123(b).map(|w| {
                 let mut a = [0u32; 8];
                 _mm256_storeu_si256(a.as_mut_ptr() as *mut __m256i, w);
                 a
@@ -340,7 +341,7 @@ mod tests {
         for use_vaes in [false, vaes] {
             let w = words(use_vaes);
             for j in 0..8 {
-                for k in 0..3 {
+                for k in 0..4 {
                     assert_eq!(w[k][j], expect[j][k], "id {j} word {k} (VAES: {use_vaes})");
                 }
             }

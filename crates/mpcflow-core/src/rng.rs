@@ -86,8 +86,13 @@ impl CounterRng {
     /// one block, more only when a draw falls outside a layer's rectangle.
     #[inline(always)]
     pub fn normal3(&self, index: u64) -> [f64; 3] {
+        self.normal3_of_block(index, self.block(index, 0))
+    }
+
+    /// [`CounterRng::normal3`] whose first block `w` is already computed.
+    #[inline(always)]
+    fn normal3_of_block(&self, index: u64, w: [u32; 4]) -> [f64; 3] {
         let zig = Ziggurat::get();
-        let w = self.block(index, 0);
         // Fast path: all three draws inside their layer's rectangle (97 % of calls). It gives the
         // same numbers as the general sampler below, which reads the same words in the same order.
         let (a, fa) = zig.rectangle_draw(w[0]);
@@ -149,6 +154,7 @@ impl CounterRng {
 /// The vector instructions the engine uses (detected once): 2 for AVX-512F, 1 for AVX2, 0 for
 /// scalar code. Every level gives the same numbers; only the speed differs. `MPCFLOW_SIMD=N` caps
 /// the level at N (`MPCFLOW_SIMD=0` switches the vector code off).
+#[inline]
 pub fn simd_level() -> u8 {
     use std::sync::atomic::{AtomicU8, Ordering};
     static LEVEL: AtomicU8 = AtomicU8::new(u8::MAX);
@@ -170,6 +176,7 @@ pub fn simd_level() -> u8 {
 /// The AES instructions the generator uses (detected once): 2 for VAES with AVX2 (two blocks per
 /// instruction), 1 for AES-NI, 0 for the portable software rounds (also under `MPCFLOW_SIMD=0`).
 /// Every level gives the same numbers.
+#[inline]
 pub fn aes_level() -> u8 {
     use std::sync::atomic::{AtomicU8, Ordering};
     static LEVEL: AtomicU8 = AtomicU8::new(u8::MAX);
@@ -224,7 +231,7 @@ pub fn detected_simd_level() -> u8 {
 #[cfg(target_arch = "x86_64")]
 mod simd {
     use super::*;
-    use crate::ars::x86::{counters8, encrypt2_aesni, encrypt2_vaes, keys2, words012, Keys2};
+    use crate::ars::x86::{counters8, encrypt2_aesni, encrypt2_vaes, keys2, words0123, Keys2};
     use std::arch::x86_64::*;
 
     /// The rectangle draws of 4 words (as `Ziggurat::rectangle_draw`) and the 4-bit mask of
@@ -305,7 +312,7 @@ mod simd {
                     // Eight independent blocks in flight (two groups of four), enough to hide the
                     // latency of an AES round.
                     let blocks = id_v.map(|id| counters8(id, tail).map(|b| $encrypt2(b, &keys)));
-                    let words = blocks.map(|b| words012(b));
+                    let words = blocks.map(|b| words0123(b));
                     for (g, w) in words.iter().enumerate() {
                         let lo = 8 * g;
                         if lo >= idc.len() {
@@ -333,11 +340,21 @@ mod simd {
                             }
                             continue;
                         }
+                        // The rare lanes with a draw outside its rectangle continue from the block
+                        // already computed.
+                        let mut wl = [[0u32; 8]; 4];
+                        for k in 0..4 {
+                            // SAFETY: 8 u32 are written into an 8-element array.
+                            unsafe {
+                                _mm256_storeu_si256(wl[k].as_mut_ptr() as *mut __m256i, w[k])
+                            };
+                        }
                         for (j, o) in outg.iter_mut().enumerate() {
                             *o = if inside & (1 << j) != 0 {
                                 [x[0][j], x[1][j], x[2][j]]
                             } else {
-                                rng.normal3(idg[j] as u64)
+                                let first = [wl[0][j], wl[1][j], wl[2][j], wl[3][j]];
+                                rng.normal3_of_block(idg[j] as u64, first)
                             };
                         }
                     }
