@@ -113,12 +113,12 @@ fn random_numbers(c: &mut Criterion) {
             s
         })
     });
-    let ids: Vec<u32> = (0..n as u32).collect();
     let mut out = vec![[0.0; 3]; 1024];
-    g.bench_function("normal3_many", |b| {
+    g.bench_function("normal3_run", |b| {
         b.iter(|| {
-            for c in ids.chunks(1024) {
-                rng.normal3_many(c, &mut out[..c.len()]);
+            for first in (0..n as u32).step_by(1024) {
+                let len = (n as usize - first as usize).min(1024);
+                rng.normal3_run(first, &mut out[..len]);
             }
             out[0]
         })

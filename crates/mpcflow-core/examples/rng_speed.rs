@@ -19,7 +19,6 @@ fn main() {
     }
     let dt = t.elapsed().as_secs_f64();
     println!("normal3: {:.2} ns per call ({s})", 1e9 * dt / n as f64);
-    let ids: Vec<u32> = (0..256u32).map(|i| i.wrapping_mul(2_654_435_761)).collect();
     let mut out = vec![[0.0; 3]; 256];
     // The best of 20 repetitions: this machine kind is shared, and its speed moves by tens of
     // per cent from second to second.
@@ -28,13 +27,13 @@ fn main() {
     for _ in 0..20 {
         let t = std::time::Instant::now();
         for _ in 0..n / 256 / 20 {
-            rng.normal3_many(&ids, &mut out);
+            rng.normal3_run(1000, &mut out);
             s2 += out[7][1];
         }
         dt_many = dt_many.min(20.0 * t.elapsed().as_secs_f64());
     }
     println!(
-        "normal3_many (simd level {}): {:.2} ns per triple ({s2})",
+        "normal3_run (simd level {}): {:.2} ns per triple ({s2})",
         mpcflow_core::rng::simd_level(),
         1e9 * dt_many / (n / 256 * 256) as f64
     );

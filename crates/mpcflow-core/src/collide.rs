@@ -253,7 +253,6 @@ struct DrawWindow {
     lo: usize,
     hi: usize,
     end: usize,
-    ids: Vec<u32>,
     ran: Vec<[f64; 3]>,
 }
 
@@ -265,21 +264,13 @@ impl DrawWindow {
             lo: 0,
             hi: 0,
             end,
-            ids: Vec::with_capacity(RAN_WINDOW),
             ran: Vec::with_capacity(RAN_WINDOW + LANE_CELL),
         }
     }
-    /// The standard normal draws of the particles `order[s..e]` (σ is applied by
+    /// The standard normal draws of the slots s..e of the sort's order (σ is applied by
     /// [`CellBatch::push`]); refills from s when e is past the window.
     #[inline]
-    fn get(
-        &mut self,
-        rng: &CounterRng,
-        id: &[u32],
-        order: &[u32],
-        s: usize,
-        e: usize,
-    ) -> &[[f64; 3]] {
+    fn get(&mut self, rng: &CounterRng, s: usize, e: usize) -> &[[f64; 3]] {
         if s < self.lo || e > self.hi {
             let hi = e.max((s + RAN_WINDOW).min(self.end));
             // The draws of slots s.. that the window holds already (cells come in order).
@@ -290,10 +281,8 @@ impl DrawWindow {
                 0
             };
             self.ran.resize(hi - s, [0.0; 3]);
-            self.ids.clear();
-            self.ids
-                .extend(order[s + kept..hi].iter().map(|&i| id[i as usize]));
-            rng.normal3_many(&self.ids, &mut self.ran[kept..]);
+            // Slots are below the particle count, itself below 2³² (particle ids are u32).
+            rng.normal3_run((s + kept) as u32, &mut self.ran[kept..]);
             (self.lo, self.hi) = (s, hi);
         }
         &self.ran[s - self.lo..e - self.lo]
@@ -405,6 +394,17 @@ pub(crate) struct ParticleView<'a> {
     pub id: &'a [u32],
 }
 
+/// Where [`Gather::cell`] takes the fluid particles' thermal draws from. A particle's draws are
+/// keyed on its slot in the step's sort order (a function of the state, like the particle's id,
+/// but known without reading the ids).
+#[derive(Clone, Copy)]
+pub(crate) enum ThermalDraws<'a> {
+    /// Already drawn, with the neighbours' (the draws' window of [`collide_all`]).
+    Given(&'a [[f64; 3]]),
+    /// Drawn here, for the cell's slots from this one on.
+    FromSlot(usize),
+}
+
 impl Gather<'_> {
     /// Fill `cell` with the fluid particles in `slots` of cell `c` (their thermal draws included:
     /// drawn here, or given as `normals`, the same numbers drawn with their neighbours' in
@@ -419,7 +419,7 @@ impl Gather<'_> {
         c: usize,
         parts: ParticleView,
         slots: &[u32],
-        normals: Option<&[[f64; 3]]>,
+        normals: ThermalDraws,
         sphere: Option<(&ColloidInStream, &crate::colloid::SphereSurface)>,
     ) -> usize {
         let coords = self.grid.cell_coords(c);
@@ -427,17 +427,15 @@ impl Gather<'_> {
         cell.clear();
         offsets.clear();
         let [x, y, z] = parts.pos;
-        let mut ids = [0u32; 16];
         let mut draws = [[0.0; 3]; 16];
         for (k, group) in slots.chunks(16).enumerate() {
             let m = group.len();
             let g = match normals {
-                Some(given) => &given[16 * k..16 * k + m],
-                None => {
-                    for (d, &i) in ids.iter_mut().zip(group) {
-                        *d = parts.id[i as usize];
-                    }
-                    self.rng.normal3_many(&ids[..m], &mut draws[..m]);
+                ThermalDraws::Given(given) => &given[16 * k..16 * k + m],
+                ThermalDraws::FromSlot(first) => {
+                    // Slots are below the particle count, itself below 2³².
+                    self.rng
+                        .normal3_run((first + 16 * k) as u32, &mut draws[..m]);
                     &draws[..m]
                 }
             };
@@ -602,7 +600,7 @@ pub fn collide_all(
             }
             let slots = &order[s..e];
             if !cut && real <= LANE_CELL {
-                let normals = draws.get(&gather.rng, id, order, s, e);
+                let normals = draws.get(&gather.rng, s, e);
                 let corner = grid.cell_corner(coords, pass.shift);
                 let pos = [x, y, z];
                 let batch = &mut batches[size_class(real)];
@@ -618,9 +616,16 @@ pub fn collide_all(
                     flush(batch, &mut took);
                 }
             } else {
-                let normals = draws.get(&gather.rng, id, order, s, e);
-                let wall_end =
-                    gather.cell(&mut cell, &mut offsets, c, view, slots, Some(normals), None);
+                let normals = draws.get(&gather.rng, s, e);
+                let wall_end = gather.cell(
+                    &mut cell,
+                    &mut offsets,
+                    c,
+                    view,
+                    slots,
+                    ThermalDraws::Given(normals),
+                    None,
+                );
                 if cell.len() <= LANE_CELL {
                     cut_batch.push_scratch(c as u32, s, real, wall_end, &cell);
                     if cut_batch.is_full() {
@@ -742,26 +747,20 @@ pub(crate) mod tests {
         assert!(overlapping > 100 && passed < 3 * overlapping && passed * 4 < cells);
     }
 
-    /// The window gives every slot of every cell its particle's draws, across refills (cells of
-    /// 1 to 40 slots, one past the window's end now and then) and up to the job's end.
+    /// The window gives every slot of every cell its draws, across refills (cells of 1 to 40
+    /// slots, one past the window's end now and then) and up to the job's end.
     #[test]
-    fn draw_window_gives_each_particle_its_draws() {
+    fn draw_window_gives_each_slot_its_draws() {
         let rng = CounterRng::new(3, 8, Stream::CollisionVelocity);
-        let n = 3000;
-        let id: Vec<u32> = (0..n as u32)
-            .map(|i| i.wrapping_mul(2_654_435_761))
-            .collect();
-        // A permutation of the slots, as the sort's order is.
-        let order: Vec<u32> = (0..n as u32).map(|i| (i * 7) % n as u32).collect();
         let mut seed = 1u64;
         let (start, end) = (100, 2900);
         let mut w = DrawWindow::new(end);
         let mut s = start;
         while s < end {
             let e = (s + 1 + (lcg(&mut seed) * 40.0) as usize).min(end);
-            let got = w.get(&rng, &id, &order, s, e).to_vec();
+            let got = w.get(&rng, s, e).to_vec();
             for (k, g) in (s..e).zip(&got) {
-                let want = rng.normal3(id[order[k] as usize] as u64);
+                let want = rng.normal3(k as u64);
                 assert_eq!(g.map(f64::to_bits), want.map(f64::to_bits), "slot {k}");
             }
             assert!(w.hi <= end);

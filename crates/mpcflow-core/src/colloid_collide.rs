@@ -26,7 +26,7 @@
 use nalgebra::{Matrix6, Vector6};
 
 use crate::collide::{
-    collide_cell, ghost_sum, CellScratch, CollisionTransfer, Gather, ParticleView,
+    collide_cell, ghost_sum, CellScratch, CollisionTransfer, Gather, ParticleView, ThermalDraws,
 };
 use crate::colloid::{cross, ColloidMode, Impulse, SphereSurface};
 use crate::fluid::Particles;
@@ -112,7 +112,7 @@ pub(crate) fn collide_sphere_cells(
                     k as usize,
                     view,
                     slots(k),
-                    None,
+                    ThermalDraws::FromSlot(cell_start[k as usize] as usize),
                     Some((col, &at_rest)),
                 );
                 (k, cell.clone(), offsets.clone(), start)

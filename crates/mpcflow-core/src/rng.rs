@@ -123,30 +123,30 @@ impl CounterRng {
 }
 
 impl CounterRng {
-    /// `out[i] = self.normal3(ids[i])` for every i, bit for bit. With AVX2 and AES instructions
-    /// (detected at run time) ARS runs on two blocks per instruction (VAES) or one (AES-NI) and the
-    /// ziggurat's rectangle test on 4 words per instruction (module `simd`); the rare triples with
-    /// a draw outside its rectangle, and other processors, take [`CounterRng::normal3`]. Ids are
-    /// below 2³² (particle ids).
-    pub fn normal3_many(&self, ids: &[u32], out: &mut [[f64; 3]]) {
-        assert_eq!(ids.len(), out.len());
+    /// `out[i] = self.normal3(first + i)` for every i, bit for bit (`first` + `out.len()` ≤ 2³²).
+    /// With AVX2 and AES instructions (detected at run time) ARS runs on two blocks per
+    /// instruction (VAES) or one (AES-NI) and the ziggurat's rectangle test on 4 words per
+    /// instruction (module `simd`); the rare triples with a draw outside its rectangle, and other
+    /// processors, take [`CounterRng::normal3`]'s scalar code.
+    pub fn normal3_run(&self, first: u32, out: &mut [[f64; 3]]) {
+        assert!(first as u64 + out.len() as u64 <= 1 << 32);
         #[cfg(target_arch = "x86_64")]
         if simd_level() >= 1 {
             match aes_level() {
                 // SAFETY: the processor has AVX2, AES-NI and VAES (checked at run time).
-                2 => return unsafe { simd::normal3_many_vaes(self, Ziggurat::get(), ids, out) },
+                2 => return unsafe { simd::normal3_run_vaes(self, Ziggurat::get(), first, out) },
                 // SAFETY: the processor has AVX2 and AES-NI (checked at run time).
-                1 => return unsafe { simd::normal3_many_aesni(self, Ziggurat::get(), ids, out) },
+                1 => return unsafe { simd::normal3_run_aesni(self, Ziggurat::get(), first, out) },
                 _ => {}
             }
         }
-        self.normal3_many_scalar(ids, out)
+        self.normal3_run_scalar(first, out)
     }
 
-    /// The one-by-one twin of [`CounterRng::normal3_many`].
-    pub fn normal3_many_scalar(&self, ids: &[u32], out: &mut [[f64; 3]]) {
-        for (o, &id) in out.iter_mut().zip(ids) {
-            *o = self.normal3(id as u64);
+    /// The one-by-one twin of [`CounterRng::normal3_run`].
+    pub fn normal3_run_scalar(&self, first: u32, out: &mut [[f64; 3]]) {
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = self.normal3(first as u64 + i as u64);
         }
     }
 }
@@ -284,42 +284,38 @@ mod simd {
     /// `$features`): one copy of the code per instruction set, each compiled with its own
     /// features so that the encryption is inlined.
     macro_rules! batched_draws {
-        ($features:literal, $encrypt2:ident, $normal3_many:ident, $blocks16:ident) => {
-            /// See [`CounterRng::normal3_many`].
+        ($features:literal, $encrypt2:ident, $normal3_run:ident, $blocks16:ident) => {
+            /// See [`CounterRng::normal3_run`] (the caller checks that the counters stay below
+            /// 2³²).
             #[target_feature(enable = $features)]
-            pub unsafe fn $normal3_many(
+            pub unsafe fn $normal3_run(
                 rng: &CounterRng,
                 zig: &Ziggurat,
-                ids: &[u32],
+                first: u32,
                 out: &mut [[f64; 3]],
             ) {
                 let keys: Keys2 = keys2(&rng.keys);
                 let tail = counter_tail(rng);
-                let mut lane_ids = [0u32; 16];
                 let mut x = [[0.0f64; 8]; 3];
-                for (idc, outc) in ids.chunks(16).zip(out.chunks_mut(16)) {
-                    // A full chunk is read in place; a short one through a copy (no call to memcpy
-                    // for every chunk).
-                    let src = if idc.len() == 16 {
-                        idc.as_ptr()
-                    } else {
-                        lane_ids[..idc.len()].copy_from_slice(idc);
-                        lane_ids.as_ptr()
-                    };
-                    // SAFETY: 2 × 8 u32 are read from 16 (a full chunk, or the 16-element copy).
-                    let id_v =
-                        [0, 8].map(|o| unsafe { _mm256_loadu_si256(src.add(o) as *const __m256i) });
+                let lanes = [
+                    _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
+                    _mm256_setr_epi32(8, 9, 10, 11, 12, 13, 14, 15),
+                ];
+                for (chunk, outc) in out.chunks_mut(16).enumerate() {
+                    let base = first.wrapping_add(16 * chunk as u32);
+                    // Lanes past a short chunk's end count past 2³² at most: drawn, not used.
+                    let id_v = lanes.map(|l| _mm256_add_epi32(_mm256_set1_epi32(base as i32), l));
                     // Eight independent blocks in flight (two groups of four), enough to hide the
                     // latency of an AES round.
                     let blocks = id_v.map(|id| counters8(id, tail).map(|b| $encrypt2(b, &keys)));
                     let words = blocks.map(|b| words0123(b));
                     for (g, w) in words.iter().enumerate() {
                         let lo = 8 * g;
-                        if lo >= idc.len() {
+                        if lo >= outc.len() {
                             break;
                         }
-                        let hi = idc.len().min(lo + 8);
-                        let (idg, outg) = (&idc[lo..hi], &mut outc[lo..hi]);
+                        let hi = outc.len().min(lo + 8);
+                        let outg = &mut outc[lo..hi];
                         let mut inside: u8 = 0xff;
                         for k in 0..3 {
                             for half in 0..2 {
@@ -353,8 +349,9 @@ mod simd {
                             *o = if inside & (1 << j) != 0 {
                                 [x[0][j], x[1][j], x[2][j]]
                             } else {
-                                let first = [wl[0][j], wl[1][j], wl[2][j], wl[3][j]];
-                                rng.normal3_of_block(idg[j] as u64, first)
+                                let block0 = [wl[0][j], wl[1][j], wl[2][j], wl[3][j]];
+                                let id = base as u64 + (lo + j) as u64;
+                                rng.normal3_of_block(id, block0)
                             };
                         }
                     }
@@ -384,13 +381,13 @@ mod simd {
     batched_draws!(
         "avx2,aes,vaes",
         encrypt2_vaes,
-        normal3_many_vaes,
+        normal3_run_vaes,
         blocks16_vaes
     );
     batched_draws!(
         "avx2,aes",
         encrypt2_aesni,
-        normal3_many_aesni,
+        normal3_run_aesni,
         blocks16_aesni
     );
 }
@@ -705,20 +702,30 @@ mod tests {
     #[test]
     fn batched_normals_equal_the_one_by_one_draws() {
         let rng = CounterRng::new(0x1234_5678_9abc, 99, Stream::CollisionVelocity);
-        // Lengths that are not multiples of the lanes; ids with the high bits set; enough draws
-        // that the ziggurat's slow path (~3 % of triples) is taken many times.
-        for len in [0usize, 1, 7, 8, 9, 31, 4000] {
-            let ids: Vec<u32> = (0..len as u32)
-                .map(|i| i.wrapping_mul(2_654_435_761))
-                .collect();
+        // Lengths that are not multiples of the lanes; counters up to 2³² − 1; enough draws that
+        // the ziggurat's slow path (~3 % of triples) is taken many times.
+        for (first, len) in [
+            (0u32, 0usize),
+            (3, 1),
+            (17, 7),
+            (0, 8),
+            (5, 9),
+            (100, 31),
+            (7, 4000),
+            (u32::MAX - 30, 31),
+        ] {
             let mut out = vec![[0.0; 3]; len];
-            rng.normal3_many(&ids, &mut out);
-            for (i, &id) in ids.iter().enumerate() {
-                let one = rng.normal3(id as u64);
-                assert_eq!(out[i].map(f64::to_bits), one.map(f64::to_bits), "id {id}");
+            rng.normal3_run(first, &mut out);
+            for (i, o) in out.iter().enumerate() {
+                let one = rng.normal3(first as u64 + i as u64);
+                assert_eq!(
+                    o.map(f64::to_bits),
+                    one.map(f64::to_bits),
+                    "counter {first} + {i}"
+                );
             }
             let mut scalar = vec![[0.0; 3]; len];
-            rng.normal3_many_scalar(&ids, &mut scalar);
+            rng.normal3_run_scalar(first, &mut scalar);
             assert_eq!(out, scalar);
             // Each vector path the processor has, whatever the level in use.
             #[cfg(target_arch = "x86_64")]
@@ -729,13 +736,13 @@ mod tests {
                 if detected_simd_level() >= 1 && detected_aes_level() >= 1 {
                     let mut v = vec![[0.0; 3]; len];
                     // SAFETY: AVX2 and AES-NI are present.
-                    unsafe { simd::normal3_many_aesni(&rng, zig, &ids, &mut v) };
+                    unsafe { simd::normal3_run_aesni(&rng, zig, first, &mut v) };
                     assert_eq!(bits(&v), bits(&scalar));
                 }
                 if detected_aes_level() >= 2 {
                     let mut v = vec![[0.0; 3]; len];
                     // SAFETY: AVX2, AES-NI and VAES are present.
-                    unsafe { simd::normal3_many_vaes(&rng, zig, &ids, &mut v) };
+                    unsafe { simd::normal3_run_vaes(&rng, zig, first, &mut v) };
                     assert_eq!(bits(&v), bits(&scalar));
                 }
             }
