@@ -94,7 +94,7 @@ fn whole_step(c: &mut Criterion) {
     g.finish();
 }
 
-/// The thermal draws alone: three normals per particle id (the collision's random numbers).
+/// The thermal draws alone: three normals per slot (the collision's random numbers).
 fn random_numbers(c: &mut Criterion) {
     let mut g = c.benchmark_group("rng");
     let n = 2_500_000u64;

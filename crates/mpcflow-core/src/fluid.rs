@@ -1,8 +1,9 @@
 //! Fluid particle storage: structure of arrays in f64, plus a persistent particle id.
 //!
 //! The arrays are reordered by cell every few steps (see [`crate::grid`]); `id` follows each particle so
-//! that random numbers (keyed on the id) and the user's view (rows ordered by id) do not depend on
-//! the storage order.
+//! that the initial draws (keyed on the id) and the user's view (rows ordered by id) do not depend
+//! on the storage order. (The collision's thermal draws are keyed on the slot in the step's sort
+//! order, which the storage order does fix: see [`crate::collide`].)
 
 /// Positions, velocities and ids of the fluid particles, one array per component.
 #[derive(Debug, Clone, Default, PartialEq)]

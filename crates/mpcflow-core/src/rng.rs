@@ -18,7 +18,7 @@ pub enum Stream {
     InitVelocity = 2,
     /// Random grid shift (index = 0).
     GridShift = 3,
-    /// Thermal velocities of the collision (index = particle id).
+    /// Thermal velocities of the collision (index = the particle's slot in the step's sort order).
     CollisionVelocity = 4,
     /// Ghost particles of the channel wall: count, positions, velocities, thermal draws
     /// (index = cell).

@@ -10,7 +10,8 @@
 //! 4. collision in every cell ([`crate::collide`]).
 //!
 //! The state after a step is a pure function of (scene, seed, step count): every random number is
-//! keyed on (seed, step, stream, particle id or cell).
+//! keyed on (seed, step, stream, index), the index being the particle id (initial state), the
+//! slot in the step's sort order (thermal draws) or the cell (ghosts).
 
 use std::time::Instant;
 

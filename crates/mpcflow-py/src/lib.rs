@@ -498,12 +498,21 @@ fn simd_level() -> u8 {
     mpcflow_core::rng::simd_level()
 }
 
+/// The AES instructions of the random-number generator: 2 for VAES (two blocks per
+/// instruction), 1 for AES-NI, 0 for the portable software rounds (also under `MPCFLOW_SIMD=0`).
+/// Results are the same bits at every level.
+#[pyfunction]
+fn aes_level() -> u8 {
+    mpcflow_core::rng::aes_level()
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyParams>()?;
     m.add_class::<PySimulation>()?;
     m.add_function(wrap_pyfunction!(triad_bandwidth, m)?)?;
     m.add_function(wrap_pyfunction!(simd_level, m)?)?;
+    m.add_function(wrap_pyfunction!(aes_level, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
