@@ -7,6 +7,7 @@
 //! purposes.
 
 use crate::ars;
+use std::sync::atomic::{AtomicU8, Ordering};
 
 /// The random streams of mpcflow (the `stream` part of the counter).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -156,20 +157,28 @@ impl CounterRng {
 /// the level at N (`MPCFLOW_SIMD=0` switches the vector code off).
 #[inline]
 pub fn simd_level() -> u8 {
-    use std::sync::atomic::{AtomicU8, Ordering};
     static LEVEL: AtomicU8 = AtomicU8::new(u8::MAX);
-    let l = LEVEL.load(Ordering::Relaxed);
+    once(&LEVEL, || {
+        let level = detected_simd_level();
+        match std::env::var("MPCFLOW_SIMD")
+            .ok()
+            .and_then(|s| s.trim().parse::<u8>().ok())
+        {
+            Some(cap) => level.min(cap),
+            None => level,
+        }
+    })
+}
+
+/// The value `compute` gives, computed on the first call and kept in `cell` (`u8::MAX`: not yet).
+#[inline]
+fn once(cell: &AtomicU8, compute: fn() -> u8) -> u8 {
+    let l = cell.load(Ordering::Relaxed);
     if l != u8::MAX {
         return l;
     }
-    let mut level = detected_simd_level();
-    if let Some(cap) = std::env::var("MPCFLOW_SIMD")
-        .ok()
-        .and_then(|s| s.trim().parse::<u8>().ok())
-    {
-        level = level.min(cap);
-    }
-    LEVEL.store(level, Ordering::Relaxed);
+    let level = compute();
+    cell.store(level, Ordering::Relaxed);
     level
 }
 
@@ -178,19 +187,14 @@ pub fn simd_level() -> u8 {
 /// Every level gives the same numbers.
 #[inline]
 pub fn aes_level() -> u8 {
-    use std::sync::atomic::{AtomicU8, Ordering};
     static LEVEL: AtomicU8 = AtomicU8::new(u8::MAX);
-    let l = LEVEL.load(Ordering::Relaxed);
-    if l != u8::MAX {
-        return l;
-    }
-    let level = if simd_level() == 0 {
-        0
-    } else {
-        detected_aes_level()
-    };
-    LEVEL.store(level, Ordering::Relaxed);
-    level
+    once(&LEVEL, || {
+        if simd_level() == 0 {
+            0
+        } else {
+            detected_aes_level()
+        }
+    })
 }
 
 /// What the processor supports, as in [`aes_level`] but without the environment's cap.
