@@ -271,10 +271,8 @@ def test_design_params_object():
 def test_calibration_at_minus_a_agrees_with_kinetic_theory():
     # For MPC-AT-a the kinetic theory holds to about 1 % at these parameters (README validation);
     # the calibration must agree within 3 % plus its own error, and that error must be small.
-    # 400 relaxation times: in this small box the blocking analysis missed its plateau at the
-    # default 200 in 4 of 12 seeds (2 of 12 with the Philox generator before ARS), at 400 in none.
     p = Params(lc=1.25, n=10, dt=0.1)
-    cal = design.calibrate_viscosity(p, rule="at-a", seed=11, cells=(4, 16, 4), relaxation_times=400)
+    cal = design.calibrate_viscosity(p, rule="at-a", seed=11, cells=(4, 16, 4))
     assert cal.converged
     assert cal.viscosity_error < 0.02 * cal.viscosity
     assert abs(cal.relative_deviation) < 0.03 + 3 * cal.viscosity_error / cal.viscosity_formula

@@ -967,7 +967,7 @@ class ViscosityCalibration:
 
 
 def calibrate_viscosity(params, rule: str = "at+a", seed: int = 1, *, cells=(6, 16, 6),
-                        amplitude: float = 0.3, relaxation_times: float = 200.0,
+                        amplitude: float = 0.3, relaxation_times: float = 400.0,
                         warmup_relaxation_times: float = 5.0, sample_every: Optional[int] = None,
                         blocking_criterion: str = "lee",
                         threads: Optional[int] = None) -> ViscosityCalibration:
@@ -982,10 +982,11 @@ def calibrate_viscosity(params, rule: str = "at+a", seed: int = 1, *, cells=(6, 
 
     Cost and precision: the mode's fluctuations have variance 2 kBT/(m N) and relax in τ, so the
     relative error is about 2 (τ / T)^½ (kBT/(m N))^½ / A with N the particle count and T the
-    sampling time; with the defaults (lc = 1.25, Δt = 0.1, n = 10: N = 5760, 200 τ ≈ 33 000 steps)
-    it is 0.6 %, in ≈ 20 s on two cores.  Sampling faster than τ/16 adds nothing, hence the default
-    `sample_every`.  The blocking analysis needs T ≳ 150 τ to reach its plateau reliably with the
-    "lee" criterion (it warns otherwise; at 150 τ one run in six did not).  L_y = 16 cells keeps
+    sampling time; with the defaults (lc = 1.25, Δt = 0.1, n = 10: N = 5760, 400 τ ≈ 66 000 steps)
+    it is 0.45 %, in ≈ 40 s on two cores.  Sampling faster than τ/16 adds nothing, hence the default
+    `sample_every`.  The blocking analysis needs T ≈ 400 τ to reach its plateau reliably with the
+    "lee" criterion (it warns otherwise): at 150 τ one run in six did not, at 200 τ 6 of 24 (12
+    seeds in a 4 × 16 × 4 box, with each of two random-number generators), at 400 τ none of 12.  L_y = 16 cells keeps
     k lc ≈ 0.4 small enough for the hydrodynamic (k → 0) viscosity.  Measured with the defaults: AT+a at lc = 1.25, Δt = 0.1,
     n = 10 gives ν ≈ 0.59, about 5 % below the formula 0.624, independent of A in 0.15–0.45.
 
