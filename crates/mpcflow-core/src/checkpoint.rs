@@ -157,3 +157,31 @@ impl<'a> Reader<'a> {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A checkpoint of the Philox era (format 2) is refused, and the message says why; the
+    /// current format opens.
+    #[test]
+    fn checkpoints_of_the_philox_era_are_refused_with_the_reason() {
+        let mut w = Writer::new();
+        w.u64(42);
+        let current = w.finish();
+        assert!(Reader::open(&current).is_ok());
+        let mut old = Vec::from(&MAGIC[..]);
+        old.extend_from_slice(&2u32.to_le_bytes());
+        old.extend_from_slice(&42u64.to_le_bytes());
+        let h = fnv1a(&old);
+        old.extend_from_slice(&h.to_le_bytes());
+        let msg = match Reader::open(&old) {
+            Err(e) => e.to_string(),
+            Ok(_) => panic!("a format-2 checkpoint was opened"),
+        };
+        assert!(
+            msg.contains("format version 2") && msg.contains("Philox"),
+            "{msg}"
+        );
+    }
+}
