@@ -114,18 +114,24 @@ pub(crate) mod x86 {
     use super::ROUNDS;
     use std::arch::x86_64::*;
 
+    /// ARS on one 128-bit block with AES-NI: `rounds` rounds, round key r from `key(r)`.
+    #[inline]
+    #[target_feature(enable = "aes")]
+    fn rounds_aesni(x: __m128i, rounds: usize, key: impl Fn(usize) -> __m128i) -> __m128i {
+        let mut x = _mm_xor_si128(x, key(0));
+        for r in 1..rounds {
+            x = _mm_aesenc_si128(x, key(r));
+        }
+        _mm_aesenclast_si128(x, key(rounds))
+    }
+
     /// [`super::encrypt_soft`] with AES-NI.
     #[inline]
     #[target_feature(enable = "aes")]
     pub fn encrypt_aesni<const N1: usize>(counter: [u32; 4], keys: &[[u32; 4]; N1]) -> [u32; 4] {
         // SAFETY: unaligned loads and stores of 4 u32 from and into 4-element arrays.
         let load = |a: &[u32; 4]| unsafe { _mm_loadu_si128(a.as_ptr() as *const __m128i) };
-        let n = N1 - 1;
-        let mut x = _mm_xor_si128(load(&counter), load(&keys[0]));
-        for key in &keys[1..n] {
-            x = _mm_aesenc_si128(x, load(key));
-        }
-        x = _mm_aesenclast_si128(x, load(&keys[n]));
+        let x = rounds_aesni(load(&counter), N1 - 1, |r| load(&keys[r]));
         let mut out = [0u32; 4];
         unsafe { _mm_storeu_si128(out.as_mut_ptr() as *mut __m128i, x) };
         out
@@ -160,14 +166,8 @@ pub(crate) mod x86 {
     #[target_feature(enable = "avx2,aes")]
     pub fn encrypt2_aesni(x: __m256i, keys: &Keys2) -> __m256i {
         let k = |r: usize| _mm256_castsi256_si128(keys[r]);
-        let mut lo = _mm_xor_si128(_mm256_castsi256_si128(x), k(0));
-        let mut hi = _mm_xor_si128(_mm256_extracti128_si256::<1>(x), k(0));
-        for r in 1..ROUNDS {
-            lo = _mm_aesenc_si128(lo, k(r));
-            hi = _mm_aesenc_si128(hi, k(r));
-        }
-        lo = _mm_aesenclast_si128(lo, k(ROUNDS));
-        hi = _mm_aesenclast_si128(hi, k(ROUNDS));
+        let lo = rounds_aesni(_mm256_castsi256_si128(x), ROUNDS, k);
+        let hi = rounds_aesni(_mm256_extracti128_si256::<1>(x), ROUNDS, k);
         _mm256_set_m128i(hi, lo)
     }
 

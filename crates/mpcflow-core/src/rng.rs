@@ -59,22 +59,23 @@ impl CounterRng {
         }
     }
 
-    /// Word 3 of every counter: the step's high half and the stream.
+    /// The counter of the `block`-th block for `index` (index < 2⁴⁸, block < 2¹⁶): the layout
+    /// every implementation encrypts.
     #[inline(always)]
-    fn counter_word3(&self) -> u32 {
-        (self.step >> 32) as u32 ^ (self.stream << 16)
+    fn counter(&self, index: u64, block: u32) -> [u32; 4] {
+        debug_assert!(block < 1 << 16 && index < 1 << 48);
+        [
+            index as u32,
+            (index >> 32) as u32 ^ (block << 16),
+            self.step as u32,
+            (self.step >> 32) as u32 ^ (self.stream << 16),
+        ]
     }
 
     /// The `block`-th block of four words for `index` (index < 2⁴⁸, block < 2¹⁶).
     #[inline(always)]
     pub fn block(&self, index: u64, block: u32) -> [u32; 4] {
-        debug_assert!(block < 1 << 16 && index < 1 << 48);
-        let counter = [
-            index as u32,
-            (index >> 32) as u32 ^ (block << 16),
-            self.step as u32,
-            self.counter_word3(),
-        ];
+        let counter = self.counter(index, block);
         #[cfg(target_arch = "x86_64")]
         if aes_level() >= 1 {
             // SAFETY: the processor has AES-NI (checked at run time).
@@ -276,12 +277,12 @@ mod simd {
         (signed, _mm_movemask_ps(_mm_castsi128_ps(inside)) as u8)
     }
 
-    /// The (0, 0, step, step ^ stream) tail of every counter of `rng`, in both halves.
+    /// The counters of blocks `a` and `b` of `index`, one per half.
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn counter_tail(rng: &CounterRng) -> __m256i {
-        let (c2, c3) = (rng.step as u32 as i32, rng.counter_word3() as i32);
-        _mm256_setr_epi32(0, 0, c2, c3, 0, 0, c2, c3)
+    fn counter_pair(rng: &CounterRng, index: u64, a: u32, b: u32) -> __m256i {
+        let [a, b] = [a, b].map(|k| rng.counter(index, k).map(|w| w as i32));
+        _mm256_setr_epi32(a[0], a[1], a[2], a[3], b[0], b[1], b[2], b[3])
     }
 
     /// The batched draws for one way of encrypting two blocks (`$encrypt2`, which needs
@@ -299,7 +300,8 @@ mod simd {
                 out: &mut [[f64; 3]],
             ) {
                 let keys: Keys2 = keys2(&rng.keys);
-                let tail = counter_tail(rng);
+                // Block 0 of index 0 in both halves: (0, 0, c2, c3), the ids go into word 0.
+                let tail = counter_pair(rng, 0, 0, 0);
                 let mut x = [[0.0f64; 8]; 3];
                 let lanes = [
                     _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
@@ -367,12 +369,9 @@ mod simd {
             #[target_feature(enable = $features)]
             pub unsafe fn $blocks16(rng: &CounterRng, index: u64, first: u32, out: &mut [u32; 64]) {
                 let keys: Keys2 = keys2(&rng.keys);
-                let (c0, hi) = (index as u32 as i32, (index >> 32) as u32);
-                let (c2, c3) = (rng.step as u32 as i32, rng.counter_word3() as i32);
                 for (p, o) in out.chunks_exact_mut(8).enumerate() {
                     let b = first + 2 * p as u32;
-                    let c1 = [hi ^ (b << 16), hi ^ ((b + 1) << 16)].map(|c| c as i32);
-                    let x = _mm256_setr_epi32(c0, c1[0], c2, c3, c0, c1[1], c2, c3);
+                    let x = counter_pair(rng, index, b, b + 1);
                     // SAFETY: 8 u32 are written into an 8-element chunk.
                     unsafe {
                         _mm256_storeu_si256(o.as_mut_ptr() as *mut __m256i, $encrypt2(x, &keys))
