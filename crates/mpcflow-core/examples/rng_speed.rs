@@ -26,8 +26,10 @@ fn main() {
     let mut dt_many = f64::INFINITY;
     for _ in 0..20 {
         let t = std::time::Instant::now();
-        for _ in 0..n / 256 / 20 {
-            rng.normal3_run(1000, &mut out);
+        // A new run of slots each call, as in the collision: the same one over and over would let
+        // the branch predictor learn which lanes take the rare path.
+        for k in 0..n / 256 / 20 {
+            rng.normal3_run(1000 + 256 * k as u32, &mut out);
             s2 += out[7][1];
         }
         dt_many = dt_many.min(20.0 * t.elapsed().as_secs_f64());

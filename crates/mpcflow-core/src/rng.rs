@@ -128,8 +128,9 @@ impl CounterRng {
     /// `out[i] = self.normal3(first + i)` for every i, bit for bit (`first` + `out.len()` ≤ 2³²).
     /// With AVX2 and AES instructions (detected at run time) ARS runs on two blocks per
     /// instruction (VAES) or one (AES-NI) and the ziggurat's rectangle test on 4 words per
-    /// instruction (module `simd`); the rare triples with a draw outside its rectangle, and other
-    /// processors, take [`CounterRng::normal3`]'s scalar code.
+    /// instruction (module `simd`); the rare triples with a draw outside its rectangle are drawn
+    /// again afterwards by the general sampler from blocks computed in vectors, and other
+    /// processors take [`CounterRng::normal3`]'s scalar code.
     pub fn normal3_run(&self, first: u32, out: &mut [[f64; 3]]) {
         assert!(first as u64 + out.len() as u64 <= 1 << 32);
         #[cfg(target_arch = "x86_64")]
@@ -289,7 +290,7 @@ mod simd {
     /// `$features`): one copy of the code per instruction set, each compiled with its own
     /// features so that the encryption is inlined.
     macro_rules! batched_draws {
-        ($features:literal, $encrypt2:ident, $normal3_run:ident, $blocks16:ident) => {
+        ($features:literal, $encrypt2:ident, $normal3_run:ident, $redo:ident, $blocks16:ident) => {
             /// See [`CounterRng::normal3_run`] (the caller checks that the counters stay below
             /// 2³²).
             #[target_feature(enable = $features)]
@@ -307,7 +308,20 @@ mod simd {
                     _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
                     _mm256_setr_epi32(8, 9, 10, 11, 12, 13, 14, 15),
                 ];
-                for (chunk, outc) in out.chunks_mut(16).enumerate() {
+                // The positions in `out` of the triples with a draw outside its rectangle (about
+                // 1 in 30): written with the others, then drawn again from the general sampler
+                // in batches (`$redo`). Noting them without a branch keeps the unpredictable
+                // test (a quarter of the groups of 8 hold one) out of the loop.
+                let mut redo = [0u32; REDO_CAP];
+                let mut held = 0usize;
+                for chunk in 0..out.len().div_ceil(16) {
+                    if held > REDO_CAP - 16 {
+                        // SAFETY: the features are those of this function.
+                        unsafe { $redo(rng, zig, &keys, first, out, &redo[..held]) };
+                        held = 0;
+                    }
+                    let end = out.len().min(16 * chunk + 16);
+                    let outc = &mut out[16 * chunk..end];
                     let base = first.wrapping_add(16 * chunk as u32);
                     // Lanes past a short chunk's end count past 2³² at most: drawn, not used.
                     let id_v = lanes.map(|l| _mm256_add_epi32(_mm256_set1_epi32(base as i32), l));
@@ -336,30 +350,68 @@ mod simd {
                                 inside &= !((!m & 0xf) << (4 * half));
                             }
                         }
-                        if inside == 0xff && outg.len() == 8 {
+                        if outg.len() == 8 {
                             for (j, o) in outg.iter_mut().enumerate() {
                                 *o = [x[0][j], x[1][j], x[2][j]];
                             }
+                            let at = (16 * chunk + lo) as u32;
+                            for j in 0..8 {
+                                redo[held] = at + j as u32;
+                                held += ((!inside >> j) & 1) as usize;
+                            }
                             continue;
                         }
-                        // The rare lanes with a draw outside its rectangle continue from the block
-                        // already computed.
-                        let mut wl = [[0u32; 8]; 4];
+                        // A short group (the run's last): lane by lane.
+                        for (j, o) in outg.iter_mut().enumerate() {
+                            *o = [x[0][j], x[1][j], x[2][j]];
+                            if inside & (1 << j) == 0 {
+                                redo[held] = (16 * chunk + lo + j) as u32;
+                                held += 1;
+                            }
+                        }
+                    }
+                }
+                // SAFETY: the features are those of this function.
+                unsafe { $redo(rng, zig, &keys, first, out, &redo[..held]) };
+            }
+
+            /// `out[i] = rng.normal3(first + i)` for the positions i in `list` (the triples that
+            /// the vector code found with a draw outside its rectangle): blocks 0 and 1 of 8 ids
+            /// at a time by vector instructions (one block at a time is bound by the AES
+            /// latency), then the general sampler on them, which goes on to block 2 only in the
+            /// rare case that it needs more than 8 words.
+            #[target_feature(enable = $features)]
+            #[inline(never)]
+            unsafe fn $redo(
+                rng: &CounterRng,
+                zig: &Ziggurat,
+                keys: &Keys2,
+                first: u32,
+                out: &mut [[f64; 3]],
+                list: &[u32],
+            ) {
+                let tails = [counter_pair(rng, 0, 0, 0), counter_pair(rng, 0, 1, 1)];
+                for group in list.chunks(8) {
+                    let mut ids = [0i32; 8];
+                    for (id, &i) in ids.iter_mut().zip(group) {
+                        *id = first.wrapping_add(i) as i32;
+                    }
+                    // SAFETY: 8 i32 are read from an 8-element array.
+                    let id_v = unsafe { _mm256_loadu_si256(ids.as_ptr() as *const __m256i) };
+                    let mut wl = [[[0u32; 8]; 4]; 2];
+                    for (b, tail) in tails.iter().enumerate() {
+                        let w = words0123(counters8(id_v, *tail).map(|c| $encrypt2(c, keys)));
                         for k in 0..4 {
                             // SAFETY: 8 u32 are written into an 8-element array.
                             unsafe {
-                                _mm256_storeu_si256(wl[k].as_mut_ptr() as *mut __m256i, w[k])
+                                _mm256_storeu_si256(wl[b][k].as_mut_ptr() as *mut __m256i, w[k])
                             };
                         }
-                        for (j, o) in outg.iter_mut().enumerate() {
-                            *o = if inside & (1 << j) != 0 {
-                                [x[0][j], x[1][j], x[2][j]]
-                            } else {
-                                let block0 = [wl[0][j], wl[1][j], wl[2][j], wl[3][j]];
-                                let id = base as u64 + (lo + j) as u64;
-                                rng.normal3_of_block(id, block0)
-                            };
-                        }
+                    }
+                    for (j, &i) in group.iter().enumerate() {
+                        let words = std::array::from_fn(|q| wl[q / 4][q % 4][j]);
+                        let index = first as u64 + i as u64;
+                        out[i as usize] = WordStream::from_words(rng, index, words).normal3(zig);
                     }
                 }
             }
@@ -385,15 +437,21 @@ mod simd {
         "avx2,aes,vaes",
         encrypt2_vaes,
         normal3_run_vaes,
+        redo_vaes,
         blocks16_vaes
     );
     batched_draws!(
         "avx2,aes",
         encrypt2_aesni,
         normal3_run_aesni,
+        redo_aesni,
         blocks16_aesni
     );
 }
+
+/// Room for the positions of the batched draws' rare triples between two of their redo passes.
+#[cfg(target_arch = "x86_64")]
+const REDO_CAP: usize = 64;
 
 /// Successive 32-bit words of the blocks of one (seed, step, stream, index): a sequential source
 /// for draws whose number is not known in advance (ghost particles, rejection sampling). It holds
@@ -432,6 +490,34 @@ impl<'a> WordStream<'a> {
             len: 4,
             used: 0,
         }
+    }
+
+    /// The stream of `index` whose blocks 0 and 1 are already computed (`words`, in order).
+    #[cfg(target_arch = "x86_64")]
+    fn from_words(rng: &'a CounterRng, index: u64, words: [u32; 8]) -> Self {
+        let mut buf = [0; PREFILL_WORDS];
+        buf[..8].copy_from_slice(&words);
+        Self {
+            rng,
+            zig: Ziggurat::get(),
+            index,
+            next_block: 2,
+            buf,
+            len: 8,
+            used: 0,
+        }
+    }
+
+    /// Three standard normal numbers from the stream's next words by the general sampler (the
+    /// numbers of [`CounterRng::normal3`] for a fresh stream).
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn normal3(mut self, zig: &Ziggurat) -> [f64; 3] {
+        [
+            zig.sample(&mut self),
+            zig.sample(&mut self),
+            zig.sample(&mut self),
+        ]
     }
 
     /// The same words as [`WordStream::new`], the first 64 computed at once (two blocks per
@@ -702,6 +788,42 @@ impl Ziggurat {
 mod tests {
     use super::*;
 
+    /// The batched draws redo a rare triple from its first two blocks; one that needs more than
+    /// those 8 words goes on to block 2 and still gives the one-by-one numbers.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn batched_draws_past_two_blocks_equal_the_one_by_one_draws() {
+        let rng = CounterRng::new(77, 5, Stream::CollisionVelocity);
+        let zig = Ziggurat::get();
+        let long: Vec<u32> = (0..400_000u32)
+            .filter(|&i| {
+                let b = [rng.block(i as u64, 0), rng.block(i as u64, 1)].concat();
+                let mut words = WordStream::from_words(&rng, i as u64, b.try_into().unwrap());
+                for _ in 0..3 {
+                    zig.sample(&mut words);
+                }
+                words.next_block > 2
+            })
+            .collect();
+        assert!(
+            !long.is_empty(),
+            "no triple of 400 000 needs more than 8 words"
+        );
+        for &i in long.iter().take(20) {
+            let first = i.saturating_sub(20);
+            let mut out = vec![[0.0; 3]; 40];
+            rng.normal3_run(first, &mut out);
+            for (k, o) in out.iter().enumerate() {
+                let one = rng.normal3(first as u64 + k as u64);
+                assert_eq!(
+                    o.map(f64::to_bits),
+                    one.map(f64::to_bits),
+                    "counter {first} + {k}"
+                );
+            }
+        }
+    }
+
     #[test]
     fn batched_normals_equal_the_one_by_one_draws() {
         let rng = CounterRng::new(0x1234_5678_9abc, 99, Stream::CollisionVelocity);
@@ -715,6 +837,7 @@ mod tests {
             (5, 9),
             (100, 31),
             (7, 4000),
+            (1, 20_000),
             (u32::MAX - 30, 31),
         ] {
             let mut out = vec![[0.0; 3]; len];
