@@ -103,12 +103,7 @@ impl CounterRng {
         if fa & fb & fc {
             return [a, b, c];
         }
-        let mut bits = WordStream::from_first_block(self, index, w);
-        [
-            zig.sample(&mut bits),
-            zig.sample(&mut bits),
-            zig.sample(&mut bits),
-        ]
+        WordStream::from_first_block(self, index, w).normal3(zig)
     }
 
     /// Three uniforms in [0, 1) with 53-bit resolution for `index`.
@@ -409,9 +404,9 @@ mod simd {
                         }
                     }
                     for (j, &i) in group.iter().enumerate() {
-                        let words = std::array::from_fn(|q| wl[q / 4][q % 4][j]);
+                        let words: [u32; 8] = std::array::from_fn(|q| wl[q / 4][q % 4][j]);
                         let index = first as u64 + i as u64;
-                        out[i as usize] = WordStream::from_words(rng, index, words).normal3(zig);
+                        out[i as usize] = WordStream::from_blocks(rng, index, words).normal3(zig);
                     }
                 }
             }
@@ -479,38 +474,29 @@ impl<'a> WordStream<'a> {
 
     /// The stream of `index` whose block 0, `first`, is already computed.
     fn from_first_block(rng: &'a CounterRng, index: u64, first: [u32; 4]) -> Self {
-        let mut buf = [0; PREFILL_WORDS];
-        buf[..4].copy_from_slice(&first);
-        Self {
-            rng,
-            zig: Ziggurat::get(),
-            index,
-            next_block: 1,
-            buf,
-            len: 4,
-            used: 0,
-        }
+        Self::from_blocks(rng, index, first)
     }
 
-    /// The stream of `index` whose blocks 0 and 1 are already computed (`words`, in order).
-    #[cfg(target_arch = "x86_64")]
-    fn from_words(rng: &'a CounterRng, index: u64, words: [u32; 8]) -> Self {
+    /// The stream of `index` whose first blocks are already computed (`words`, in order: 4 per
+    /// block, N ≤ [`PREFILL_WORDS`]).
+    #[inline(always)]
+    fn from_blocks<const N: usize>(rng: &'a CounterRng, index: u64, words: [u32; N]) -> Self {
+        const { assert!(N % 4 == 0 && N <= PREFILL_WORDS) };
         let mut buf = [0; PREFILL_WORDS];
-        buf[..8].copy_from_slice(&words);
+        buf[..N].copy_from_slice(&words);
         Self {
             rng,
             zig: Ziggurat::get(),
             index,
-            next_block: 2,
+            next_block: (N / 4) as u32,
             buf,
-            len: 8,
+            len: N,
             used: 0,
         }
     }
 
     /// Three standard normal numbers from the stream's next words by the general sampler (the
     /// numbers of [`CounterRng::normal3`] for a fresh stream).
-    #[cfg(target_arch = "x86_64")]
     #[inline(always)]
     fn normal3(mut self, zig: &Ziggurat) -> [f64; 3] {
         [
@@ -797,8 +783,9 @@ mod tests {
         let zig = Ziggurat::get();
         let long: Vec<u32> = (0..400_000u32)
             .filter(|&i| {
-                let b = [rng.block(i as u64, 0), rng.block(i as u64, 1)].concat();
-                let mut words = WordStream::from_words(&rng, i as u64, b.try_into().unwrap());
+                let (b0, b1) = (rng.block(i as u64, 0), rng.block(i as u64, 1));
+                let b = [b0[0], b0[1], b0[2], b0[3], b1[0], b1[1], b1[2], b1[3]];
+                let mut words = WordStream::from_blocks(&rng, i as u64, b);
                 for _ in 0..3 {
                     zig.sample(&mut words);
                 }
@@ -810,18 +797,24 @@ mod tests {
             "no triple of 400 000 needs more than 8 words"
         );
         for &i in long.iter().take(20) {
-            let first = i.saturating_sub(20);
-            let mut out = vec![[0.0; 3]; 40];
-            rng.normal3_run(first, &mut out);
-            for (k, o) in out.iter().enumerate() {
-                let one = rng.normal3(first as u64 + k as u64);
-                assert_eq!(
-                    o.map(f64::to_bits),
-                    one.map(f64::to_bits),
-                    "counter {first} + {k}"
-                );
-            }
+            assert_run_is_one_by_one(&rng, i.saturating_sub(20), 40);
         }
+    }
+
+    /// `normal3_run(first, ..)` of `len` triples gives `normal3` of each counter, bit for bit;
+    /// returns the run.
+    fn assert_run_is_one_by_one(rng: &CounterRng, first: u32, len: usize) -> Vec<[f64; 3]> {
+        let mut out = vec![[0.0; 3]; len];
+        rng.normal3_run(first, &mut out);
+        for (i, o) in out.iter().enumerate() {
+            let one = rng.normal3(first as u64 + i as u64);
+            assert_eq!(
+                o.map(f64::to_bits),
+                one.map(f64::to_bits),
+                "counter {first} + {i}"
+            );
+        }
+        out
     }
 
     #[test]
@@ -840,16 +833,7 @@ mod tests {
             (1, 20_000),
             (u32::MAX - 30, 31),
         ] {
-            let mut out = vec![[0.0; 3]; len];
-            rng.normal3_run(first, &mut out);
-            for (i, o) in out.iter().enumerate() {
-                let one = rng.normal3(first as u64 + i as u64);
-                assert_eq!(
-                    o.map(f64::to_bits),
-                    one.map(f64::to_bits),
-                    "counter {first} + {i}"
-                );
-            }
+            let out = assert_run_is_one_by_one(&rng, first, len);
             let mut scalar = vec![[0.0; 3]; len];
             rng.normal3_run_scalar(first, &mut scalar);
             assert_eq!(out, scalar);
