@@ -305,13 +305,19 @@ impl Straight {
                     _mm256_set1_pd(ff.r0),
                     _mm256_mul_pd(speed, _mm256_set1_pd(ff.dt)),
                 );
-                let mut is_far = _mm256_setzero_pd();
-                for k in 0..3 {
+                let far_on = |k: usize| {
                     let d = abs(_mm256_sub_pd(p[k], _mm256_set1_pd(ff.centre[k])));
                     let other = _mm256_sub_pd(_mm256_set1_pd(ff.period[k]), d);
                     // (d < other) ? d : other, as MINPD.
                     let d = _mm256_min_pd(d, other);
-                    is_far = _mm256_or_pd(is_far, _mm256_cmp_pd::<_CMP_GE_OQ>(d, reach));
+                    _mm256_cmp_pd::<_CMP_GE_OQ>(d, reach)
+                };
+                // z first: along the channel most particles are far from the sphere on z alone
+                // (the arrays are in cell order, z slowest, so the branch is rarely mispredicted),
+                // and then x and y cannot change the verdict (an or).
+                let mut is_far = far_on(2);
+                if _mm256_movemask_pd(is_far) != 0xf {
+                    is_far = _mm256_or_pd(_mm256_or_pd(far_on(0), far_on(1)), is_far);
                 }
                 let short = _mm256_cmp_pd::<_CMP_LT_OQ>(reach, _mm256_set1_pd(ff.half_period));
                 let certainly_far = _mm256_and_pd(is_far, short);
@@ -467,13 +473,17 @@ impl Straight {
                     _mm512_set1_pd(ff.r0),
                     _mm512_mul_pd(speed, _mm512_set1_pd(ff.dt)),
                 );
-                let mut is_far: __mmask8 = 0;
-                for k in 0..3 {
+                let far_on = |k: usize| {
                     let d = _mm512_abs_pd(_mm512_sub_pd(p[k], _mm512_set1_pd(ff.centre[k])));
                     let other = _mm512_sub_pd(_mm512_set1_pd(ff.period[k]), d);
                     // (d < other) ? d : other, as MINPD.
                     let d = _mm512_min_pd(d, other);
-                    is_far |= _mm512_cmp_pd_mask::<_CMP_GE_OQ>(d, reach);
+                    _mm512_cmp_pd_mask::<_CMP_GE_OQ>(d, reach)
+                };
+                // z first, as in the AVX2 flight.
+                let mut is_far: __mmask8 = far_on(2);
+                if is_far != 0xff {
+                    is_far |= far_on(0) | far_on(1);
                 }
                 let short = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(reach, _mm512_set1_pd(ff.half_period));
                 let maybe_near = !(is_far & short);
