@@ -16,11 +16,11 @@
 
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 
-use crate::collide_lanes::{cell_wraps, CellBatch, LANE_CELL};
+use crate::collide_lanes::{cell_wraps, CellBatch, LaneRows, LANE_CELL};
 use crate::colloid::{colloid_ghost_rng, Impulse};
 use crate::fluid::Particles;
 use crate::geometry::Cylinder;
-use crate::ghosts::{fill_ghosts, wall_ghost_rng, WallCut};
+use crate::ghosts::{fill_ghosts, fill_ghosts_from, ghost_candidates, wall_ghost_rng, WallCut};
 use crate::grid::Grid;
 use crate::par;
 use crate::params::{CollisionRule, Params};
@@ -599,6 +599,41 @@ pub fn collide_all(
                 continue;
             }
             let slots = &order[s..e];
+            if let Some((wall, _)) = pass.wall.filter(|_| cut && real < LANE_CELL) {
+                // The wall's ghosts go straight into the lane after the fluid particles, when the
+                // lane holds them all (the candidates bound them; short of that, very rarely at
+                // n = 10, the cell takes the scratch below with the same draws).
+                let (words, candidates) =
+                    ghost_candidates(&gather.wall_rng, c as u32, &gather.ghost_count);
+                if real + candidates <= LANE_CELL {
+                    let normals = draws.get(&gather.rng, s, e);
+                    let corner = grid.cell_corner(coords, pass.shift);
+                    let pos = [x, y, z];
+                    let (lc, sigma) = (grid.lc, gather.sigma);
+                    let ghosts = |rows: &mut LaneRows| {
+                        let identity = |p| p;
+                        fill_ghosts_from(
+                            rows, None, words, candidates, corner, lc, wall, identity, sigma,
+                        );
+                    };
+                    // SAFETY: the slots of this cell belong to this job alone.
+                    unsafe {
+                        if cell_wraps(coords, grid.dims, &period) {
+                            cut_batch.push_cut::<true>(
+                                c as u32, s, slots, pos, &vel, normals, corner, &period, ghosts,
+                            )
+                        } else {
+                            cut_batch.push_cut::<false>(
+                                c as u32, s, slots, pos, &vel, normals, corner, &period, ghosts,
+                            )
+                        }
+                    };
+                    if cut_batch.is_full() {
+                        flush(cut_batch, &mut took);
+                    }
+                    continue;
+                }
+            }
             if !cut && real <= LANE_CELL {
                 let normals = draws.get(&gather.rng, s, e);
                 let corner = grid.cell_corner(coords, pass.shift);

@@ -12,6 +12,7 @@ use crate::collide::{
     at_minus_a_velocity, ghost_sum, new_velocity, relative_to_corner, rotation_of, CellScratch,
     Moments, Period,
 };
+use crate::ghosts::GhostRows;
 use crate::par::SharedVelocities;
 use crate::params::CollisionRule;
 
@@ -143,6 +144,33 @@ unsafe fn rotation_avx2(
     (base, rc, om, _mm256_movemask_pd(ok) as u8)
 }
 
+/// The rows of the lane a cut cell is being taken into, after its fluid particles: the wall's
+/// ghosts are written here ([`crate::ghosts::fill_ghosts`]), and their momentum summed in their
+/// order, as [`ghost_sum`] sums it over a cell scratch.
+pub struct LaneRows<'a> {
+    batch: &'a mut CellBatch,
+    lane: usize,
+    len: usize,
+    momentum: [f64; 3],
+}
+
+impl GhostRows for LaneRows<'_> {
+    #[inline]
+    fn push_ghost(&mut self, rel: [f64; 3], v: [f64; 3], vran: [f64; 3]) {
+        let (i, l) = (self.len, self.lane);
+        // The caller bounds the ghosts by the rows left (see CellBatch::push_cut).
+        assert!(i < LANE_CELL);
+        for k in 0..3 {
+            self.batch.rel[k][i][l] = rel[k];
+            self.batch.v[k][i][l] = v[k];
+            self.batch.vran[k][i][l] = vran[k];
+        }
+        let s = self.momentum;
+        self.momentum = [s[0] + v[0], s[1] + v[1], s[2] + v[2]];
+        self.len += 1;
+    }
+}
+
 impl CellBatch {
     /// An empty batch whose thermal draws have standard deviation `sigma` per component.
     pub fn new(sigma: f64) -> Box<Self> {
@@ -193,6 +221,67 @@ impl CellBatch {
         let n = slots.len();
         // One check for the cell (the lanes' rows and the draws), none per particle.
         assert!(l < LANES && (2..=LANE_CELL).contains(&n) && normals.len() == n);
+        // SAFETY: passed on (the caller's promise).
+        unsafe { self.fluid_rows::<WRAP>(slots, pos, vel, normals, corner, period) };
+        self.close_lane(cell, start, n, n, n);
+    }
+
+    /// Take a cell the wall cuts into the next lane: its fluid particles as [`CellBatch::push`]
+    /// takes them (`slots.len()` of them, at least one), then the ghosts that `ghosts` writes
+    /// into the lane's rows after them (at most `LANE_CELL` − `slots.len()`), without a cell
+    /// scratch in between. The rows, and the ghosts' momentum before the collision, are those of
+    /// [`CellBatch::push_scratch`] after [`crate::collide::Gather::cell`], bit for bit.
+    ///
+    /// # Safety
+    /// As [`CellBatch::push`].
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    pub unsafe fn push_cut<const WRAP: bool>(
+        &mut self,
+        cell: u32,
+        start: usize,
+        slots: &[u32],
+        pos: [&[f64]; 3],
+        vel: &SharedVelocities,
+        normals: &[[f64; 3]],
+        corner: [f64; 3],
+        period: &Period,
+        ghosts: impl FnOnce(&mut LaneRows),
+    ) {
+        let l = self.held;
+        let n = slots.len();
+        assert!(l < LANES && (1..=LANE_CELL).contains(&n) && normals.len() == n);
+        // SAFETY: passed on (the caller's promise).
+        unsafe { self.fluid_rows::<WRAP>(slots, pos, vel, normals, corner, period) };
+        let mut rows = LaneRows {
+            batch: self,
+            lane: l,
+            len: n,
+            momentum: [0.0; 3],
+        };
+        ghosts(&mut rows);
+        let (len, momentum) = (rows.len, rows.momentum);
+        self.ghosts_before[l] = momentum;
+        self.close_lane(cell, start, len, n, len);
+    }
+
+    /// Write the fluid particles of `slots` into rows 0.. of the next lane (see
+    /// [`CellBatch::push`]).
+    ///
+    /// # Safety
+    /// As [`CellBatch::push`]; the caller has checked the lane, the row count and the draws.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    unsafe fn fluid_rows<const WRAP: bool>(
+        &mut self,
+        slots: &[u32],
+        pos: [&[f64]; 3],
+        vel: &SharedVelocities,
+        normals: &[[f64; 3]],
+        corner: [f64; 3],
+        period: &Period,
+    ) {
+        let l = self.held;
         let sigma = self.sigma;
         for (i, (&slot, g)) in slots.iter().zip(normals).enumerate() {
             let j = slot as usize;
@@ -212,7 +301,6 @@ impl CellBatch {
                 self.vran[k][i][l] = sigma * g[k];
             }
         }
-        self.close_lane(cell, start, n, n, n);
     }
 
     /// Take a cell gathered into `scratch` (its `fluid` particles, whose slots start at
@@ -518,7 +606,7 @@ mod tests {
     use crate::fluid::Particles;
     use crate::geometry::Cylinder;
     use crate::geometry::PeriodicBox;
-    use crate::ghosts::fill_ghosts;
+    use crate::ghosts::{fill_ghosts, fill_ghosts_from, ghost_candidates};
     use crate::grid::Grid;
     use crate::rng::{CounterRng, PoissonTable, Stream};
 
@@ -801,6 +889,8 @@ mod tests {
         assert!(parts.vx[cells[0].0].is_finite());
     }
 
+    /// Both ways into the lanes of a cut cell (through a cell scratch, and straight with the
+    /// ghosts written into the lane's rows) give the one-cell rule's bits and wall momentum.
     #[test]
     fn lanes_with_wall_ghosts_give_the_bits_and_the_wall_momentum_of_the_one_cell_rule() {
         // Cells straddling a channel wall of radius 3: fluid particles inside, ghosts outside
@@ -826,7 +916,8 @@ mod tests {
                         lcg(&mut seed) - 0.5,
                         lcg(&mut seed) - 0.5,
                     ];
-                    cell.push(r, v, g);
+                    // Relative to the corner as the lanes take it from the position.
+                    cell.push([0, 1, 2].map(|k| p[k] - corner[k]), v, g);
                     parts.x.push(p[0]);
                     parts.y.push(p[1]);
                     parts.z.push(p[2]);
@@ -848,16 +939,17 @@ mod tests {
                 1.0,
                 &rng,
             );
-            scratches.push((start, fluid, cell));
+            scratches.push((start, fluid, cell, corner));
         }
-        assert!(scratches.iter().any(|(_, f, c)| c.len() > *f));
+        assert!(scratches.iter().any(|(_, f, c, _)| c.len() > *f));
+        let period = [(false, 0.0, 0.0); 3];
         let order: Vec<u32> = (0..parts.len() as u32).collect();
         let m = 1.7;
         let paths = kernel_paths();
         for rule in [CollisionRule::AtPlusA, CollisionRule::AtMinusA] {
             let mut reference = parts.clone();
             let mut wall_ref = [0.0; 3];
-            for (start, fluid, cell) in &scratches {
+            for (start, fluid, cell, _) in &scratches {
                 let mut cell = cell.clone();
                 let before = ghost_sum(&cell.v[*fluid..]);
                 collide_cell(rule, &mut cell);
@@ -870,13 +962,42 @@ mod tests {
                 }
             }
             assert!(wall_ref.iter().all(|w| w.abs() > 0.0));
-            for &avx2 in paths {
+            for (&avx2, straight) in paths.iter().flat_map(|a| [(a, false), (a, true)]) {
                 let mut lanes = parts.clone();
                 let vel = SharedVelocities::new(&mut lanes);
                 let mut batch = CellBatch::new(1.0);
                 let mut wall_lanes = [0.0; 3];
-                for (c, (start, fluid, cell)) in scratches.iter().enumerate() {
-                    batch.push_scratch(c as u32, *start, *fluid, cell.len(), cell);
+                let pos = [&parts.x[..], &parts.y[..], &parts.z[..]];
+                for (c, (start, fluid, cell, corner)) in scratches.iter().enumerate() {
+                    if straight {
+                        let (words, candidates) = ghost_candidates(&rng, c as u32, &count);
+                        assert!(fluid + candidates <= LANE_CELL);
+                        let ghosts = |rows: &mut LaneRows| {
+                            let corner = *corner;
+                            fill_ghosts_from(
+                                rows,
+                                None,
+                                words,
+                                candidates,
+                                corner,
+                                1.0,
+                                &wall,
+                                |p| p,
+                                1.0,
+                            );
+                        };
+                        let slots = &order[*start..start + fluid];
+                        let normals = &cell.vran[..*fluid];
+                        // SAFETY: one thread; the slots are below the particle count.
+                        unsafe {
+                            batch.push_cut::<false>(
+                                c as u32, *start, slots, pos, &vel, normals, *corner, &period,
+                                ghosts,
+                            )
+                        };
+                    } else {
+                        batch.push_scratch(c as u32, *start, *fluid, cell.len(), cell);
+                    }
                     if batch.is_full() {
                         // SAFETY: one thread; AVX2 only when detected.
                         let bad =
@@ -888,7 +1009,8 @@ mod tests {
                 let bad = unsafe { batch.finish(rule, &order, &vel, avx2, m, &mut wall_lanes) };
                 assert_eq!(bad, None);
                 assert_eq!(wall_lanes.map(f64::to_bits), wall_ref.map(f64::to_bits));
-                assert_same_velocities(&lanes, &reference, &format!("{rule:?} avx2 {avx2}"));
+                let what = format!("{rule:?} avx2 {avx2} straight {straight}");
+                assert_same_velocities(&lanes, &reference, &what);
             }
         }
     }

@@ -58,7 +58,35 @@ impl WallCut {
     }
 }
 
-/// Append to `scratch` the ghost particles of cell `cell` (lower corner `corner`, world frame)
+/// Where ghost particles are written: a cell's scratch, or the rows of a lane of the vector
+/// collision after the cell's fluid particles ([`crate::collide_lanes::LaneRows`]).
+pub trait GhostRows {
+    /// Append one ghost: position relative to the cell's corner, velocity, thermal draw.
+    fn push_ghost(&mut self, rel: [f64; 3], v: [f64; 3], vran: [f64; 3]);
+}
+
+impl GhostRows for CellScratch {
+    #[inline]
+    fn push_ghost(&mut self, rel: [f64; 3], v: [f64; 3], vran: [f64; 3]) {
+        self.push(rel, v, vran);
+    }
+}
+
+/// The word stream of the ghosts of cell `cell` and the number of their candidates (drawn first
+/// from it, by `count`): at most that many ghosts follow, which lets a caller choose where they
+/// go before any is drawn.
+#[inline]
+pub fn ghost_candidates<'a>(
+    rng: &'a CounterRng,
+    cell: u32,
+    count: &PoissonTable,
+) -> (WordStream<'a>, usize) {
+    let mut words = WordStream::prefilled(rng, cell as u64);
+    let candidates = words.poisson_from(count);
+    (words, candidates as usize)
+}
+
+/// Append to `rows` the ghost particles of cell `cell` (lower corner `corner`, world frame)
 /// that lie inside the solid of `solid` (the wall's outside, or the colloid's inside), at the
 /// density per cell volume of `count` (the Poisson table of the candidates' number), with velocities of the solid's surface motion plus Gaussian
 /// noise of standard deviation `sigma` = (kBT/m)^½ per component. `frame` maps a world point to
@@ -67,9 +95,9 @@ impl WallCut {
 /// colloid needs them for its angular momentum). Returns how many ghosts were added.
 #[allow(clippy::too_many_arguments)]
 #[inline]
-pub fn fill_ghosts<W: Wall>(
-    scratch: &mut CellScratch,
-    mut positions: Option<&mut Vec<[f64; 3]>>,
+pub fn fill_ghosts<W: Wall, R: GhostRows>(
+    rows: &mut R,
+    positions: Option<&mut Vec<[f64; 3]>>,
     cell: u32,
     corner: [f64; 3],
     lc: f64,
@@ -79,8 +107,26 @@ pub fn fill_ghosts<W: Wall>(
     sigma: f64,
     rng: &CounterRng,
 ) -> usize {
-    let mut words = WordStream::prefilled(rng, cell as u64);
-    let candidates = words.poisson_from(count);
+    let (words, candidates) = ghost_candidates(rng, cell, count);
+    fill_ghosts_from(
+        rows, positions, words, candidates, corner, lc, solid, frame, sigma,
+    )
+}
+
+/// [`fill_ghosts`] from the word stream and candidate count of [`ghost_candidates`].
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub fn fill_ghosts_from<W: Wall, R: GhostRows>(
+    rows: &mut R,
+    mut positions: Option<&mut Vec<[f64; 3]>>,
+    mut words: WordStream,
+    candidates: usize,
+    corner: [f64; 3],
+    lc: f64,
+    solid: &W,
+    frame: impl Fn([f64; 3]) -> [f64; 3],
+    sigma: f64,
+) -> usize {
     let mut added = 0;
     for _ in 0..candidates {
         let rel = [
@@ -101,7 +147,7 @@ pub fn fill_ghosts<W: Wall>(
                 sigma * words.normal(),
                 sigma * words.normal(),
             ];
-            scratch.push(rel, v, vran);
+            rows.push_ghost(rel, v, vran);
             if let Some(out) = positions.as_deref_mut() {
                 out.push(p);
             }
