@@ -7,6 +7,18 @@
 //! [`params`] holds the fluid parameters and their derived quantities, [`rng`] the counter-based
 //! random streams, [`observe`] the measurements, [`sim`] the step loop.
 
+// Lints allowed crate-wide, for these reasons:
+// - needless_range_loop: the vector algebra loops over components (k in 0..3) across several
+//   arrays at once, as the equations are written;
+// - neg_cmp_op_on_partial_ord: `!(a <= b)` is meant where it stands: it holds for NaN, which must
+//   fail the test it is in (a position check, the Poisson table's search);
+// - type_complexity: a parallel job's tuple of slices is spelled out where it is built.
+#![allow(
+    clippy::needless_range_loop,
+    clippy::neg_cmp_op_on_partial_ord,
+    clippy::type_complexity
+)]
+
 pub mod ars;
 pub mod bench;
 pub mod checkpoint;

@@ -481,7 +481,7 @@ impl<'a> WordStream<'a> {
     /// block, N ≤ [`PREFILL_WORDS`]).
     #[inline(always)]
     fn from_blocks<const N: usize>(rng: &'a CounterRng, index: u64, words: [u32; N]) -> Self {
-        const { assert!(N % 4 == 0 && N <= PREFILL_WORDS) };
+        const { assert!(N.is_multiple_of(4) && N <= PREFILL_WORDS) };
         let mut buf = [0; PREFILL_WORDS];
         buf[..N].copy_from_slice(&words);
         Self {
@@ -671,7 +671,8 @@ pub struct Ziggurat {
     accept: [u32; 256],
 }
 
-const ZIG_R: f64 = 3.654_152_885_361_008_8;
+// Marsaglia & Tsang's r for 256 layers, 3.6541528853610088, as the f64 it rounds to.
+const ZIG_R: f64 = 3.654_152_885_361_009;
 const ZIG_V: f64 = 0.004_928_673_233_99;
 
 impl Ziggurat {

@@ -1311,7 +1311,7 @@ mod tests {
         };
         for ((domain, grid), with_filter) in scenes
             .iter()
-            .flat_map(|s| [(s.clone(), false), (s.clone(), true)])
+            .flat_map(|&s| [(s, false), (s, true)])
         {
             let straight = Straight::new(&domain, &drive, 0.1).unwrap();
             let l = match domain {
