@@ -1309,10 +1309,7 @@ mod tests {
             gravity: [1e-3, -2e-3, 5e-2],
             kolmogorov: None,
         };
-        for ((domain, grid), with_filter) in scenes
-            .iter()
-            .flat_map(|&s| [(s, false), (s, true)])
-        {
+        for ((domain, grid), with_filter) in scenes.iter().flat_map(|&s| [(s, false), (s, true)]) {
             let straight = Straight::new(&domain, &drive, 0.1).unwrap();
             let l = match domain {
                 Domain::Box(b) => b.len,
