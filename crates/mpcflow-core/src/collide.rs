@@ -619,11 +619,11 @@ pub fn collide_all(
                     // SAFETY: the slots of this cell belong to this job alone.
                     unsafe {
                         if cell_wraps(coords, grid.dims, &period) {
-                            cut_batch.push_cut::<true>(
+                            cut_batch.push_with_ghosts::<true>(
                                 c as u32, s, slots, pos, &vel, normals, corner, &period, ghosts,
                             )
                         } else {
-                            cut_batch.push_cut::<false>(
+                            cut_batch.push_with_ghosts::<false>(
                                 c as u32, s, slots, pos, &vel, normals, corner, &period, ghosts,
                             )
                         }

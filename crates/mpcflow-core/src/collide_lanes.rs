@@ -158,7 +158,7 @@ impl GhostRows for LaneRows<'_> {
     #[inline]
     fn push_ghost(&mut self, rel: [f64; 3], v: [f64; 3], vran: [f64; 3]) {
         let (i, l) = (self.len, self.lane);
-        // The caller bounds the ghosts by the rows left (see CellBatch::push_cut).
+        // The caller bounds the ghosts by the rows left (see CellBatch::push_with_ghosts).
         assert!(i < LANE_CELL);
         for k in 0..3 {
             self.batch.rel[k][i][l] = rel[k];
@@ -193,17 +193,12 @@ impl CellBatch {
         self.held == LANES
     }
 
-    /// Take cell `cell` (its slots `order[start..start + slots.len()]`, corner `corner`) into the
-    /// next lane, with the standard normal draws `normals` of its particles (the thermal draws are
-    /// σ times these).
-    ///
-    /// `WRAP` false: the cell touches no periodic end of the grid, so no particle needs the nearest
-    /// image ([`relative_to_corner`] would not move any: see [`cell_wraps`]) and r − corner is taken
-    /// as it is (the same bits, fewer instructions).
+    /// Take cell `cell` (its slots `order[start..start + slots.len()]`, corner `corner`, at least
+    /// two) into the next lane, with the standard normal draws `normals` of its particles (the
+    /// thermal draws are σ times these).
     ///
     /// # Safety
-    /// The slots must belong to the calling job alone and be below the particle count (the length
-    /// of `pos` and of `vel`), as the sort's order gives them.
+    /// As [`CellBatch::push_with_ghosts`].
     #[allow(clippy::too_many_arguments)]
     #[inline]
     pub unsafe fn push<const WRAP: bool>(
@@ -217,26 +212,35 @@ impl CellBatch {
         corner: [f64; 3],
         period: &Period,
     ) {
-        let l = self.held;
-        let n = slots.len();
-        // One check for the cell (the lanes' rows and the draws), none per particle.
-        assert!(l < LANES && (2..=LANE_CELL).contains(&n) && normals.len() == n);
+        // A lone particle without ghosts is left as it is (the caller skips such cells).
+        assert!(slots.len() >= 2);
+        let no_ghosts = |_: &mut LaneRows| {};
         // SAFETY: passed on (the caller's promise).
-        unsafe { self.fluid_rows::<WRAP>(slots, pos, vel, normals, corner, period) };
-        self.close_lane(cell, start, n, n, n);
+        unsafe {
+            self.push_with_ghosts::<WRAP>(
+                cell, start, slots, pos, vel, normals, corner, period, no_ghosts,
+            )
+        }
     }
 
-    /// Take a cell the wall cuts into the next lane: its fluid particles as [`CellBatch::push`]
-    /// takes them (`slots.len()` of them, at least one), then the ghosts that `ghosts` writes
-    /// into the lane's rows after them (at most `LANE_CELL` − `slots.len()`), without a cell
-    /// scratch in between. The rows, and the ghosts' momentum before the collision, are those of
-    /// [`CellBatch::push_scratch`] after [`crate::collide::Gather::cell`], bit for bit.
+    /// Take cell `cell` into the next lane: its fluid particles (its slots `order[start..start +
+    /// slots.len()]`, at least one, corner `corner`, with the standard normal draws `normals`: the
+    /// thermal draws are σ times these), then the ghosts that `ghosts` writes into the lane's rows
+    /// after them (at most `LANE_CELL` − `slots.len()`; the wall's, for a cell the wall cuts),
+    /// without a cell scratch in between. The rows, and the ghosts' momentum before the
+    /// collision, are those of [`CellBatch::push_scratch`] after [`crate::collide::Gather::cell`],
+    /// bit for bit.
+    ///
+    /// `WRAP` false: the cell touches no periodic end of the grid, so no particle needs the nearest
+    /// image ([`relative_to_corner`] would not move any: see [`cell_wraps`]) and r − corner is taken
+    /// as it is (the same bits, fewer instructions).
     ///
     /// # Safety
-    /// As [`CellBatch::push`].
+    /// The slots must belong to the calling job alone and be below the particle count (the length
+    /// of `pos` and of `vel`), as the sort's order gives them.
     #[allow(clippy::too_many_arguments)]
     #[inline]
-    pub unsafe fn push_cut<const WRAP: bool>(
+    pub unsafe fn push_with_ghosts<const WRAP: bool>(
         &mut self,
         cell: u32,
         start: usize,
@@ -250,38 +254,8 @@ impl CellBatch {
     ) {
         let l = self.held;
         let n = slots.len();
+        // One check for the cell (the lanes' rows and the draws), none per particle.
         assert!(l < LANES && (1..=LANE_CELL).contains(&n) && normals.len() == n);
-        // SAFETY: passed on (the caller's promise).
-        unsafe { self.fluid_rows::<WRAP>(slots, pos, vel, normals, corner, period) };
-        let mut rows = LaneRows {
-            batch: self,
-            lane: l,
-            len: n,
-            momentum: [0.0; 3],
-        };
-        ghosts(&mut rows);
-        let (len, momentum) = (rows.len, rows.momentum);
-        self.ghosts_before[l] = momentum;
-        self.close_lane(cell, start, len, n, len);
-    }
-
-    /// Write the fluid particles of `slots` into rows 0.. of the next lane (see
-    /// [`CellBatch::push`]).
-    ///
-    /// # Safety
-    /// As [`CellBatch::push`]; the caller has checked the lane, the row count and the draws.
-    #[allow(clippy::too_many_arguments)]
-    #[inline(always)]
-    unsafe fn fluid_rows<const WRAP: bool>(
-        &mut self,
-        slots: &[u32],
-        pos: [&[f64]; 3],
-        vel: &SharedVelocities,
-        normals: &[[f64; 3]],
-        corner: [f64; 3],
-        period: &Period,
-    ) {
-        let l = self.held;
         let sigma = self.sigma;
         for (i, (&slot, g)) in slots.iter().zip(normals).enumerate() {
             let j = slot as usize;
@@ -301,6 +275,16 @@ impl CellBatch {
                 self.vran[k][i][l] = sigma * g[k];
             }
         }
+        let mut rows = LaneRows {
+            batch: self,
+            lane: l,
+            len: n,
+            momentum: [0.0; 3],
+        };
+        ghosts(&mut rows);
+        let (len, momentum) = (rows.len, rows.momentum);
+        self.ghosts_before[l] = momentum;
+        self.close_lane(cell, start, len, n, len);
     }
 
     /// Take a cell gathered into `scratch` (its `fluid` particles, whose slots start at
@@ -990,7 +974,7 @@ mod tests {
                         let normals = &cell.vran[..*fluid];
                         // SAFETY: one thread; the slots are below the particle count.
                         unsafe {
-                            batch.push_cut::<false>(
+                            batch.push_with_ghosts::<false>(
                                 c as u32, *start, slots, pos, &vel, normals, *corner, &period,
                                 ghosts,
                             )
