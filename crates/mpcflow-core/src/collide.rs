@@ -603,7 +603,7 @@ pub fn collide_all(
                 // The wall's ghosts go straight into the lane after the fluid particles, when the
                 // lane holds them all (the candidates bound them; short of that, very rarely at
                 // n = 10, the cell takes the scratch below with the same draws).
-                let (words, candidates) =
+                let (mut words, candidates) =
                     ghost_candidates(&gather.wall_rng, c as u32, &gather.ghost_count);
                 if real + candidates <= LANE_CELL {
                     let normals = draws.get(&gather.rng, s, e);
@@ -613,7 +613,7 @@ pub fn collide_all(
                     let ghosts = |rows: &mut LaneRows| {
                         let identity = |p| p;
                         fill_ghosts_from(
-                            rows, None, words, candidates, corner, lc, wall, identity, sigma,
+                            rows, None, &mut words, candidates, corner, lc, wall, identity, sigma,
                         );
                     };
                     // SAFETY: the slots of this cell belong to this job alone.

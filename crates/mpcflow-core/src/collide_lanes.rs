@@ -954,14 +954,14 @@ mod tests {
                 let pos = [&parts.x[..], &parts.y[..], &parts.z[..]];
                 for (c, (start, fluid, cell, corner)) in scratches.iter().enumerate() {
                     if straight {
-                        let (words, candidates) = ghost_candidates(&rng, c as u32, &count);
+                        let (mut words, candidates) = ghost_candidates(&rng, c as u32, &count);
                         assert!(fluid + candidates <= LANE_CELL);
                         let ghosts = |rows: &mut LaneRows| {
                             let corner = *corner;
                             fill_ghosts_from(
                                 rows,
                                 None,
-                                words,
+                                &mut words,
                                 candidates,
                                 corner,
                                 1.0,

@@ -107,9 +107,9 @@ pub fn fill_ghosts<W: Wall, R: GhostRows>(
     sigma: f64,
     rng: &CounterRng,
 ) -> usize {
-    let (words, candidates) = ghost_candidates(rng, cell, count);
+    let (mut words, candidates) = ghost_candidates(rng, cell, count);
     fill_ghosts_from(
-        rows, positions, words, candidates, corner, lc, solid, frame, sigma,
+        rows, positions, &mut words, candidates, corner, lc, solid, frame, sigma,
     )
 }
 
@@ -119,7 +119,7 @@ pub fn fill_ghosts<W: Wall, R: GhostRows>(
 pub fn fill_ghosts_from<W: Wall, R: GhostRows>(
     rows: &mut R,
     mut positions: Option<&mut Vec<[f64; 3]>>,
-    mut words: WordStream,
+    words: &mut WordStream,
     candidates: usize,
     corner: [f64; 3],
     lc: f64,
