@@ -619,11 +619,11 @@ pub fn collide_all(
                     // SAFETY: the slots of this cell belong to this job alone.
                     unsafe {
                         if cell_wraps(coords, grid.dims, &period) {
-                            cut_batch.push_with_ghosts::<true>(
+                            cut_batch.push::<true>(
                                 c as u32, s, slots, pos, &vel, normals, corner, &period, ghosts,
                             )
                         } else {
-                            cut_batch.push_with_ghosts::<false>(
+                            cut_batch.push::<false>(
                                 c as u32, s, slots, pos, &vel, normals, corner, &period, ghosts,
                             )
                         }
@@ -639,12 +639,17 @@ pub fn collide_all(
                 let corner = grid.cell_corner(coords, pass.shift);
                 let pos = [x, y, z];
                 let batch = &mut batches[size_class(real)];
+                let no_ghosts = |_: &mut LaneRows| {};
                 // SAFETY: the slots of this cell belong to this job alone.
                 unsafe {
                     if cell_wraps(coords, grid.dims, &period) {
-                        batch.push::<true>(c as u32, s, slots, pos, &vel, normals, corner, &period)
+                        batch.push::<true>(
+                            c as u32, s, slots, pos, &vel, normals, corner, &period, no_ghosts,
+                        )
                     } else {
-                        batch.push::<false>(c as u32, s, slots, pos, &vel, normals, corner, &period)
+                        batch.push::<false>(
+                            c as u32, s, slots, pos, &vel, normals, corner, &period, no_ghosts,
+                        )
                     }
                 };
                 if batch.is_full() {

@@ -158,7 +158,7 @@ impl GhostRows for LaneRows<'_> {
     #[inline]
     fn push_ghost(&mut self, rel: [f64; 3], v: [f64; 3], vran: [f64; 3]) {
         let (i, l) = (self.len, self.lane);
-        // The caller bounds the ghosts by the rows left (see CellBatch::push_with_ghosts).
+        // The caller bounds the ghosts by the rows left (see CellBatch::push).
         assert!(i < LANE_CELL);
         for k in 0..3 {
             self.batch.rel[k][i][l] = rel[k];
@@ -193,41 +193,11 @@ impl CellBatch {
         self.held == LANES
     }
 
-    /// Take cell `cell` (its slots `order[start..start + slots.len()]`, corner `corner`, at least
-    /// two) into the next lane, with the standard normal draws `normals` of its particles (the
-    /// thermal draws are σ times these).
-    ///
-    /// # Safety
-    /// As [`CellBatch::push_with_ghosts`].
-    #[allow(clippy::too_many_arguments)]
-    #[inline]
-    pub unsafe fn push<const WRAP: bool>(
-        &mut self,
-        cell: u32,
-        start: usize,
-        slots: &[u32],
-        pos: [&[f64]; 3],
-        vel: &SharedVelocities,
-        normals: &[[f64; 3]],
-        corner: [f64; 3],
-        period: &Period,
-    ) {
-        // A lone particle without ghosts is left as it is (the caller skips such cells).
-        assert!(slots.len() >= 2);
-        let no_ghosts = |_: &mut LaneRows| {};
-        // SAFETY: passed on (the caller's promise).
-        unsafe {
-            self.push_with_ghosts::<WRAP>(
-                cell, start, slots, pos, vel, normals, corner, period, no_ghosts,
-            )
-        }
-    }
-
     /// Take cell `cell` into the next lane: its fluid particles (its slots `order[start..start +
     /// slots.len()]`, at least one, corner `corner`, with the standard normal draws `normals`: the
     /// thermal draws are σ times these), then the ghosts that `ghosts` writes into the lane's rows
-    /// after them (at most `LANE_CELL` − `slots.len()`; the wall's, for a cell the wall cuts),
-    /// without a cell scratch in between. The rows, and the ghosts' momentum before the
+    /// after them (at most `LANE_CELL` − `slots.len()`: the wall's, for a cell the wall cuts; none
+    /// for the others), without a cell scratch in between. The rows, and the ghosts' momentum before the
     /// collision, are those of [`CellBatch::push_scratch`] after [`crate::collide::Gather::cell`],
     /// bit for bit.
     ///
@@ -240,7 +210,7 @@ impl CellBatch {
     /// of `pos` and of `vel`), as the sort's order gives them.
     #[allow(clippy::too_many_arguments)]
     #[inline]
-    pub unsafe fn push_with_ghosts<const WRAP: bool>(
+    pub unsafe fn push<const WRAP: bool>(
         &mut self,
         cell: u32,
         start: usize,
@@ -660,6 +630,7 @@ mod tests {
                 &vran[s..e],
                 corner,
                 period,
+                |_| {},
             )
         };
     }
@@ -974,7 +945,7 @@ mod tests {
                         let normals = &cell.vran[..*fluid];
                         // SAFETY: one thread; the slots are below the particle count.
                         unsafe {
-                            batch.push_with_ghosts::<false>(
+                            batch.push::<false>(
                                 c as u32, *start, slots, pos, &vel, normals, *corner, &period,
                                 ghosts,
                             )

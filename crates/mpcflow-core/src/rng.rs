@@ -103,7 +103,7 @@ impl CounterRng {
         if fa & fb & fc {
             return [a, b, c];
         }
-        WordStream::from_first_block(self, index, w).normal3(zig)
+        WordStream::from_blocks(self, index, w).normal3(zig)
     }
 
     /// Three uniforms in [0, 1) with 53-bit resolution for `index`.
@@ -469,12 +469,7 @@ const PREFILL_WORDS: usize = 64;
 
 impl<'a> WordStream<'a> {
     pub fn new(rng: &'a CounterRng, index: u64) -> Self {
-        Self::from_first_block(rng, index, rng.block(index, 0))
-    }
-
-    /// The stream of `index` whose block 0, `first`, is already computed.
-    fn from_first_block(rng: &'a CounterRng, index: u64, first: [u32; 4]) -> Self {
-        Self::from_blocks(rng, index, first)
+        Self::from_blocks(rng, index, rng.block(index, 0))
     }
 
     /// The stream of `index` whose first blocks are already computed (`words`, in order: 4 per
