@@ -1,6 +1,6 @@
-//! Per-pass timing of the step at the paper's size, without Python: `stepprof [box [thin] | sphere] [small] [steps]`
+//! Per-pass timing of the step at the paper's size, without Python: `stepprof [box [thin] | sphere [a=A]] [small] [steps]`
 //! (box: 40 × 40 × 156 cells, lc = 1, thin: 20 × 20 × 624; default: the channel R = 25, L = 250, lc = 1.25; sphere: with a free
-//! a/R = 0.3 sphere; small: R = 10, L = 40 or a 20³ box). Prints ns per particle-step of each pass.
+//! sphere of a/R = A, default 0.3; small: R = 10, L = 40 or a 20³ box). Prints ns per particle-step of each pass.
 //! Threads: `RAYON_NUM_THREADS` (default: all), run in a private pool as the Python package does
 //! (with the global pool and one thread, every pass hands over between two threads and measures
 //! 10-25 % slow).
@@ -58,8 +58,13 @@ fn main() {
     let wall = WallOptions::default();
     let mut s = Simulation::channel(p, CollisionRule::AtPlusA, r, l, drive, 1, wall).unwrap();
     if has("sphere") {
+        let a_over_r = args
+            .iter()
+            .find_map(|a| a.strip_prefix("a=")?.parse::<f64>().ok())
+            .unwrap_or(0.3);
+        // r = 0.4 R: for a/R = 0.5 a gap of 0.1 R to the wall.
         let at = [0.4 * r, 0.0, 0.5 * l];
-        s.add_colloid(0.3 * r, at, ColloidMode::Free, [0.0; 3])
+        s.add_colloid(a_over_r * r, at, ColloidMode::Free, [0.0; 3])
             .unwrap();
         s.set_colloid_motion([0.0, 0.0, 0.05], [0.0; 3]).unwrap();
     }
