@@ -298,6 +298,10 @@ pub fn sphere_contact_time(
         return None;
     }
     if dot(b, b) > 0.0 && tau > 0.0 {
+        let gap = |t: f64| {
+            let d = [0, 1, 2].map(|k| d0[k] + w[k] * t + 0.5 * b[k] * t * t);
+            dot(d, d) - a * a
+        };
         for _ in 0..3 {
             let d = [0, 1, 2].map(|k| d0[k] + w[k] * tau + 0.5 * b[k] * tau * tau);
             let v = [0, 1, 2].map(|k| w[k] + b[k] * tau);
@@ -308,8 +312,43 @@ pub fn sphere_contact_time(
             }
             tau = (tau - f / fp).max(0.0);
         }
+        // Newton from the straight root converges while the bend ½|b|τ² is small against the
+        // approach. A flight bent much more (strong forces, long steps) can leave it off the
+        // surface, even at τ = 0 far from the sphere: then the first crossing on a grid of the
+        // horizon, bisected. (A bent flight whose straight line misses the sphere is still missed.)
+        if !(gap(tau).abs() <= 1e-9 * a * a) {
+            return first_crossing(gap, horizon);
+        }
     }
     (tau <= horizon).then_some(tau)
+}
+
+/// First τ ∈ (0, horizon] with `gap(τ)` ≤ 0 for `gap(0)` > 0: the first sign change on a grid of
+/// 64 intervals, bisected to rounding; None if the grid sees none.
+#[cold]
+fn first_crossing(gap: impl Fn(f64) -> f64, horizon: f64) -> Option<f64> {
+    const GRID: usize = 64;
+    let mut lo = 0.0;
+    for k in 1..=GRID {
+        let hi = horizon * k as f64 / GRID as f64;
+        if gap(hi) <= 0.0 {
+            let mut hi = hi;
+            for _ in 0..100 {
+                let mid = 0.5 * (lo + hi);
+                if mid <= lo || mid >= hi {
+                    break;
+                }
+                if gap(mid) <= 0.0 {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            return Some(hi);
+        }
+        lo = hi;
+    }
+    None
 }
 
 /// Momentum and angular momentum (about the sphere's centre) given to the sphere by one bounce.

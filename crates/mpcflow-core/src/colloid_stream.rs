@@ -8,14 +8,19 @@
 //! reflection of its radial velocity; the colloid–wall contact rule). Between events every body
 //! flies ballistically: a fluid particle under the drive, the sphere under its external force,
 //! X(t) = X(t_e) + V(t_e)(t − t_e) + ½ A (t − t_e)², with V and ω as left by the last event at t_e.
-//! After each sphere event the contact times of all near particles are recomputed on the new path,
-//! so the sphere's trajectory within the step is the true one: no storage-order bias (the
-//! sequential update it replaces made a constrained sphere drift against z in a fluid at rest) and
-//! no lag of the position behind the impulses. Every event conserves momentum, angular momentum
-//! about any fixed point and kinetic energy (the wall takes the momentum of wall events).
+//! After each sphere event every near particle's contact time is the one on the new path, so the
+//! sphere's trajectory within the step is the true one: no storage-order bias (the sequential
+//! update it replaces made a constrained sphere drift against z in a fluid at rest) and no lag of
+//! the position behind the impulses. Every event conserves momentum, angular momentum about any
+//! fixed point and kinetic energy (the wall takes the momentum of wall events).
 //!
-//! The cost is O(near particles × sphere events) per step: about 10⁵ contact tests per step for the
-//! paper's sphere of a/R = 0.3, against 2.5·10⁶ particles streamed in parallel.
+//! Recomputing all contact times after every sphere event costs O(near particles × sphere events)
+//! per step, which grows as a⁴: 0.7 ns per particle-step of the paper's scene at a/R = 0.3 and 5.8
+//! ns at a/R = 0.5 (serial, against some 40 ns for the whole step on 2 threads). Instead the
+//! particles wait in a priority queue (`LazyOrder`) with lower bounds on their contact times that
+//! hold for every path near a reference path, and a time is made exact on the current path only
+//! when its bound comes to the front: 0.2 and 0.7 ns. The events, and every bit of the outcome, are
+//! those of recomputing all (tested against it).
 //!
 //! Which particles are "near" is decided by the caller from the sphere's start-of-step path and a
 //! margin; [`NearOutcome::deviation`] reports how far the centre actually strayed from that path, so
@@ -78,7 +83,7 @@ fn ballistic(x: [f64; 3], v: [f64; 3], a: [f64; 3], s: f64) -> ([f64; 3], [f64; 
 }
 
 /// The sphere's centre on its ballistic path from the last event at `t0`.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 struct Path {
     t0: f64,
     x0: [f64; 3],
@@ -154,6 +159,294 @@ fn disc_exit_time(
     (tau.is_finite() && tau <= horizon).then_some(tau)
 }
 
+/// Contact times of the near particles with the sphere, exact on the sphere's current path or as
+/// lower bounds that hold on every path close to a reference path.
+struct Contacts<'a> {
+    view: &'a ColloidInStream,
+    wall: Option<&'a Cylinder>,
+    dt: f64,
+    radius: f64,
+    /// How far the sphere's path may stray from the reference path of the bounds (over the rest of
+    /// the step) before the bounds are computed again.
+    allowance: f64,
+}
+
+/// Relative widening of the sphere in the bounds, far above the rounding of the exact contact
+/// times (about 1e-16 relative) and far below any distance that matters.
+const BOUND_SLACK: f64 = 1e-9;
+
+impl Contacts<'_> {
+    /// The particle's next wall event (bounce-back at the cylinder), or +∞.
+    fn wall_time(&self, q: &NearParticle) -> f64 {
+        let Some(wl) = self.wall else {
+            return f64::INFINITY;
+        };
+        let left = self.dt - q.t;
+        let (end, _) = q.at(self.dt);
+        if !wl.is_outside(end) {
+            return f64::INFINITY;
+        }
+        q.t + wl.exit_time(q.p, q.v).map_or(left, |t| t.min(left))
+    }
+
+    /// The particle's first contact with the sphere on `path` after the later of its own last
+    /// event and the path's start (the time the event-driven streaming would have computed it at),
+    /// or +∞ if none before the step ends.
+    fn sphere_time(&self, q: &NearParticle, path: &Path) -> f64 {
+        let now = q.t.max(path.t0);
+        let (p, v) = q.at(now);
+        let (x, vc) = path.at(now);
+        let w = [0, 1, 2].map(|k| v[k] - vc[k]);
+        let b = [0, 1, 2].map(|k| q.a[k] - path.acc[k]);
+        let horizon = self.dt - now;
+        let bb = (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt();
+        // The earliest contact with any image the particle can reach before the step ends.
+        let mut first = f64::INFINITY;
+        self.view.any_image(
+            self.view.offset(p, x),
+            w,
+            horizon,
+            self.radius + 0.5 * bb * horizon * horizon,
+            |d| {
+                if let Some(tau) = sphere_contact_time(d, w, b, self.radius, horizon) {
+                    first = first.min(now + tau);
+                }
+                false
+            },
+        );
+        first
+    }
+
+    /// A time no later than the particle's first contact at or after `from` (≥ its own last
+    /// event) with the sphere on any path that stays within `allowance` of `reference` from `from`
+    /// to the end of the step: the straight flight's entry into the sphere widened by the
+    /// allowance and by the most the relative acceleration b bends the flight, ½ |b| h².
+    fn sphere_bound(&self, q: &NearParticle, reference: &Path, from: f64) -> f64 {
+        let (p, v) = q.at(from);
+        let (x, vc) = reference.at(from);
+        let w = [0, 1, 2].map(|k| v[k] - vc[k]);
+        let b = [0, 1, 2].map(|k| q.a[k] - reference.acc[k]);
+        let horizon = self.dt - from;
+        let bb = (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt();
+        let reach = self.radius
+            + self.allowance
+            + 0.5 * bb * horizon * horizon
+            + BOUND_SLACK * (self.radius + 1.0);
+        let mut first = f64::INFINITY;
+        self.view
+            .any_image(self.view.offset(p, x), w, horizon, reach, |d| {
+                if let Some(s) = straight_entry_time(d, w, reach, horizon) {
+                    first = first.min(s);
+                }
+                false
+            });
+        // Less a rounding of the times' sums (`from + s` against the exact `now + τ`).
+        from + first - BOUND_SLACK * 1e-3 * self.dt
+    }
+}
+
+/// First s ∈ [0, horizon] at which d + w s is within `reach` of the origin (0 if it starts
+/// there), or None.
+#[inline(always)]
+fn straight_entry_time(d: [f64; 3], w: [f64; 3], reach: f64, horizon: f64) -> Option<f64> {
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let c = dot(d, d) - reach * reach;
+    if c <= 0.0 {
+        return Some(0.0);
+    }
+    let dw = dot(d, w);
+    if dw >= 0.0 {
+        // Outside and not approaching: a straight flight only moves away.
+        return None;
+    }
+    let disc = dw * dw - dot(w, w) * c;
+    if disc < 0.0 {
+        return None;
+    }
+    let s = c / (-dw + disc.sqrt());
+    (s <= horizon * (1.0 + BOUND_SLACK) + 1e-12).then_some(s)
+}
+
+/// Largest distance between two paths of the same acceleration from `from` to `to`: their
+/// difference is linear in t, so its norm is largest at an end (up to rounding).
+fn path_gap(a: &Path, b: &Path, from: f64, to: f64) -> f64 {
+    distance(a.at(from).0, b.at(from).0).max(distance(a.at(to).0, b.at(to).0))
+}
+
+/// How the next particle event is found: the particle whose earlier of its next wall and sphere
+/// events comes first (the lowest index among equal times), with its sphere time exact on the
+/// sphere's current path.
+trait EventOrder {
+    /// After the start: every particle's `next_wall` is set, `path` is the start-of-step path.
+    fn start(&mut self, near: &mut [NearParticle], contacts: &Contacts, path: &Path);
+    /// The earliest particle event (time and index), or (+∞, usize::MAX) if none.
+    fn first(
+        &mut self,
+        near: &mut [NearParticle],
+        contacts: &Contacts,
+        path: &Path,
+    ) -> (f64, usize);
+    /// Particle `i` changed (a wall event; its `next_wall` is set); the sphere's path did not.
+    fn particle_moved(
+        &mut self,
+        i: usize,
+        near: &mut [NearParticle],
+        contacts: &Contacts,
+        path: &Path,
+    );
+    /// The sphere's path changed at `path.t0` (a bounce, whose particle's `next_wall` is set, or a
+    /// contact of the centre with the wall).
+    fn path_changed(&mut self, near: &mut [NearParticle], contacts: &Contacts, path: &Path);
+}
+
+/// One entry of [`LazyOrder`]'s queue (a min-heap on time, then index).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Queued {
+    time: f64,
+    index: usize,
+    stamp: u32,
+}
+
+impl Eq for Queued {}
+impl Ord for Queued {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        // Reversed: BinaryHeap is a max-heap. Times are ≥ 0 or +∞ (NaN is queued as +∞), so the
+        // total order agrees with `<`.
+        other
+            .time
+            .total_cmp(&self.time)
+            .then(other.index.cmp(&self.index))
+    }
+}
+impl PartialOrd for Queued {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+/// The next event from a priority queue in which a particle's sphere time is either exact on the
+/// current path or a lower bound ([`Contacts::sphere_bound`]) valid while the path stays within
+/// the allowance of a reference path. Bounds are made exact only when they come to the front, so
+/// a sphere event costs work for the few particles that can meet the sphere soon, not for all.
+/// It finds the same event, with the same bits, as recomputing every particle after every sphere
+/// event (the tests' `EagerOrder`): the front's exact time is at or below every other particle's
+/// bound, and ties go to the lower index in both.
+struct LazyOrder {
+    queue: std::collections::BinaryHeap<Queued>,
+    /// Per particle: the stamp of its one valid queue entry (older entries are skipped).
+    stamp: Vec<u32>,
+    /// Per particle: whether its `next_sphere` is exact on the current path (else a bound).
+    exact: Vec<bool>,
+    /// The particles with exact times (to turn into bounds when the path changes).
+    exact_list: Vec<usize>,
+    reference: Path,
+}
+
+impl LazyOrder {
+    fn new(n: usize) -> Self {
+        Self {
+            queue: std::collections::BinaryHeap::with_capacity(2 * n),
+            stamp: vec![0; n],
+            exact: vec![false; n],
+            exact_list: Vec::new(),
+            reference: Path::default(),
+        }
+    }
+
+    fn push(&mut self, i: usize, q: &NearParticle) {
+        let t = q.next_wall.min(q.next_sphere);
+        self.stamp[i] = self.stamp[i].wrapping_add(1);
+        self.queue.push(Queued {
+            // +0.0 for a −0.0; a NaN is no event.
+            time: if t.is_nan() { f64::INFINITY } else { t + 0.0 },
+            index: i,
+            stamp: self.stamp[i],
+        });
+    }
+
+    fn make_exact(&mut self, i: usize, q: &mut NearParticle, contacts: &Contacts, path: &Path) {
+        q.next_sphere = contacts.sphere_time(q, path);
+        if !self.exact[i] {
+            self.exact[i] = true;
+            self.exact_list.push(i);
+        }
+    }
+
+    fn make_bound(&mut self, i: usize, q: &mut NearParticle, contacts: &Contacts, from: f64) {
+        q.next_sphere = contacts.sphere_bound(q, &self.reference, from.max(q.t));
+        self.exact[i] = false;
+    }
+}
+
+impl EventOrder for LazyOrder {
+    fn start(&mut self, near: &mut [NearParticle], contacts: &Contacts, path: &Path) {
+        self.reference = *path;
+        for (i, q) in near.iter_mut().enumerate() {
+            self.make_bound(i, q, contacts, path.t0);
+            self.push(i, q);
+        }
+    }
+
+    fn first(
+        &mut self,
+        near: &mut [NearParticle],
+        contacts: &Contacts,
+        path: &Path,
+    ) -> (f64, usize) {
+        while let Some(&top) = self.queue.peek() {
+            let i = top.index;
+            if top.stamp != self.stamp[i] {
+                self.queue.pop();
+                continue;
+            }
+            if top.time == f64::INFINITY {
+                break;
+            }
+            if self.exact[i] {
+                return (top.time, i);
+            }
+            self.queue.pop();
+            self.make_exact(i, &mut near[i], contacts, path);
+            self.push(i, &near[i]);
+        }
+        (f64::INFINITY, usize::MAX)
+    }
+
+    fn particle_moved(
+        &mut self,
+        i: usize,
+        near: &mut [NearParticle],
+        contacts: &Contacts,
+        path: &Path,
+    ) {
+        self.make_exact(i, &mut near[i], contacts, path);
+        self.push(i, &near[i]);
+    }
+
+    fn path_changed(&mut self, near: &mut [NearParticle], contacts: &Contacts, path: &Path) {
+        let now = path.t0;
+        if path_gap(path, &self.reference, now, contacts.dt) > contacts.allowance {
+            // Strayed too far for the bounds: new bounds for everyone about the new path.
+            self.reference = *path;
+            self.exact_list.clear();
+            for (i, q) in near.iter_mut().enumerate() {
+                self.make_bound(i, q, contacts, now);
+                self.push(i, q);
+            }
+            return;
+        }
+        // Exact times on the old path are not bounds on the new one; bounds from before stay
+        // bounds (the new path is within the allowance of the reference).
+        let mut list = std::mem::take(&mut self.exact_list);
+        for &i in &list {
+            self.make_bound(i, &mut near[i], contacts, now);
+            self.push(i, &near[i]);
+        }
+        list.clear();
+        self.exact_list = list;
+    }
+}
+
 /// Stream `near` and the sphere `view.colloid` through one step of length `dt`, events in time
 /// order (module docs). `wall` is the channel (None in a periodic box); `m` the fluid mass.
 pub fn stream_near_colloid(
@@ -162,6 +455,19 @@ pub fn stream_near_colloid(
     wall: Option<&Cylinder>,
     dt: f64,
     m: f64,
+) -> NearOutcome {
+    let mut order = LazyOrder::new(near.len());
+    stream_in_order(near, view, wall, dt, m, &mut order)
+}
+
+/// [`stream_near_colloid`] with the events found by `order`.
+fn stream_in_order(
+    near: &mut [NearParticle],
+    view: &ColloidInStream,
+    wall: Option<&Cylinder>,
+    dt: f64,
+    m: f64,
+    order: &mut impl EventOrder,
 ) -> NearOutcome {
     let start = view.colloid;
     let mut live = start;
@@ -188,40 +494,14 @@ pub fn stream_near_colloid(
         events: 0,
         complete: true,
     };
-
-    let wall_time = |q: &NearParticle| -> f64 {
-        let Some(wl) = wall else {
-            return f64::INFINITY;
-        };
-        let left = dt - q.t;
-        let (end, _) = q.at(dt);
-        if !wl.is_outside(end) {
-            return f64::INFINITY;
-        }
-        q.t + wl.exit_time(q.p, q.v).map_or(left, |t| t.min(left))
-    };
-    let sphere_time = |q: &NearParticle, path: &Path, now: f64| -> f64 {
-        let (p, v) = q.at(now);
-        let (x, vc) = path.at(now);
-        let w = [0, 1, 2].map(|k| v[k] - vc[k]);
-        let b = [0, 1, 2].map(|k| q.a[k] - path.acc[k]);
-        let horizon = dt - now;
-        let bb = (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt();
-        // The earliest contact with any image the particle can reach before the step ends.
-        let mut first = f64::INFINITY;
-        view.any_image(
-            view.offset(p, x),
-            w,
-            horizon,
-            radius + 0.5 * bb * horizon * horizon,
-            |d| {
-                if let Some(tau) = sphere_contact_time(d, w, b, radius, horizon) {
-                    first = first.min(now + tau);
-                }
-                false
-            },
-        );
-        first
+    let contacts = Contacts {
+        view,
+        wall,
+        dt,
+        radius,
+        // A quarter of the near set's margin: the sphere rarely strays that far in a step, so the
+        // bounds are rarely computed again, and the widened sphere takes in few extra particles.
+        allowance: 0.25 * view.margin,
     };
     let centre_time = |path: &Path, now: f64| -> f64 {
         let Some(limit) = room else {
@@ -232,23 +512,15 @@ pub fn stream_near_colloid(
     };
 
     for q in near.iter_mut() {
-        q.next_wall = wall_time(q);
-        q.next_sphere = sphere_time(q, &path, 0.0);
+        q.next_wall = contacts.wall_time(q);
     }
+    order.start(near, &contacts, &path);
     let mut next_centre = centre_time(&path, 0.0);
     // A budget against particles caught in a closing sphere–wall gap (each bounce there is real,
     // but their number grows without bound as the gap closes).
     let budget = 1000 + 64 * near.len();
     loop {
-        let mut first = f64::INFINITY;
-        let mut who = usize::MAX;
-        for (i, q) in near.iter().enumerate() {
-            let t = q.next_wall.min(q.next_sphere);
-            if t < first {
-                first = t;
-                who = i;
-            }
-        }
+        let (first, who) = order.first(near, &contacts, &path);
         let now = first.min(next_centre);
         if now > dt {
             break;
@@ -288,9 +560,7 @@ pub fn stream_near_colloid(
                 v0: v,
                 acc,
             };
-            for q in near.iter_mut() {
-                q.next_sphere = sphere_time(q, &path, now);
-            }
+            order.path_changed(near, &contacts, &path);
             next_centre = centre_time(&path, now);
             continue;
         }
@@ -304,8 +574,8 @@ pub fn stream_near_colloid(
                 out.fluid_wall[k] += m * (q.v[k] - reflected);
                 q.v[k] = reflected;
             }
-            q.next_wall = wall_time(q);
-            q.next_sphere = sphere_time(q, &path, now);
+            q.next_wall = contacts.wall_time(q);
+            order.particle_moved(who, near, &contacts, &path);
             continue;
         }
         // A bounce off the sphere: the sphere moves on from here with its new V and ω.
@@ -325,10 +595,8 @@ pub fn stream_near_colloid(
             v0: live.velocity,
             acc,
         };
-        q.next_wall = wall_time(q);
-        for q in near.iter_mut() {
-            q.next_sphere = sphere_time(q, &path, now);
-        }
+        q.next_wall = contacts.wall_time(q);
+        order.path_changed(near, &contacts, &path);
         next_centre = centre_time(&path, now);
     }
 
@@ -363,6 +631,42 @@ fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The reference [`LazyOrder`] must agree with bit for bit: every particle's sphere time
+    /// computed again on every new path, the first event by a scan.
+    struct EagerOrder;
+
+    impl EventOrder for EagerOrder {
+        fn start(&mut self, near: &mut [NearParticle], contacts: &Contacts, path: &Path) {
+            self.path_changed(near, contacts, path);
+        }
+        fn first(&mut self, near: &mut [NearParticle], _: &Contacts, _: &Path) -> (f64, usize) {
+            let mut first = f64::INFINITY;
+            let mut who = usize::MAX;
+            for (i, q) in near.iter().enumerate() {
+                let t = q.next_wall.min(q.next_sphere);
+                if t < first {
+                    first = t;
+                    who = i;
+                }
+            }
+            (first, who)
+        }
+        fn particle_moved(
+            &mut self,
+            i: usize,
+            near: &mut [NearParticle],
+            c: &Contacts,
+            path: &Path,
+        ) {
+            near[i].next_sphere = c.sphere_time(&near[i], path);
+        }
+        fn path_changed(&mut self, near: &mut [NearParticle], c: &Contacts, path: &Path) {
+            for q in near.iter_mut() {
+                q.next_sphere = c.sphere_time(q, path);
+            }
+        }
+    }
 
     fn view(c: Colloid) -> ColloidInStream {
         ColloidInStream {
@@ -456,6 +760,112 @@ mod tests {
                 "{mode:?}: energy {e0} -> {e1}"
             );
         }
+    }
+
+    /// The queue with bounds finds the same events as recomputing every particle after every
+    /// sphere event, bit for bit: in a small periodic box (several images within reach), in the
+    /// channel with a free sphere near the wall (centre events, wall events), with a drive and a
+    /// force on the sphere (bent flights), with a margin of zero (the bounds made again at every
+    /// sphere event) and a wide one (loose bounds), for every mode.
+    #[test]
+    fn the_queue_finds_the_same_events_as_recomputing_all() {
+        let mut s = 7u64;
+        let mut cases = 0;
+        let mut rebased_events = 0;
+        // Particles caught between a free sphere and the wall (the event budget runs out).
+        let mut trapped = 0;
+        for scene in 0..24 {
+            let mode = [
+                ColloidMode::Free,
+                ColloidMode::Constrained,
+                ColloidMode::Fixed,
+            ][scene % 3];
+            let in_channel = scene % 2 == 1;
+            let margin = [0.0, 0.01, 0.5, 2.0][(scene / 6) % 4];
+            let (radius, density) = if scene % 4 < 2 {
+                (1.5, 0.3)
+            } else {
+                (2.5, 3.0)
+            };
+            let (wall, periodic, len, centre) = if in_channel {
+                let w = Cylinder::new(5.0, 12.0, 1.0).unwrap();
+                (
+                    Some(w),
+                    [false, false, true],
+                    [0.0, 0.0, 12.0],
+                    [1.6, 0.9, 6.0],
+                )
+            } else {
+                (None, [true; 3], [6.0, 7.0, 5.5], [3.0, 3.5, 2.75])
+            };
+            let mut c = Colloid::new(radius, density, mode, centre).unwrap();
+            let r = match mode {
+                ColloidMode::Free => [0.6, -0.4, 0.3],
+                ColloidMode::Constrained => [0.0, 0.0, 0.3],
+                ColloidMode::Fixed => [0.0; 3],
+            };
+            c.velocity = r;
+            c.omega = [0.4, -0.2, 0.7];
+            c.force = [0.3, -0.2, 0.5].map(|f| f * c.mass);
+            let view = ColloidInStream {
+                colloid: c,
+                periodic,
+                len,
+                margin,
+            };
+            let drive = [0.0, 0.0, [0.0, 0.05][scene % 2]];
+            let mut near = Vec::new();
+            while near.len() < 600 {
+                // Within 1.5 of the surface on each axis, wrapped into the box (the small box's
+                // periods are shorter than that cube, so several images are in reach).
+                let p = [0, 1, 2].map(|k| {
+                    let x = centre[k] + 2.0 * (radius + 1.5) * (lcg(&mut s) - 0.5);
+                    if periodic[k] {
+                        x.rem_euclid(len[k])
+                    } else {
+                        x
+                    }
+                });
+                if view.offset(p, centre).iter().map(|x| x * x).sum::<f64>() <= radius * radius {
+                    continue;
+                }
+                if wall.is_some_and(|w| w.is_outside(p)) {
+                    continue;
+                }
+                let v = [0, 1, 2].map(|_| 8.0 * (lcg(&mut s) - 0.5));
+                near.push(NearParticle::new(near.len(), p, v, drive));
+            }
+            let mut eager_near = near.clone();
+            let (dt, m) = (1.0, 1.0);
+            let lazy = stream_near_colloid(&mut near, &view, wall.as_ref(), dt, m);
+            let mut eager_order = EagerOrder;
+            let eager = stream_in_order(
+                &mut eager_near,
+                &view,
+                wall.as_ref(),
+                dt,
+                m,
+                &mut eager_order,
+            );
+            let label = format!("scene {scene} ({mode:?}, channel {in_channel}, margin {margin})");
+            assert!(eager.events > 50, "{label}: {} events", eager.events);
+            assert_eq!(lazy.events, eager.events, "{label}");
+            assert_eq!(lazy.colloid, eager.colloid, "{label}");
+            assert_eq!(lazy.impulse, eager.impulse, "{label}");
+            assert_eq!(lazy.fluid_wall, eager.fluid_wall, "{label}");
+            assert_eq!(lazy.sphere_wall, eager.sphere_wall, "{label}");
+            for (a, b) in near.iter().zip(&eager_near) {
+                assert_eq!((a.p, a.v), (b.p, b.v), "{label}: particle {}", a.slot);
+            }
+            cases += 1;
+            trapped += usize::from(!eager.complete);
+            if margin == 0.0 && mode != ColloidMode::Fixed {
+                rebased_events += eager.events;
+            }
+        }
+        assert_eq!(cases, 24);
+        assert!(rebased_events > 0);
+        assert!(trapped > 0);
     }
 
     #[test]
