@@ -25,7 +25,10 @@ Scenes (MPC-AT+a, n = 10, Δt = 0.1, about 2.5·10⁶ particles, the paper's cou
             r = 0.2 R (0.4 R), moving with the local flow
 Prints fluid particle-steps per second (best and median of repeats), the time per pass in ns per
 particle-step, the STREAM-style triad bandwidth, the bytes per particle-step the step would move at
-that bandwidth, and the ratios between scenes and thread counts.
+that bandwidth, and the ratios between scenes and thread counts (paired ratios with the mean and its
+standard error over the repeats). The speed-up from 1 thread is also measured in one process, two
+copies of each scene alternating in blocks of 4 steps (`--interleave-pairs`, default 12 pairs,
+about 30 s per scene).
 """
 
 import argparse
@@ -90,6 +93,8 @@ def main():
     ap.add_argument("--repeats", type=int, default=3, help="report the best and median of this many runs")
     ap.add_argument("--no-lammps", action="store_true", help="do not run LAMMPS fix srd")
     ap.add_argument("--lammps-steps", type=int, default=50, help="timed LAMMPS steps per run (default 50)")
+    ap.add_argument("--interleave-pairs", type=int, default=12,
+                    help="pairs of 4-step blocks for the speed-up measured in one process (0: skip)")
     ap.add_argument("--memory", action="store_true",
                     help="also report the peak resident memory of each scene (a fresh process each)")
     args = ap.parse_args()
@@ -165,9 +170,8 @@ def main():
                   + f"; {bw / rate:.0f} B/particle-step at triad bandwidth" + share)
 
     def paired(xs, ys):
-        """Median and range of the per-repeat ratios xs[i] / ys[i]."""
-        r = sorted(x / y for x, y in zip(xs, ys))
-        return f"{r[len(r) // 2]:.2f} median of {len(r)} paired repeats ({r[0]:.2f}-{r[-1]:.2f})"
+        """Median, mean with its standard error, and range of the per-repeat ratios xs[i] / ys[i]."""
+        return spread(sorted(x / y for x, y in zip(xs, ys)), "paired repeats")
 
     for t, lr in lammps_rates.items():
         lammps_each = [r["rate"] for r in lammps_runs[t]]
@@ -188,6 +192,39 @@ def main():
             print(f"cost of {scene} over channel ({t} threads): {100 * (rates[('channel', t)] / r - 1):+.1f} %")
         if scene != "box" and (("box", t) in rates):
             print(f"cost of {scene} over box ({t} threads): {100 * (rates[('box', t)] / r - 1):+.1f} %")
+    if args.interleave_pairs > 0 and 1 in args.threads:
+        for t in (t for t in args.threads if t != 1):
+            for scene in args.scenes:
+                r = interleaved_speedup(scene, t, args.interleave_pairs)
+                print(f"speed-up {scene} {t} threads / 1 thread, interleaved in one process: {spread(r, 'block pairs')}")
+
+
+def spread(ratios, what):
+    """The median, the mean with its standard error and the range of a list of ratios."""
+    r = sorted(ratios)
+    n = len(r)
+    mean = sum(r) / n
+    se = (sum((x - mean) ** 2 for x in r) / (n - 1) / n) ** 0.5 if n > 1 else float("nan")
+    return f"{r[n // 2]:.2f} median of {n} {what}, mean {mean:.3f} ± {se:.3f} ({r[0]:.2f}-{r[-1]:.2f})"
+
+
+def interleaved_speedup(scene, threads, pairs, block=4):
+    """Per-pair ratios of the time of `block` steps on one thread to that on `threads`: two copies
+    of the scene (same seed) in one process, their blocks alternating A B B A ... . Blocks of 4 steps
+    (one permutation cycle) of about a second each follow the shared machine's drifts more closely
+    than whole runs do."""
+    one, many = build(scene, 1), build(scene, threads)
+    one.step(block)
+    many.step(block)
+    ratios = []
+    for k in range(pairs):
+        times = {}
+        for f in ((one, many) if k % 2 == 0 else (many, one)):
+            t = time.perf_counter()
+            f.step(block)
+            times[f is one] = time.perf_counter() - t
+        ratios.append(times[True] / times[False])
+    return ratios
 
 
 if __name__ == "__main__":
