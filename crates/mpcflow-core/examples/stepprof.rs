@@ -19,12 +19,13 @@ fn report(label: &str, mut s: Simulation, steps: u64) {
     let t = s.timings();
     let n = s.particle_count() as f64 * steps as f64;
     println!(
-        "{label} {} particles: stream {:.1} ns, sort {:.1} ns, collide {:.1} ns, near {:.2} ns",
+        "{label} {} particles: stream {:.1} ns, sort {:.1} ns, collide {:.1} ns, near {:.2} ns, sphere cells {:.2} ns",
         s.particle_count(),
         1e9 * t.stream_and_bin / n,
         1e9 * t.sort / n,
         1e9 * t.collide / n,
-        1e9 * t.colloid_stream / n
+        1e9 * t.colloid_stream / n,
+        1e9 * t.colloid_collide / n
     );
 }
 

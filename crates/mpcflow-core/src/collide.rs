@@ -28,11 +28,27 @@ use crate::rng::{CounterRng, PoissonTable, Stream};
 use crate::stream::ColloidInStream;
 
 /// The particles of one cell: positions relative to the cell corner, velocities, thermal draws.
-#[derive(Debug, Default, Clone)]
+#[derive(Debug, Default)]
 pub struct CellScratch {
     pub rel: Vec<[f64; 3]>,
     pub v: Vec<[f64; 3]>,
     pub vran: Vec<[f64; 3]>,
+}
+
+impl Clone for CellScratch {
+    fn clone(&self) -> Self {
+        Self {
+            rel: self.rel.clone(),
+            v: self.v.clone(),
+            vran: self.vran.clone(),
+        }
+    }
+    /// Into the buffers already held (the colloid's cells are copied eight times each).
+    fn clone_from(&mut self, source: &Self) {
+        self.rel.clone_from(&source.rel);
+        self.v.clone_from(&source.v);
+        self.vran.clone_from(&source.vran);
+    }
 }
 
 impl CellScratch {

@@ -130,18 +130,19 @@ pub(crate) fn collide_sphere_cells(
     let responses = par::map(probe_jobs, |chunk| {
         let mut d0 = Vector6::zeros();
         let mut g = Matrix6::zeros();
+        let (mut probe, mut out) = (CellScratch::default(), CellScratch::default());
         for (_, cell, offsets, start) in chunk {
             let (cell, offsets, start) = (cell, offsets.as_slice(), *start);
-            let mut out = cell.clone();
+            out.clone_from(cell);
             collide_cell(rule, &mut out);
             let base = ghost_impulse(cell, &out, start, offsets);
             d0 += base;
             for j in 0..6 {
                 let mut unit = Vector6::zeros();
                 unit[j] = 1.0;
-                let mut probe = cell.clone();
+                probe.clone_from(cell);
                 add_motion(&mut probe, start, offsets, &unit);
-                let mut out = probe.clone();
+                out.clone_from(&probe);
                 collide_cell(rule, &mut out);
                 let col_j = ghost_impulse(&probe, &out, start, offsets) - base;
                 g.set_column(j, &(g.column(j) + col_j));
@@ -190,11 +191,12 @@ pub(crate) fn collide_sphere_cells(
     let results = par::map(gathered, |chunk| {
         let mut took = CollisionTransfer::default();
         let mut velocities = Vec::new();
+        let mut out = CellScratch::default();
         for (k, mut cell, offsets, start) in chunk {
             let r = slots(k);
             let real = r.len();
             add_motion(&mut cell, start, &offsets, &y_mid);
-            let mut out = cell.clone();
+            out.clone_from(&cell);
             collide_cell(rule, &mut out);
             let wall = [
                 ghost_sum(&cell.v[real..start]),
