@@ -309,28 +309,39 @@ def _uniform_area_test(res, u, label):
     res.check(f"{label}: no drift (2nd − 1st half)", f"{b2.mean - b1.mean:+.3f} ({dz:+.2f} σ)", abs(dz) < 4)
 
 
-def case_low_re_free(reynolds, steps=120000, seed=21):
-    """A free sphere at low Re: its radial distribution is uniform per unit area."""
+def case_low_re_free(reynolds, steps=120000, seeds=(21, 22, 23, 24)):
+    """A free sphere at low Re: its radial distribution is uniform per unit area.
+
+    Several independent runs: the sphere crosses its room about once per 7000 steps (D ≈ 0.01), so
+    one run of 120 000 steps holds only some 17 independent looks at r, too few for the blocking
+    errors to be trusted at 3.5 σ (seed 21 alone gives <r²>/r_acc² = 0.39–0.46 with engines that
+    differ only in rare grazing contacts; seeds 22–25 spread by ±0.035)."""
     R, L, a = 4.0, 8.0, 1.2
     res = CaseResult(f"re{reynolds:g}-free", f"Re = {reynolds:g}, free sphere, P(r)",
                      f"R = {R:g}, L = {L:g}, lc = 1, Δt = 0.1, n = 10, a/R = {a / R:g}, start r = 0.5 (R − a), "
-                     f"{steps} steps, r sampled every 10")
+                     f"{len(seeds)} runs (seeds {', '.join(map(str, seeds))}) of {steps} steps, r sampled every 10")
     r_acc = R - a
-    fl, d = channel_with_colloid(reynolds, R, L, a, 0.5 * r_acc, "free", seed=seed)
-    ledger = Ledger(fl)
-    watch = Watch(fl)
-    watch.look()
     every = 10
-    r = np.empty(steps // every)
-    for s in range(r.size):
-        fl.step(every)
-        x = fl.colloid()["position"]
-        r[s] = math.hypot(x[0], x[1])
-        if s % 1000 == 0:
-            watch.look()
-    watch.max_colloid_r = max(watch.max_colloid_r, float(r.max()))
-    _uniform_area_test(res, (r / r_acc) ** 2, "free sphere")
-    channel_invariants(res, fl, ledger, watch)
+    firsts, seconds = [], []
+    for seed in seeds:
+        fl, d = channel_with_colloid(reynolds, R, L, a, 0.5 * r_acc, "free", seed=seed)
+        ledger = Ledger(fl)
+        watch = Watch(fl)
+        watch.look()
+        r = np.empty(steps // every)
+        for s in range(r.size):
+            fl.step(every)
+            x = fl.colloid()["position"]
+            r[s] = math.hypot(x[0], x[1])
+            if s % 1000 == 0:
+                watch.look()
+        watch.max_colloid_r = max(watch.max_colloid_r, float(r.max()))
+        channel_invariants(res, fl, ledger, watch)
+        u = (r / r_acc) ** 2
+        firsts.append(u[: u.size // 2])
+        seconds.append(u[u.size // 2:])
+    # The first halves of all runs, then the second halves: the drift check compares early and late.
+    _uniform_area_test(res, np.concatenate(firsts + seconds), "free sphere")
     return res
 
 

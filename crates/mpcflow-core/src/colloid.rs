@@ -298,10 +298,6 @@ pub fn sphere_contact_time(
         return None;
     }
     if dot(b, b) > 0.0 && tau > 0.0 {
-        let gap = |t: f64| {
-            let d = [0, 1, 2].map(|k| d0[k] + w[k] * t + 0.5 * b[k] * t * t);
-            dot(d, d) - a * a
-        };
         for _ in 0..3 {
             let d = [0, 1, 2].map(|k| d0[k] + w[k] * tau + 0.5 * b[k] * tau * tau);
             let v = [0, 1, 2].map(|k| w[k] + b[k] * tau);
@@ -312,43 +308,22 @@ pub fn sphere_contact_time(
             }
             tau = (tau - f / fp).max(0.0);
         }
-        // Newton from the straight root converges while the bend ½|b|τ² is small against the
-        // approach. A flight bent much more (strong forces, long steps) can leave it off the
-        // surface, even at τ = 0 far from the sphere: then the first crossing on a grid of the
-        // horizon, bisected. (A bent flight whose straight line misses the sphere is still missed.)
-        if !(gap(tau).abs() <= 1e-9 * a * a) {
-            return first_crossing(gap, horizon);
-        }
+        // Newton converges while the bend ½|b|τ² is small against the approach; on a grazing or
+        // strongly bent flight it can wander, even to τ = 0 far from the sphere. No contact can
+        // come before the straight flight enters the sphere widened by the most the flight bends,
+        // ½|b| horizon² (the streaming's event queue relies on that bound).
+        let widened = a + 0.5 * dot(b, b).sqrt() * horizon * horizon;
+        let c_wide = dot(d0, d0) - widened * widened;
+        let earliest = if c_wide <= 0.0 {
+            0.0
+        } else {
+            // dw < 0 here (else there is no straight root), and the wider sphere's discriminant is
+            // larger.
+            c_wide / (-dw + (dw * dw - ww * c_wide).max(0.0).sqrt())
+        };
+        tau = tau.max(earliest);
     }
     (tau <= horizon).then_some(tau)
-}
-
-/// First τ ∈ (0, horizon] with `gap(τ)` ≤ 0 for `gap(0)` > 0: the first sign change on a grid of
-/// 64 intervals, bisected to rounding; None if the grid sees none.
-#[cold]
-fn first_crossing(gap: impl Fn(f64) -> f64, horizon: f64) -> Option<f64> {
-    const GRID: usize = 64;
-    let mut lo = 0.0;
-    for k in 1..=GRID {
-        let hi = horizon * k as f64 / GRID as f64;
-        if gap(hi) <= 0.0 {
-            let mut hi = hi;
-            for _ in 0..100 {
-                let mid = 0.5 * (lo + hi);
-                if mid <= lo || mid >= hi {
-                    break;
-                }
-                if gap(mid) <= 0.0 {
-                    hi = mid;
-                } else {
-                    lo = mid;
-                }
-            }
-            return Some(hi);
-        }
-        lo = hi;
-    }
-    None
 }
 
 /// Momentum and angular momentum (about the sphere's centre) given to the sphere by one bounce.

@@ -217,10 +217,13 @@ impl Contacts<'_> {
         first
     }
 
-    /// A time no later than the particle's first contact at or after `from` (≥ its own last
-    /// event) with the sphere on any path that stays within `allowance` of `reference` from `from`
-    /// to the end of the step: the straight flight's entry into the sphere widened by the
-    /// allowance and by the most the relative acceleration b bends the flight, ½ |b| h².
+    /// A time no later than the particle's contact at or after `from` (≥ its own last event)
+    /// with the sphere on any path that stays within `allowance` of `reference` from `from` to the
+    /// end of the step, as [`sphere_contact_time`] finds it: the straight flight's entry into the
+    /// sphere widened by the allowance and by the bends of the flight relative to both paths. That
+    /// contact is never before the straight flight relative to the current path enters the sphere
+    /// widened by ½ |b| h² (the function's own floor), where the flight relative to the reference
+    /// is within ½ |b| h² + allowance + ½ |b| h² more, and its straight part another ½ |b| h².
     fn sphere_bound(&self, q: &NearParticle, reference: &Path, from: f64) -> f64 {
         let (p, v) = q.at(from);
         let (x, vc) = reference.at(from);
@@ -230,7 +233,7 @@ impl Contacts<'_> {
         let bb = (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt();
         let reach = self.radius
             + self.allowance
-            + 0.5 * bb * horizon * horizon
+            + 2.0 * bb * horizon * horizon
             + BOUND_SLACK * (self.radius + 1.0);
         let mut first = f64::INFINITY;
         self.view
