@@ -171,6 +171,16 @@ struct Contacts<'a> {
     allowance: f64,
 }
 
+/// A flight relative to the sphere's centre: offset (nearest image), velocity, acceleration, the
+/// time left in the step and |b|.
+struct Relative {
+    d: [f64; 3],
+    w: [f64; 3],
+    b: [f64; 3],
+    horizon: f64,
+    bend: f64,
+}
+
 /// Relative widening of the sphere in the bounds, far above the rounding of the exact contact
 /// times (about 1e-16 relative) and far below any distance that matters.
 const BOUND_SLACK: f64 = 1e-9;
@@ -189,24 +199,41 @@ impl Contacts<'_> {
         q.t + wl.exit_time(q.p, q.v).map_or(left, |t| t.min(left))
     }
 
+    /// The particle's flight relative to the sphere's centre on `path` from time `t` to the end of
+    /// the step.
+    #[inline(always)]
+    fn relative(&self, q: &NearParticle, path: &Path, t: f64) -> Relative {
+        let (p, v) = q.at(t);
+        let (x, vc) = path.at(t);
+        let b = [0, 1, 2].map(|k| q.a[k] - path.acc[k]);
+        Relative {
+            d: self.view.offset(p, x),
+            w: [0, 1, 2].map(|k| v[k] - vc[k]),
+            b,
+            horizon: self.dt - t,
+            bend: (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt(),
+        }
+    }
+
     /// The particle's first contact with the sphere on `path` after the later of its own last
     /// event and the path's start (the time the event-driven streaming would have computed it at),
     /// or +∞ if none before the step ends.
     fn sphere_time(&self, q: &NearParticle, path: &Path) -> f64 {
         let now = q.t.max(path.t0);
-        let (p, v) = q.at(now);
-        let (x, vc) = path.at(now);
-        let w = [0, 1, 2].map(|k| v[k] - vc[k]);
-        let b = [0, 1, 2].map(|k| q.a[k] - path.acc[k]);
-        let horizon = self.dt - now;
-        let bb = (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt();
+        let Relative {
+            d,
+            w,
+            b,
+            horizon,
+            bend,
+        } = self.relative(q, path, now);
         // The earliest contact with any image the particle can reach before the step ends.
         let mut first = f64::INFINITY;
         self.view.any_image(
-            self.view.offset(p, x),
+            d,
             w,
             horizon,
-            self.radius + 0.5 * bb * horizon * horizon,
+            self.radius + 0.5 * bend * horizon * horizon,
             |d| {
                 if let Some(tau) = sphere_contact_time(d, w, b, self.radius, horizon) {
                     first = first.min(now + tau);
@@ -225,24 +252,24 @@ impl Contacts<'_> {
     /// widened by ½ |b| h² (the function's own floor), where the flight relative to the reference
     /// is within ½ |b| h² + allowance + ½ |b| h² more, and its straight part another ½ |b| h².
     fn sphere_bound(&self, q: &NearParticle, reference: &Path, from: f64) -> f64 {
-        let (p, v) = q.at(from);
-        let (x, vc) = reference.at(from);
-        let w = [0, 1, 2].map(|k| v[k] - vc[k]);
-        let b = [0, 1, 2].map(|k| q.a[k] - reference.acc[k]);
-        let horizon = self.dt - from;
-        let bb = (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt();
+        let Relative {
+            d,
+            w,
+            horizon,
+            bend,
+            ..
+        } = self.relative(q, reference, from);
         let reach = self.radius
             + self.allowance
-            + 2.0 * bb * horizon * horizon
+            + 2.0 * bend * horizon * horizon
             + BOUND_SLACK * (self.radius + 1.0);
         let mut first = f64::INFINITY;
-        self.view
-            .any_image(self.view.offset(p, x), w, horizon, reach, |d| {
-                if let Some(s) = straight_entry_time(d, w, reach, horizon) {
-                    first = first.min(s);
-                }
-                false
-            });
+        self.view.any_image(d, w, horizon, reach, |d| {
+            if let Some(s) = straight_entry_time(d, w, reach, horizon) {
+                first = first.min(s);
+            }
+            false
+        });
         // Less a rounding of the times' sums (`from + s` against the exact `now + τ`).
         from + first - BOUND_SLACK * 1e-3 * self.dt
     }
