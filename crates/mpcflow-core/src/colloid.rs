@@ -313,17 +313,37 @@ pub fn sphere_contact_time(
         // come before the straight flight enters the sphere widened by the most the flight bends,
         // ½|b| horizon² (the streaming's event queue relies on that bound).
         let widened = a + 0.5 * dot(b, b).sqrt() * horizon * horizon;
-        let c_wide = dot(d0, d0) - widened * widened;
-        let earliest = if c_wide <= 0.0 {
-            0.0
-        } else {
-            // dw < 0 here (else there is no straight root), and the wider sphere's discriminant is
-            // larger.
-            c_wide / (-dw + (dw * dw - ww * c_wide).max(0.0).sqrt())
-        };
+        let earliest = straight_entry_time(d0, w, widened, f64::INFINITY).unwrap_or(0.0);
         tau = tau.max(earliest);
     }
     (tau <= horizon).then_some(tau)
+}
+
+/// First s ∈ [0, horizon] at which d + w s is within `reach` of the origin (0 if it starts
+/// there), or None.
+#[inline(always)]
+pub(crate) fn straight_entry_time(
+    d: [f64; 3],
+    w: [f64; 3],
+    reach: f64,
+    horizon: f64,
+) -> Option<f64> {
+    let c = dot(d, d) - reach * reach;
+    if c <= 0.0 {
+        return Some(0.0);
+    }
+    let dw = dot(d, w);
+    if dw >= 0.0 {
+        // Outside and not approaching: a straight flight only moves away.
+        return None;
+    }
+    let disc = dw * dw - dot(w, w) * c;
+    if disc < 0.0 {
+        return None;
+    }
+    let s = c / (-dw + disc.sqrt());
+    // A relative 1e-9 over the horizon: the rounding of the caller's times.
+    (s <= horizon * (1.0 + 1e-9) + 1e-12).then_some(s)
 }
 
 /// Momentum and angular momentum (about the sphere's centre) given to the sphere by one bounce.

@@ -26,7 +26,9 @@
 //! margin; [`NearOutcome::deviation`] reports how far the centre actually strayed from that path, so
 //! that the caller can tell when the margin was not enough.
 
-use crate::colloid::{bounce_off_sphere, sphere_contact_time, Colloid, ColloidMode, Impulse};
+use crate::colloid::{
+    bounce_off_sphere, sphere_contact_time, straight_entry_time, Colloid, ColloidMode, Impulse,
+};
 use crate::geometry::{Cylinder, Wall};
 use crate::stream::ColloidInStream;
 
@@ -273,28 +275,6 @@ impl Contacts<'_> {
         // Less a rounding of the times' sums (`from + s` against the exact `now + τ`).
         from + first - BOUND_SLACK * 1e-3 * self.dt
     }
-}
-
-/// First s ∈ [0, horizon] at which d + w s is within `reach` of the origin (0 if it starts
-/// there), or None.
-#[inline(always)]
-fn straight_entry_time(d: [f64; 3], w: [f64; 3], reach: f64, horizon: f64) -> Option<f64> {
-    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-    let c = dot(d, d) - reach * reach;
-    if c <= 0.0 {
-        return Some(0.0);
-    }
-    let dw = dot(d, w);
-    if dw >= 0.0 {
-        // Outside and not approaching: a straight flight only moves away.
-        return None;
-    }
-    let disc = dw * dw - dot(w, w) * c;
-    if disc < 0.0 {
-        return None;
-    }
-    let s = c / (-dw + disc.sqrt());
-    (s <= horizon * (1.0 + BOUND_SLACK) + 1e-12).then_some(s)
 }
 
 /// Largest distance between two paths of the same acceleration from `from` to `to`: their
