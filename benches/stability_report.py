@@ -283,50 +283,34 @@ def case_low_re_constrained(reynolds, steps=40000, seed=11):
     return res
 
 
-def _uniform_area_test(res, u, label):
-    """u = r² / r_acc²: uniform on [0, 1] if P(r) is uniform per unit area."""
-    k = 5
-    worst = 0.0
-    parts = []
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        for j in range(k):
-            ind = ((u >= j / k) & (u < (j + 1) / k)).astype(float)
-            b = blocking_analysis(ind)
-            z = (b.mean - 1 / k) / max(b.error, 1e-12)
-            worst = max(worst, abs(z))
-            parts.append(f"{b.mean:.3f}±{b.error:.3f}")
-        bu = blocking_analysis(u)
-    res.check(f"{label}: P(r) uniform (5 equal-area bins)", ", ".join(parts) + f" (expect 0.200; max |z| = {worst:.2f})",
-              worst < 3.5)
-    res.check(f"{label}: <r²>/r_acc² = 1/2", f"{_pm(bu.mean, bu.error)} (|z| = {abs(bu.mean - 0.5) / bu.error:.2f})",
-              abs(bu.mean - 0.5) < 3.5 * bu.error)
-    half = u.size // 2
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        b1, b2 = blocking_analysis(u[:half]), blocking_analysis(u[half:])
-    dz = (b2.mean - b1.mean) / math.hypot(b1.error, b2.error)
-    res.check(f"{label}: no drift (2nd − 1st half)", f"{b2.mean - b1.mean:+.3f} ({dz:+.2f} σ)", abs(dz) < 4)
+def _stratified_starts(r_acc, runs):
+    """Start radii r_i = r_acc √((i + ½)/N), i = 0 … N − 1: one per stratum of equal area, so that the
+    N runs start together in the uniform-per-area distribution. Runs all started at one radius
+    over-sample it for as long as the sphere takes to cross its room (thousands of steps): at Re = 1,
+    12 runs of 120 000 steps started at r = 0.5 r_acc held the sphere in the start bin 0.238 ± 0.007
+    and in the outer bin 0.158 ± 0.008 of the time in their first halves, 0.210 and 0.187 in their
+    second halves (the finding of session 11, an artefact of the start)."""
+    return [r_acc * math.sqrt((i + 0.5) / runs) for i in range(runs)]
 
 
-def case_low_re_free(reynolds, steps=120000, seeds=(21, 22, 23, 24)):
-    """A free sphere at low Re: its radial distribution is uniform per unit area.
+def _in_pairs(fn, args):
+    """fn over args, two at a time on threads (each simulation has one thread of its own; the engine
+    releases the GIL while it steps). The results do not depend on the order."""
+    from concurrent.futures import ThreadPoolExecutor
 
-    Several independent runs: the sphere crosses its room about once per 7000 steps (D ≈ 0.01), so
-    one run of 120 000 steps holds only some 17 independent looks at r, too few for the blocking
-    errors to be trusted at 3.5 σ (seed 21 alone gives <r²>/r_acc² = 0.39–0.46 with engines that
-    differ only in rare grazing contacts; seeds 22–25 spread by ±0.035)."""
-    R, L, a = 4.0, 8.0, 1.2
-    res = CaseResult(f"re{reynolds:g}-free", f"Re = {reynolds:g}, free sphere, P(r)",
-                     f"R = {R:g}, L = {L:g}, lc = 1, Δt = 0.1, n = 10, a/R = {a / R:g}, start r = 0.5 (R − a), "
-                     f"{len(seeds)} runs (seeds {', '.join(map(str, seeds))}) of {steps} steps, r sampled every 10")
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        return list(pool.map(fn, args))
+
+
+def _free_sphere_radii(reynolds, R, L, a, steps, runs, seed0, every=10):
+    """`runs` free-sphere runs from stratified starts; each run's r every `every` steps, with the
+    invariants watched along the way."""
     r_acc = R - a
-    every = 10
-    firsts, seconds = [], []
-    for seed in seeds:
-        fl, d = channel_with_colloid(reynolds, R, L, a, 0.5 * r_acc, "free", seed=seed)
-        ledger = Ledger(fl)
-        watch = Watch(fl)
+
+    def one(item):
+        i, r0 = item
+        fl, d = channel_with_colloid(reynolds, R, L, a, r0, "free", seed=seed0 + i, threads=1)
+        ledger, watch = Ledger(fl), Watch(fl)
         watch.look()
         r = np.empty(steps // every)
         for s in range(r.size):
@@ -336,12 +320,134 @@ def case_low_re_free(reynolds, steps=120000, seeds=(21, 22, 23, 24)):
             if s % 1000 == 0:
                 watch.look()
         watch.max_colloid_r = max(watch.max_colloid_r, float(r.max()))
-        channel_invariants(res, fl, ledger, watch)
-        u = (r / r_acc) ** 2
-        firsts.append(u[: u.size // 2])
-        seconds.append(u[u.size // 2:])
-    # The first halves of all runs, then the second halves: the drift check compares early and late.
-    _uniform_area_test(res, np.concatenate(firsts + seconds), "free sphere")
+        return fl, ledger, watch, r
+
+    return _in_pairs(one, list(enumerate(_stratified_starts(r_acc, runs))))
+
+
+def _invariants_over_runs(res, out):
+    """The channel invariants of every run of `out`, one line per invariant: the first failing run's
+    figure, or the last run's when all pass."""
+    per_run = []
+    for fl, ledger, watch, _ in out:
+        scratch = CaseResult("", "", "")
+        channel_invariants(scratch, fl, ledger, watch)
+        per_run.append(scratch.checks)
+    for j, c in enumerate(per_run[0]):
+        runs = [checks[j] for checks in per_run]
+        bad = [(i, x) for i, x in enumerate(runs) if x.ok is False]
+        shown = f"run {bad[0][0]}: {bad[0][1].figure}" if bad else f"all {len(runs)} runs; last: {runs[-1].figure}"
+        res.check(c.name, shown, not bad)
+
+
+def _bin_fractions(u, k=5):
+    """Fraction of the samples u = r²/r_acc² in each of k equal-area bins (each run one row)."""
+    return np.array([[np.mean((x >= j / k) & (x < (j + 1) / k)) for j in range(k)] for x in u])
+
+
+def _mean_se(rows):
+    """Mean over independent runs (axis 0) and its standard error from their spread."""
+    rows = np.asarray(rows, dtype=float)
+    return rows.mean(axis=0), rows.std(axis=0, ddof=1) / math.sqrt(rows.shape[0])
+
+
+def _within(z, runs, sigmas=3.5):
+    """Whether every |z| (a deviation over a standard error from the spread of `runs` runs) is as
+    likely as a normal deviate within `sigmas`: Student's t with runs − 1 degrees of freedom, as
+    the error itself is estimated from a few runs (3.5 σ is |t| < 6.15 for 8 runs, 4.45 for 16)."""
+    from scipy import stats
+
+    limit = stats.t.isf(stats.norm.sf(sigmas), runs - 1)
+    return bool(np.all(np.abs(z) < limit)), float(limit)
+
+
+def _uniform_area_test(res, u, label):
+    """u: one array of r² / r_acc² per independent run, each uniform on [0, 1] if P(r) is uniform per
+    unit area. Errors are the spread of the runs (one run of 120 000 steps holds only some tens of
+    independent looks at r, too few for a blocking analysis of its series to be trusted)."""
+    k = 5
+    frac, frac_se = _mean_se(_bin_fractions(u, k))
+    z = (frac - 1 / k) / np.maximum(frac_se, 1e-12)
+    parts = ", ".join(f"{f:.3f}±{e:.3f}" for f, e in zip(frac, frac_se))
+    ok, limit = _within(z, len(u))
+    res.check(f"{label}: P(r) uniform (5 equal-area bins, {len(u)} runs)",
+              f"{parts} (expect 0.200; max |z| = {np.abs(z).max():.2f}, limit {limit:.2f})", ok)
+    m, m_se = _mean_se([x.mean() for x in u])
+    ok, limit = _within((m - 0.5) / m_se, len(u))
+    res.check(f"{label}: <r²>/r_acc² = 1/2", f"{_pm(m, m_se)} (|z| = {abs(m - 0.5) / m_se:.2f}, limit {limit:.2f})",
+              ok)
+    dm, dm_se = _mean_se([x[x.size // 2:].mean() - x[: x.size // 2].mean() for x in u])
+    ok, limit = _within(dm / dm_se, len(u), 4.0)
+    res.check(f"{label}: no drift (2nd − 1st half)", f"{dm:+.3f} ({dm / dm_se:+.2f} σ, limit {limit:.2f})", ok)
+
+
+def case_low_re_free(reynolds, steps=120000, runs=16, seed0=21):
+    """A free sphere at low Re: its radial distribution is uniform per unit area (the wall lift,
+    ∝ Re², shifts the outer bin by about 1 % at Re = 1: case `re3-boltzmann` measures it at Re = 3).
+
+    Independent runs from stratified start radii (`_stratified_starts`); the sphere crosses its room
+    about once per 7000 steps (D ≈ 0.01), so the errors come from the spread of the runs (8 runs
+    at Re = 0.1 gave an inner bin 0.173 ± 0.012 and a fourth 0.224 ± 0.006: |z| = 3.75 with an error
+    taken from 8 values, hence 16 runs and Student's t in `_within`)."""
+    R, L, a = 4.0, 8.0, 1.2
+    res = CaseResult(f"re{reynolds:g}-free", f"Re = {reynolds:g}, free sphere, P(r)",
+                     f"R = {R:g}, L = {L:g}, lc = 1, Δt = 0.1, n = 10, a/R = {a / R:g}, {runs} runs (seeds "
+                     f"{seed0}–{seed0 + runs - 1}) of {steps} steps from stratified start radii "
+                     f"r_acc √((i + ½)/{runs}), r sampled every 10")
+    r_acc = R - a
+    out = _free_sphere_radii(reynolds, R, L, a, steps, runs, seed0)
+    _invariants_over_runs(res, out)
+    _uniform_area_test(res, [(r / r_acc) ** 2 for *_, r in out], "free sphere")
+    return res
+
+
+def case_boltzmann_free_vs_constrained(reynolds=3.0, radii=(1.5, 2.2, 2.5, 2.7), lift_steps=150000,
+                                       steps=120000, runs=16, seed0=41):
+    """The paper's Fig. 12 in a small channel: the free sphere's P(r) is the Boltzmann distribution
+    of the lift force measured on the sphere held at a few radii (SPEC §6; eqs. 14–15). At Re = 3 the
+    wall's inertial lift (the sphere pushed inwards, of order ρ γ_w² a⁴ near contact) depletes the
+    outer bin by about a tenth, against about 1 % at Re = 1."""
+    from mpcflow.colloid import run_constrained
+
+    R, L, a = 4.0, 8.0, 1.2
+    r_acc = R - a
+    res = CaseResult(f"re{reynolds:g}-boltzmann", f"Re = {reynolds:g}: free P(r) vs Boltzmann of the lift",
+                     f"R = {R:g}, L = {L:g}, lc = 1, Δt = 0.1, n = 10, a/R = {a / R:g}; lift of the held "
+                     f"sphere at r = {', '.join(map(str, radii))} ({lift_steps} steps each, blocks of 100); "
+                     f"{runs} free runs (seeds {seed0}–{seed0 + runs - 1}) of {steps} steps from stratified "
+                     f"start radii")
+
+    def lift(item):
+        i, r = item
+        return run_constrained(reynolds, a / R, r / R, radius=R, length=L, lc=1.0, dt=0.1, n=10.0,
+                               seed=seed0 + 100 + i, steps=lift_steps, sample_every=100, threads=1)
+
+    held = _in_pairs(lift, list(enumerate(radii)))
+    f = np.array([h.lift_force for h in held])
+    df = np.array([h.lift_force_error for h in held])
+    res.check("lift of the held sphere", ", ".join(f"f({r:g}) = {_pm(x, e)}" for r, x, e in zip(radii, f, df)),
+              bool(np.all(np.isfinite(f)) and np.all(df > 0)))
+    res.check("the wall pushes the sphere inwards", f"f({radii[-1]:g}) / σ = {f[-1] / df[-1]:+.1f}",
+              f[-1] < -3 * df[-1])
+    table = bz.LiftForceTable(np.r_[0.0, radii], np.r_[0.0, f], np.r_[0.0, df])
+    model = bz.boltzmann_distribution(table, 1.0, r_acc)
+    edges = r_acc * np.sqrt(np.linspace(0.0, 1.0, 6))
+    p = model.bin_probabilities(edges)
+    rng = np.random.default_rng(seed0)
+    p_se = np.std([bz.BoltzmannDistribution(bz.LiftForceInterpolant(table.perturbed(rng), r_acc, "linear"),
+                                            1.0, n_grid=1001).bin_probabilities(edges) for _ in range(200)],
+                  axis=0, ddof=1)
+    out = _free_sphere_radii(reynolds, R, L, a, steps, runs, seed0)
+    _invariants_over_runs(res, out)
+    q, q_se = _mean_se(_bin_fractions([(r / r_acc) ** 2 for *_, r in out]))
+    z = (q - p) / np.hypot(p_se, q_se)
+    # The free runs' errors come from `runs` runs: Student's t (conservative, the model's error from
+    # 200 perturbed tables being well determined).
+    ok, limit = _within(z, runs)
+    res.check("free P(r) = Boltzmann of the lift (5 equal-area bins)",
+              "free " + ", ".join(f"{x:.3f}±{e:.3f}" for x, e in zip(q, q_se)) + "; Boltzmann "
+              + ", ".join(f"{x:.3f}±{e:.3f}" for x, e in zip(p, p_se))
+              + f" (max |z| = {np.abs(z).max():.2f}, limit {limit:.2f})", ok)
     return res
 
 
@@ -812,6 +918,7 @@ def all_cases(long_steps=1_000_000, progress=None):
         ("re1-constrained", lambda: case_low_re_constrained(1.0)),
         ("re0.1-free", lambda: case_low_re_free(0.1)),
         ("re1-free", lambda: case_low_re_free(1.0)),
+        ("re3-boltzmann", case_boltzmann_free_vs_constrained),
         ("re40-lc1", case_re40),
         ("ma-above-0.3", case_mach_above_bound),
         ("a0.5-near-wall", case_large_sphere_near_wall),
@@ -877,6 +984,29 @@ Every finding below was fixed in the engine and is pinned by a regression test n
    particles aborted the process. Now the estimate (108 B per particle + 16 B per cell) is reserved
    once and compared with MemAvailable; too large a count is a `ParameterError` that says how much
    memory it needs (tests/test_fuzz.py::test_oversized_fluid_raises_instead_of_aborting).
+
+## A finding that was the case's, not the engine's
+
+Session 11 pooled four runs of `re1-free` (all started at r = 0.5 r_acc) and found the free sphere
+at Re = 1 depleted next to the wall (outer equal-area bin 0.141, 4.1 σ by blocking errors). Session
+12 (runs of 120 000 steps, R = 4, a = 1.2, errors from the spread of independent runs):
+
+- at rest (Re = 0), 20 runs: bins 0.207, 0.207, 0.200, 0.195, 0.191 (± 0.004–0.011, max |z| 1.1);
+  the held sphere at gaps of 0.15 and 0.05 lc: f = 0.016 ± 0.095 and 0.064 ± 0.113 (10⁶ steps each):
+  no spurious force of the coupling next to the wall;
+- Re = 1 from r = 0.5 r_acc, 12 runs: first halves 0.204, **0.238**, 0.211, 0.189, **0.158**,
+  second halves 0.202, 0.210, 0.203, 0.198, 0.187: the runs over-sample their start bin for
+  thousands of steps (the sphere crosses its room about once per 7000);
+- Re = 1 from stratified start radii (one run per equal-area stratum), 16 runs: 0.209, 0.192,
+  0.193, 0.202, 0.204 (± 0.005–0.014, max |z| 1.5): uniform;
+- Re = 3: the held sphere's lift 0.11 ± 0.12 (r = 0.75), −0.05 ± 0.17 (1.5), 0.11 ± 0.15 (2.0),
+  −0.26 ± 0.18 (2.4), **−0.96 ± 0.24** (2.7, gap 0.1 lc: the wall's inertial lift, of order
+  ρ γ_w² a⁴ ≈ 0.13 times a contact coefficient of a few); its Boltzmann distribution 0.204, 0.207,
+  0.209, 0.205, 0.176 against the free sphere's (8 runs) 0.218, 0.217, 0.203, 0.194, 0.169, within
+  0.9 σ in every bin. At Re = 1 the same lift is nine times weaker: about 1 % in the outer bin.
+
+The free-sphere cases therefore start their runs from stratified radii and take their errors from
+the runs' spread, and `re3-boltzmann` checks the paper's Fig. 12 in this small channel.
 """
 
 

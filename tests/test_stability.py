@@ -29,15 +29,10 @@ CASES = dict(report.all_cases())
 # (case key, check-name prefix): why it fails today (engine, crates/; see docs/stability.md)
 KNOWN = {
     # Every finding of docs/stability.md up to engine a569b94+ is fixed and covered by a regression
-    # test named after it. Open since session 11, when the free-sphere cases began to pool four
-    # seeds (one run of 120 000 steps holds only ~17 independent looks at r):
-    ("re1-free", "free sphere: P(r) uniform"):
-        "pooled over seeds 21-24 the free sphere at Re = 1 (R = 4, a/R = 0.3) is depleted next to "
-        "the wall: equal-area bins 0.234, 0.227, 0.211, 0.187, 0.141 (each +-0.01-0.02; 4.1 sigma in "
-        "the outer one), <r^2>/r_acc^2 = 0.453 +- 0.015; the engine of 657dfdb gives the same (seeds "
-        "22-25 identical over 120 000 steps or statistically equal); at Re = 0.1 the bins are uniform "
-        "within 1.2 sigma. Either inertial lift at Re = 1 in this four-cell channel (the case's premise "
-        "wrong) or a defect near the wall: not decided",
+    # test named after it. Session 11's ("re1-free", "free sphere: P(r) uniform") -- a free sphere at
+    # Re = 1 depleted next to the wall -- was an artefact of the case: all runs started at one radius
+    # and their early samples over-weighted it (session 12; the case now starts its runs from
+    # stratified radii and takes its errors from their spread, see _stratified_starts).
 }
 
 
