@@ -302,27 +302,27 @@ def _in_pairs(fn, args):
         return list(pool.map(fn, args))
 
 
-def _free_sphere_radii(reynolds, R, L, a, steps, runs, seed0, every=10):
-    """`runs` free-sphere runs from stratified starts; each run's r every `every` steps, with the
-    invariants watched along the way."""
-    r_acc = R - a
+def _free_sphere_run(reynolds, R, L, a, steps, seed, r0, every=10):
+    """One free-sphere run started at r0 (one thread): the fluid, its ledger and watch (the
+    invariants), and r every `every` steps."""
+    fl, d = channel_with_colloid(reynolds, R, L, a, r0, "free", seed=seed, threads=1)
+    ledger, watch = Ledger(fl), Watch(fl)
+    watch.look()
+    r = np.empty(steps // every)
+    for s in range(r.size):
+        fl.step(every)
+        x = fl.colloid()["position"]
+        r[s] = math.hypot(x[0], x[1])
+        if s % 1000 == 0:
+            watch.look()
+    watch.max_colloid_r = max(watch.max_colloid_r, float(r.max()))
+    return fl, ledger, watch, r
 
-    def one(item):
-        i, r0 = item
-        fl, d = channel_with_colloid(reynolds, R, L, a, r0, "free", seed=seed0 + i, threads=1)
-        ledger, watch = Ledger(fl), Watch(fl)
-        watch.look()
-        r = np.empty(steps // every)
-        for s in range(r.size):
-            fl.step(every)
-            x = fl.colloid()["position"]
-            r[s] = math.hypot(x[0], x[1])
-            if s % 1000 == 0:
-                watch.look()
-        watch.max_colloid_r = max(watch.max_colloid_r, float(r.max()))
-        return fl, ledger, watch, r
 
-    return _in_pairs(one, list(enumerate(_stratified_starts(r_acc, runs))))
+def _free_sphere_radii(reynolds, R, L, a, steps, runs, seed0):
+    """`runs` free-sphere runs from stratified starts (run i with seed seed0 + i), two at a time."""
+    starts = _stratified_starts(R - a, runs)
+    return _in_pairs(lambda i: _free_sphere_run(reynolds, R, L, a, steps, seed0 + i, starts[i]), range(runs))
 
 
 def _invariants_over_runs(res, out):
@@ -402,27 +402,37 @@ def case_low_re_free(reynolds, steps=120000, runs=16, seed0=21):
 
 
 def case_boltzmann_free_vs_constrained(reynolds=3.0, radii=(1.5, 2.2, 2.5, 2.7), lift_steps=150000,
-                                       steps=120000, runs=16, seed0=41):
+                                       wall_lift_steps=1200000, steps=120000, runs=16, seed0=41):
     """The paper's Fig. 12 in a small channel: the free sphere's P(r) is the Boltzmann distribution
     of the lift force measured on the sphere held at a few radii (SPEC §6; eqs. 14–15). At Re = 3 the
     wall's inertial lift (the sphere pushed inwards, of order ρ γ_w² a⁴ near contact) depletes the
-    outer bin by about a tenth, against about 1 % at Re = 1."""
+    outer bin by about a tenth, against about 1 % at Re = 1. The point next to the wall runs
+    `wall_lift_steps` so that its lift is resolved (−0.61 ± 0.27 after 150 000 steps, −0.53 ± 0.14
+    after 600 000, −0.96 ± 0.24 after 200 000 with another seed); it runs on one thread while the
+    other takes the short lifts and then the free runs."""
     from mpcflow.colloid import run_constrained
 
     R, L, a = 4.0, 8.0, 1.2
     r_acc = R - a
     res = CaseResult(f"re{reynolds:g}-boltzmann", f"Re = {reynolds:g}: free P(r) vs Boltzmann of the lift",
                      f"R = {R:g}, L = {L:g}, lc = 1, Δt = 0.1, n = 10, a/R = {a / R:g}; lift of the held "
-                     f"sphere at r = {', '.join(map(str, radii))} ({lift_steps} steps each, blocks of 100); "
+                     f"sphere at r = {', '.join(map(str, radii))} ({lift_steps} steps each, {wall_lift_steps} at "
+                     f"r = {radii[-1]:g}; blocks of 100); "
                      f"{runs} free runs (seeds {seed0}–{seed0 + runs - 1}) of {steps} steps from stratified "
                      f"start radii")
 
-    def lift(item):
-        i, r = item
-        return run_constrained(reynolds, a / R, r / R, radius=R, length=L, lc=1.0, dt=0.1, n=10.0,
-                               seed=seed0 + 100 + i, steps=lift_steps, sample_every=100, threads=1)
+    def lift(i):
+        return run_constrained(reynolds, a / R, r_held[i] / R, radius=R, length=L, lc=1.0, dt=0.1, n=10.0,
+                               seed=seed0 + 100 + i, sample_every=100, threads=1,
+                               steps=wall_lift_steps if i == len(radii) - 1 else lift_steps)
 
-    held = _in_pairs(lift, list(enumerate(radii)))
+    r_held = list(radii)
+    starts = _stratified_starts(r_acc, runs)
+    # One queue for both threads: the long wall point first, then the short lifts and the free runs.
+    tasks = [lambda i=i: lift(i) for i in reversed(range(len(radii)))]
+    tasks += [lambda i=i: _free_sphere_run(reynolds, R, L, a, steps, seed0 + i, starts[i]) for i in range(runs)]
+    done = _in_pairs(lambda task: task(), tasks)
+    held, out = done[: len(radii)][::-1], done[len(radii):]
     f = np.array([h.lift_force for h in held])
     df = np.array([h.lift_force_error for h in held])
     res.check("lift of the held sphere", ", ".join(f"f({r:g}) = {_pm(x, e)}" for r, x, e in zip(radii, f, df)),
@@ -437,7 +447,6 @@ def case_boltzmann_free_vs_constrained(reynolds=3.0, radii=(1.5, 2.2, 2.5, 2.7),
     p_se = np.std([bz.BoltzmannDistribution(bz.LiftForceInterpolant(table.perturbed(rng), r_acc, "linear"),
                                             1.0, n_grid=1001).bin_probabilities(edges) for _ in range(200)],
                   axis=0, ddof=1)
-    out = _free_sphere_radii(reynolds, R, L, a, steps, runs, seed0)
     _invariants_over_runs(res, out)
     q, q_se = _mean_se(_bin_fractions([(r / r_acc) ** 2 for *_, r in out]))
     z = (q - p) / np.hypot(p_se, q_se)
