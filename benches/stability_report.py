@@ -1,7 +1,7 @@
 """Stability matrix (issue 9): run every stiff or extreme case, check its invariants, write
 docs/stability.md.
 
-    python3 benches/stability_report.py                      # all cases, ~12 min on 2 cores
+    python3 benches/stability_report.py                      # all cases, ~55 min on 2 cores
     python3 benches/stability_report.py --long-steps 100000  # shorter long run
     python3 benches/stability_report.py --only long-run,nan  # a subset (prefix match on keys)
 
