@@ -293,13 +293,14 @@ def _stratified_starts(r_acc, runs):
     return [r_acc * math.sqrt((i + 0.5) / runs) for i in range(runs)]
 
 
-def _in_pairs(fn, args):
-    """fn over args, two at a time on threads (each simulation has one thread of its own; the engine
-    releases the GIL while it steps). The results do not depend on the order."""
+def _in_pairs(tasks):
+    """The results of the zero-argument `tasks`, in their order, run two at a time on threads (each
+    simulation has one thread of its own; the engine releases the GIL while it steps). The results
+    do not depend on which thread ran what."""
     from concurrent.futures import ThreadPoolExecutor
 
     with ThreadPoolExecutor(max_workers=2) as pool:
-        return list(pool.map(fn, args))
+        return list(pool.map(lambda task: task(), tasks))
 
 
 def _free_sphere_run(reynolds, R, L, a, steps, seed, r0, every=10):
@@ -319,10 +320,11 @@ def _free_sphere_run(reynolds, R, L, a, steps, seed, r0, every=10):
     return fl, ledger, watch, r
 
 
-def _free_sphere_radii(reynolds, R, L, a, steps, runs, seed0):
-    """`runs` free-sphere runs from stratified starts (run i with seed seed0 + i), two at a time."""
-    starts = _stratified_starts(R - a, runs)
-    return _in_pairs(lambda i: _free_sphere_run(reynolds, R, L, a, steps, seed0 + i, starts[i]), range(runs))
+def _free_sphere_tasks(reynolds, R, L, a, steps, runs, seed0):
+    """`runs` free-sphere runs from stratified starts (run i with seed seed0 + i), as tasks for
+    `_in_pairs`."""
+    return [lambda i=i, r0=r0: _free_sphere_run(reynolds, R, L, a, steps, seed0 + i, r0)
+            for i, r0 in enumerate(_stratified_starts(R - a, runs))]
 
 
 def _invariants_over_runs(res, out):
@@ -395,7 +397,7 @@ def case_low_re_free(reynolds, steps=120000, runs=16, seed0=21):
                      f"{seed0}–{seed0 + runs - 1}) of {steps} steps from stratified start radii "
                      f"r_acc √((i + ½)/{runs}), r sampled every 10")
     r_acc = R - a
-    out = _free_sphere_radii(reynolds, R, L, a, steps, runs, seed0)
+    out = _in_pairs(_free_sphere_tasks(reynolds, R, L, a, steps, runs, seed0))
     _invariants_over_runs(res, out)
     _uniform_area_test(res, [(r / r_acc) ** 2 for *_, r in out], "free sphere")
     return res
@@ -422,16 +424,13 @@ def case_boltzmann_free_vs_constrained(reynolds=3.0, radii=(1.5, 2.2, 2.5, 2.7),
                      f"start radii")
 
     def lift(i):
-        return run_constrained(reynolds, a / R, r_held[i] / R, radius=R, length=L, lc=1.0, dt=0.1, n=10.0,
+        return run_constrained(reynolds, a / R, radii[i] / R, radius=R, length=L, lc=1.0, dt=0.1, n=10.0,
                                seed=seed0 + 100 + i, sample_every=100, threads=1,
                                steps=wall_lift_steps if i == len(radii) - 1 else lift_steps)
 
-    r_held = list(radii)
-    starts = _stratified_starts(r_acc, runs)
     # One queue for both threads: the long wall point first, then the short lifts and the free runs.
     tasks = [lambda i=i: lift(i) for i in reversed(range(len(radii)))]
-    tasks += [lambda i=i: _free_sphere_run(reynolds, R, L, a, steps, seed0 + i, starts[i]) for i in range(runs)]
-    done = _in_pairs(lambda task: task(), tasks)
+    done = _in_pairs(tasks + _free_sphere_tasks(reynolds, R, L, a, steps, runs, seed0))
     held, out = done[: len(radii)][::-1], done[len(radii):]
     f = np.array([h.lift_force for h in held])
     df = np.array([h.lift_force_error for h in held])
@@ -444,9 +443,8 @@ def case_boltzmann_free_vs_constrained(reynolds=3.0, radii=(1.5, 2.2, 2.5, 2.7),
     edges = r_acc * np.sqrt(np.linspace(0.0, 1.0, 6))
     p = model.bin_probabilities(edges)
     rng = np.random.default_rng(seed0)
-    p_se = np.std([bz.BoltzmannDistribution(bz.LiftForceInterpolant(table.perturbed(rng), r_acc, "linear"),
-                                            1.0, n_grid=1001).bin_probabilities(edges) for _ in range(200)],
-                  axis=0, ddof=1)
+    p_se = np.std([bz.boltzmann_distribution(table.perturbed(rng), 1.0, r_acc, n_grid=1001).bin_probabilities(edges)
+                   for _ in range(200)], axis=0, ddof=1)
     _invariants_over_runs(res, out)
     q, q_se = _mean_se(_bin_fractions([(r / r_acc) ** 2 for *_, r in out]))
     z = (q - p) / np.hypot(p_se, q_se)
