@@ -206,6 +206,53 @@ def test_colloid_crossing_the_channel_in_one_step_is_an_error():
     assert np.hypot(*fl.colloid()["position"][:2]) <= 3.0 + 1e-12
 
 
+def test_a_force_that_alone_moves_the_sphere_half_a_box_per_step_is_refused():
+    # Regression (fuzzing, CI of 18 Dec): F = 3e15 on a free sphere in a 6³ box sent it 10¹¹ box
+    # lengths a step and four steps took minutes. ½ |F|/M Δt² beyond half the shortest period is
+    # refused when the colloid is added, and the fluid is left as it was.
+    fl = Fluid.periodic_box(P, box=(6, 6, 6), seed=1)
+    n0, x0 = fl.particle_count, fl.positions()
+    a = 0.9688416757956404
+    mass = 4.0 / 3.0 * np.pi * a**3 * P.n * P.m
+    limit = 2.0 * 3.0 * mass / P.dt**2
+    for force, mode in [((0.0, 0.0, -3110281571671111.0), "free"), ((0.0, 1.01 * limit, 0.0), "free"),
+                        ((0.0, 0.0, -1.01 * limit), "constrained")]:
+        with pytest.raises(mpcflow.ParameterError, match="colloid force"):
+            fl.add_colloid(a, position=(5.78, 0.0, 4.88), mode=mode, force=force)
+        assert fl.colloid() is None and fl.particle_count == n0
+        assert np.array_equal(fl.positions(), x0)
+    # Only what the mode lets move counts: a constrained sphere ignores a radial force.
+    fl.add_colloid(a, position=(5.78, 0.0, 4.88), mode="constrained", force=(1.01 * limit, 0.0, 0.0))
+
+
+@pytest.mark.parametrize("scene", ["box", "channel"])
+def test_a_sphere_that_would_travel_half_a_period_in_one_step_stops_with_the_state_intact(scene):
+    # Below the force's limit the velocity it builds up is caught at the next step, before anything
+    # moves: the refused step leaves fluid, colloid and step count as they were.
+    if scene == "box":
+        fl = Fluid.periodic_box(P, box=(6, 6, 6), seed=2)
+    else:
+        fl = Fluid.channel(P, radius=4.0, length=6.0, seed=2, g=0.0)
+    fl.add_colloid(1.0, position=(0.0, 0.0, 3.0), mode="constrained" if scene == "channel" else "free")
+    fl.step(2)
+    fl.set_colloid_motion((0.0, 0.0, 31.0))  # |V| Δt = 3.1 > L/2 = 3
+    before = (fl.positions(), fl.velocities(), fl.colloid()["position"], fl.steps_done)
+    with pytest.raises(mpcflow.NumericalError, match="half the shortest period"):
+        fl.step(1)
+    after = (fl.positions(), fl.velocities(), fl.colloid()["position"], fl.steps_done)
+    assert all(np.array_equal(u, v) for u, v in zip(before, after))
+    fl.set_colloid_motion((0.0, 0.0, 29.0))  # just inside: runs
+    fl.step(1)
+    assert fl.steps_done == before[3] + 1
+
+
+def test_a_radius_too_small_for_a_mass_is_refused():
+    fl = Fluid.periodic_box(P, box=(6, 6, 6), seed=1)
+    with pytest.raises(mpcflow.ParameterError, match="colloid radius"):
+        fl.add_colloid(1e-110, position=(1.0, 1.0, 1.0), mode="free")
+    assert fl.colloid() is None
+
+
 def _channel_in_flow(reynolds, R, L, a, r0, seed, dt=0.1):
     from mpcflow import params as design
     from mpcflow.poiseuille import design_params, parabolic_velocities

@@ -93,10 +93,22 @@ impl Colloid {
             ));
         }
         let mass = 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3) * density;
+        // a³ underflows below a ~ 1e-103 (the inertia a⁵ below 1e-62): the sphere would be
+        // massless, its equations of motion 0/0.
+        let inertia = 0.4 * mass * radius * radius;
+        if !(inertia > 0.0 && inertia.is_finite()) {
+            return Err(invalid(
+                "colloid radius",
+                radius,
+                format!(
+                    "large enough for a mass and moment of inertia > 0 (M = {mass}, I = {inertia})"
+                ),
+            ));
+        }
         Ok(Self {
             radius,
             mass,
-            inertia: 0.4 * mass * radius * radius,
+            inertia,
             mode,
             position,
             velocity: [0.0; 3],

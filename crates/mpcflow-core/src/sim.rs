@@ -339,8 +339,8 @@ impl Simulation {
         let dt = self.params.dt;
         let shift = self.grid.random_shift(self.seed, self.step);
         self.sort.prepare(n, self.grid.cell_count(), par::threads());
-        if let (Some(c), Domain::Channel { wall, .. }) = (&self.colloid, self.domain) {
-            check_colloid_speed(c, wall.radius, dt).map_err(|e| match e {
+        if let Some(c) = &self.colloid {
+            check_colloid_travel(c, &self.domain, dt).map_err(|e| match e {
                 Error::NonFinite { what, .. } => Error::NonFinite {
                     step: self.step,
                     what,
@@ -591,6 +591,22 @@ impl Simulation {
         }
         let mut c = Colloid::new(radius, self.params.density(), mode, pos)?;
         c.force = force;
+        let half = periodic_travel_limit(&self.domain);
+        let a = c.acceleration();
+        let drift = 0.5 * (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt() * self.params.dt.powi(2);
+        if !(drift <= half) {
+            return Err(invalid(
+                "colloid force",
+                format!("{force:?}"),
+                format!(
+                    "|F| <= {} for this sphere (M = {}, dt = {}): a larger force alone moves it ½ |F|/M Δt² = {drift}, \
+                     more than half the shortest period ({half}), in one step",
+                    2.0 * half * c.mass / self.params.dt.powi(2),
+                    c.mass,
+                    self.params.dt
+                ),
+            ));
+        }
         let view = self.colloid_view(c);
         // Remove the fluid inside the sphere in place (no second copy of the arrays: the scene's
         // peak memory is that of its state), renumbering the ids 0, 1, … in storage order. The
@@ -1040,13 +1056,49 @@ fn initial_particles(
 /// The colloid–wall contact rule (specular reflection of the centre at r⊥ = R − a, an event of
 /// `colloid_stream`) holds while a step moves the centre by less than the room it has; a free
 /// sphere faster than that is far beyond the stable range of the time step: an error.
-fn check_colloid_speed(c: &Colloid, wall_radius: f64, dt: f64) -> Result<()> {
+/// The farthest a moving sphere may travel in one step along the periodic directions: half the
+/// shortest period. Beyond it the sphere meets a fluid particle through more than one image within
+/// the step and the event-ordered streaming's work grows with the volume it sweeps (four steps of a
+/// sphere sent 10¹¹ box lengths a step by a huge force took minutes, found by fuzzing). Either way
+/// such a motion is far outside the time step's stable range: the MPCD coupling assumes the sphere
+/// moves much less than a cell per step.
+fn periodic_travel_limit(domain: &Domain) -> f64 {
+    match domain {
+        Domain::Box(b) => b.len.iter().cloned().fold(f64::INFINITY, f64::min) / 2.0,
+        Domain::Channel { wall, .. } => wall.length / 2.0,
+    }
+}
+
+/// Refuse a step in which the sphere would travel |V|Δt + ½|A|Δt² beyond
+/// [`periodic_travel_limit`], or, free in the channel, |V⊥|Δt beyond its room R − a; the state is
+/// left as it was (the check comes before anything moves).
+fn check_colloid_travel(c: &Colloid, domain: &Domain, dt: f64) -> Result<()> {
+    if c.mode == ColloidMode::Fixed {
+        return Ok(());
+    }
+    let norm = |x: [f64; 3]| (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
+    let travel = norm(c.velocity) * dt + 0.5 * norm(c.acceleration()) * dt * dt;
+    let half = periodic_travel_limit(domain);
+    if !(travel.is_finite() && travel <= half) {
+        return Err(Error::NonFinite {
+            step: 0,
+            what: format!(
+                "colloid velocity: the sphere would travel |V| Δt + ½ |F|/M Δt² = {travel} in one step, \
+                 more than half the shortest period ({half}) (V = {:?}, F = {:?}, M = {}: far beyond the \
+                 stable range of the time step)",
+                c.velocity, c.force, c.mass
+            ),
+        });
+    }
+    let Domain::Channel { wall, .. } = domain else {
+        return Ok(());
+    };
     if c.mode != ColloidMode::Free {
         return Ok(());
     }
-    let limit = wall_radius - c.radius;
+    let limit = wall.radius - c.radius;
     let speed = (c.velocity[0] * c.velocity[0] + c.velocity[1] * c.velocity[1]).sqrt();
-    if speed.is_finite() && speed * dt <= limit {
+    if speed * dt <= limit {
         return Ok(());
     }
     Err(Error::NonFinite {
