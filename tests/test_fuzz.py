@@ -5,7 +5,9 @@ InternalError (a caught Rust panic), a hang (every example has a deadline; sizes
 silent wrong size.
 
 Each of the 12 targets runs twice: 30 examples in the default suite (360 in all), and 1000 each
-(12 000 in all) under ``pytest -m stability``. Set MPCFLOW_FUZZ_STATS=path to write the outcome
+(12 000 in all) under ``pytest -m stability``. The default suite's examples are derandomized (the
+same ones every run, so that CI does not fail at random on a new finding); the long run draws new
+ones each time, and what it finds is pinned here. Set MPCFLOW_FUZZ_STATS=path to write the outcome
 counts per target as JSON.
 
 What the fuzzing found is pinned by the regression tests at the end (``xfail(strict=True)``: they
@@ -81,10 +83,10 @@ def outcome(target, fn, *args, junk=False, extra=(), **kwargs):
 
 def fuzz_pair(body, **strategies):
     """The same property as a quick default-suite test and a long stability-marker test."""
-    common = dict(deadline=DEADLINE, derandomize=False, database=None,
-                  suppress_health_check=list(HealthCheck))
-    quick = settings(max_examples=QUICK, **common)(given(**strategies)(body))
-    long = pytest.mark.stability(settings(max_examples=LONG, **common)(given(**strategies)(body)))
+    common = dict(deadline=DEADLINE, database=None, suppress_health_check=list(HealthCheck))
+    quick = settings(max_examples=QUICK, derandomize=True, **common)(given(**strategies)(body))
+    long = pytest.mark.stability(settings(max_examples=LONG, derandomize=False, **common)(
+        given(**strategies)(body)))
     return quick, long
 
 
