@@ -592,8 +592,7 @@ impl Simulation {
         let mut c = Colloid::new(radius, self.params.density(), mode, pos)?;
         c.force = force;
         let half = periodic_travel_limit(&self.domain);
-        let a = c.acceleration();
-        let drift = 0.5 * (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt() * self.params.dt.powi(2);
+        let drift = travel_by_force(&c, self.params.dt);
         if !(drift <= half) {
             return Err(invalid(
                 "colloid force",
@@ -1053,9 +1052,6 @@ fn initial_particles(
     parts
 }
 
-/// The colloid–wall contact rule (specular reflection of the centre at r⊥ = R − a, an event of
-/// `colloid_stream`) holds while a step moves the centre by less than the room it has; a free
-/// sphere faster than that is far beyond the stable range of the time step: an error.
 /// The farthest a moving sphere may travel in one step along the periodic directions: half the
 /// shortest period. Beyond it the sphere meets a fluid particle through more than one image within
 /// the step and the event-ordered streaming's work grows with the volume it sweeps (four steps of a
@@ -1069,15 +1065,24 @@ fn periodic_travel_limit(domain: &Domain) -> f64 {
     }
 }
 
+/// How far the external force alone moves the sphere in one step, ½ |A| Δt² (only along the
+/// directions its mode lets move).
+fn travel_by_force(c: &Colloid, dt: f64) -> f64 {
+    let a = c.acceleration();
+    0.5 * (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt() * dt * dt
+}
+
 /// Refuse a step in which the sphere would travel |V|Δt + ½|A|Δt² beyond
-/// [`periodic_travel_limit`], or, free in the channel, |V⊥|Δt beyond its room R − a; the state is
-/// left as it was (the check comes before anything moves).
+/// [`periodic_travel_limit`], or, free in the channel, |V⊥|Δt beyond its room R − a: the
+/// colloid–wall contact rule (specular reflection of the centre at r⊥ = R − a, an event of
+/// `colloid_stream`) holds while a step moves the centre by less than that. The state is left as
+/// it was (the check comes before anything moves).
 fn check_colloid_travel(c: &Colloid, domain: &Domain, dt: f64) -> Result<()> {
     if c.mode == ColloidMode::Fixed {
         return Ok(());
     }
-    let norm = |x: [f64; 3]| (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
-    let travel = norm(c.velocity) * dt + 0.5 * norm(c.acceleration()) * dt * dt;
+    let v = c.velocity;
+    let travel = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt() * dt + travel_by_force(c, dt);
     let half = periodic_travel_limit(domain);
     if !(travel.is_finite() && travel <= half) {
         return Err(Error::NonFinite {
