@@ -237,8 +237,10 @@ def test_a_sphere_that_would_travel_half_a_period_in_one_step_stops_with_the_sta
     fl.step(2)
     fl.set_colloid_motion((0.0, 0.0, 31.0))  # |V| Δt = 3.1 > L/2 = 3
     before = (fl.positions(), fl.velocities(), fl.colloid()["position"], fl.steps_done)
-    with pytest.raises(mpcflow.NumericalError, match="half the shortest period"):
+    with pytest.raises(mpcflow.NumericalError, match="half the shortest period") as refused:
         fl.step(1)
+    # The numbers are finite: the message says the step was refused, not that a value went bad.
+    assert str(refused.value).startswith(f"step {before[3]} refused") and "non-finite" not in str(refused.value)
     after = (fl.positions(), fl.velocities(), fl.colloid()["position"], fl.steps_done)
     assert all(np.array_equal(u, v) for u, v in zip(before, after))
     fl.set_colloid_motion((0.0, 0.0, 29.0))  # just inside: runs
@@ -248,7 +250,7 @@ def test_a_sphere_that_would_travel_half_a_period_in_one_step_stops_with_the_sta
 
 def test_a_radius_too_small_for_a_mass_is_refused():
     fl = Fluid.periodic_box(P, box=(6, 6, 6), seed=1)
-    with pytest.raises(mpcflow.ParameterError, match="colloid radius"):
+    with pytest.raises(mpcflow.ParameterError, match="colloid radius = 1e-110"):
         fl.add_colloid(1e-110, position=(1.0, 1.0, 1.0), mode="free")
     assert fl.colloid() is None
 

@@ -15,7 +15,9 @@ class StateError(MpcflowError, ValueError):
 
 
 class NumericalError(MpcflowError, ArithmeticError):
-    """A step produced a non-finite value; the message names the step and the particle."""
+    """A step produced a non-finite value (the message names the step and the particle), or was
+    refused before anything moved because the state lies far beyond the stable range of the time
+    step (the message says so and gives the figures)."""
 
 
 class InternalError(MpcflowError, RuntimeError):

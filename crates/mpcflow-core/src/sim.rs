@@ -341,7 +341,7 @@ impl Simulation {
         self.sort.prepare(n, self.grid.cell_count(), par::threads());
         if let Some(c) = &self.colloid {
             check_colloid_travel(c, &self.domain, dt).map_err(|e| match e {
-                Error::NonFinite { what, .. } => Error::NonFinite {
+                Error::Unstable { what, .. } => Error::Unstable {
                     step: self.step,
                     what,
                 },
@@ -1085,7 +1085,7 @@ fn check_colloid_travel(c: &Colloid, domain: &Domain, dt: f64) -> Result<()> {
     let travel = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt() * dt + travel_by_force(c, dt);
     let half = periodic_travel_limit(domain);
     if !(travel.is_finite() && travel <= half) {
-        return Err(Error::NonFinite {
+        return Err(Error::Unstable {
             step: 0,
             what: format!(
                 "colloid velocity: the sphere would travel |V| Δt + ½ |F|/M Δt² = {travel} in one step, \
@@ -1106,7 +1106,7 @@ fn check_colloid_travel(c: &Colloid, domain: &Domain, dt: f64) -> Result<()> {
     if speed * dt <= limit {
         return Ok(());
     }
-    Err(Error::NonFinite {
+    Err(Error::Unstable {
         step: 0,
         what: format!(
             "colloid velocity: |V⊥| Δt = {} exceeds the room r ≤ R − a = {limit} of the channel in one step \

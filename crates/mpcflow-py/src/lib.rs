@@ -18,7 +18,7 @@ fn to_py(err: Error) -> PyErr {
     let class = match &err {
         Error::InvalidParameter { .. } => "ParameterError",
         Error::InvalidState(_) => "StateError",
-        Error::NonFinite { .. } => "NumericalError",
+        Error::NonFinite { .. } | Error::Unstable { .. } => "NumericalError",
     };
     error_of_class(class, err.to_string())
 }
