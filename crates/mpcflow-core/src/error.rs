@@ -27,6 +27,7 @@ pub enum Error {
 pub type Result<T> = std::result::Result<T, Error>;
 
 /// Shorthand for [`Error::InvalidParameter`].
+///
 /// A number given as `value` keeps its shortest round-trip form, in exponent notation at the
 /// extremes (1e-300 rather than three hundred zeros).
 pub fn invalid(name: &'static str, value: impl ToString, valid: impl ToString) -> Error {
