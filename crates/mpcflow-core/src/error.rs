@@ -26,6 +26,17 @@ pub enum Error {
 
 pub type Result<T> = std::result::Result<T, Error>;
 
+impl Error {
+    /// The error with the step it happened in: the passes report step 0, the caller knows the step.
+    pub fn at_step(self, step: u64) -> Self {
+        match self {
+            Error::NonFinite { what, .. } => Error::NonFinite { step, what },
+            Error::Unstable { what, .. } => Error::Unstable { step, what },
+            other => other,
+        }
+    }
+}
+
 /// Shorthand for [`Error::InvalidParameter`].
 ///
 /// A number given as `value` keeps its shortest round-trip form, in exponent notation at the

@@ -340,13 +340,7 @@ impl Simulation {
         let shift = self.grid.random_shift(self.seed, self.step);
         self.sort.prepare(n, self.grid.cell_count(), par::threads());
         if let Some(c) = &self.colloid {
-            check_colloid_travel(c, &self.domain, dt).map_err(|e| match e {
-                Error::Unstable { what, .. } => Error::Unstable {
-                    step: self.step,
-                    what,
-                },
-                other => other,
-            })?;
+            check_colloid_travel(c, &self.domain, dt).map_err(|e| e.at_step(self.step))?;
         }
         let in_stream = self.colloid.map(|c| self.colloid_view(c));
         let streamed = stream::stream_and_bin(
@@ -360,13 +354,7 @@ impl Simulation {
             self.params.m,
             in_stream.as_ref(),
         )
-        .map_err(|e| match e {
-            Error::NonFinite { what, .. } => Error::NonFinite {
-                step: self.step,
-                what,
-            },
-            other => other,
-        })?;
+        .map_err(|e| e.at_step(self.step))?;
         if let Some(near) = streamed.near {
             self.take_streamed_colloid(near.colloid);
             self.record_colloid_impulse(&streamed.colloid, true);
