@@ -1,10 +1,10 @@
-"""The ``mpcflow`` command line.
+"""mpcflow: multi-particle collision dynamics of a colloid in pressure-driven pipe flow.
 
     mpcflow run SCENE [--out FILE.h5] [--resume] [--force] [--steps N] [--seed S] [--set KEY=VALUE ...]
                       [--threads T] [--max-seconds S] [--quiet]
     mpcflow scenes [--kind KIND] [--match TEXT] [--show NAME] [--export DIR]
-    mpcflow sweep ...      (mpcflow.sweep.main, when that module exists)
-    mpcflow report ...     (mpcflow.report.main, when that module exists)
+    mpcflow sweep ...      (ensembles and sweeps: mpcflow.sweep.main)
+    mpcflow report ...     (figures and tables from saved results: mpcflow.report.main)
 
 SCENE is a TOML file or the name of a shipped scene (``mpcflow scenes`` lists them; the format is in
 :mod:`mpcflow.scene`). ``run SCENE`` writes the HDF5 file of :mod:`mpcflow.run` with a progress bar
@@ -21,7 +21,7 @@ The built-in scenes of the earlier command line stay as they were:
                                  [--lc LC] [--seed S] [--steps N] [--every K] [--out FILE.h5]
     mpcflow params [--lc LC] [--n N] [--dt DT]
 
-``run box`` (the default scene until the channel exists) equilibrates an MPCD fluid in a periodic
+``run box``, the default scene (about 10 s on 2 cores), equilibrates an MPCD fluid in a periodic
 box and reports temperature and momentum with their errors, and the speed in particle-steps/s.
 """
 
