@@ -632,6 +632,21 @@ def test_external_force_on_a_free_sphere_keeps_the_fluid_out():
     assert worst >= 1.0 - 1e-12, worst
 
 
+def test_radial_kde_of_radii_near_the_float_limit_is_normalised():
+    # Regression (fuzz_kde_long): at r = 2.2e-309 the weights 1/(2πr) are 7e307 each, three of them
+    # summed to inf, every normalised weight was 0 and the normalisation divided by zero.
+    P = kde.radial_kde(np.full(3, 2.22507386e-309), 1.0, bandwidth=1.0)
+    assert np.isfinite(P.P).all() and P.n_eff == pytest.approx(3.0)
+    norm = np.trapezoid(P.P * 2 * np.pi * P.r, P.r)
+    assert abs(norm - 1) < 1e-3, norm
+
+
+def test_weights_summing_past_the_float_limit_normalise():
+    w = np.full(4, 1e308)
+    assert kde.effective_sample_size(w) == pytest.approx(4.0)
+    assert kde.weighted_mean([1.0, 2.0, 3.0, 4.0], w) == pytest.approx(2.5)
+
+
 def test_weighted_quantile_of_huge_finite_values_is_finite():
     q = kde.weighted_quantile([0.0, 0.0, 5.992310449541053e307, 5.992310449541053e307], 0.5)
     assert math.isfinite(float(q))

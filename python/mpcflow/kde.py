@@ -247,7 +247,10 @@ def _positive_scalar(value, name: str) -> float:
 
 
 def _normalise(weights: np.ndarray) -> np.ndarray:
-    return weights / weights.sum()
+    """Positive finite weights divided by their sum. They are scaled by the largest one first,
+    so that the sum cannot overflow (three weights of 1e308 sum to inf, and every p would be 0)."""
+    scaled = weights / weights.max()
+    return scaled / scaled.sum()
 
 
 def effective_sample_size(weights) -> float:
@@ -919,7 +922,10 @@ def radial_kde(
         A `RadialDistribution`.
     """
     r, r_outer = _check_radii(r, r_outer)
-    w = radial_weights(r)
+    # Proportional to radial_weights(r) = 1/(2πr), scaled by the smallest radius so that they lie
+    # in (0, 1]: 1/(2πr) overflows for r below about 1e-309, and the estimate depends on the
+    # weights only through their normalisation.
+    w = r.min() / r
     h = select_bandwidth(r, w, bandwidth)
     p = _normalise(w)
     z = _radial_normalisation(r, p, h, r_outer)
