@@ -174,6 +174,21 @@ def test_depleted_wall_layer_is_seen():
     assert "NOT flat" in check.summary("density")
 
 
+def test_flatness_check_is_scale_invariant_down_to_tiny_errors():
+    # The inverse-variance weights 1/s² overflowed for errors below ~1e-154: every mean was NaN.
+    rng = np.random.default_rng(5)
+    err = 0.05 * np.sqrt(AREAS[0] / AREAS)
+    values = 10.0 + rng.normal(0, err)
+    ref = prof.flatness_check(EDGES, values, err)
+    for scale in (1e-170, 1e150):
+        c = prof.flatness_check(EDGES, scale * values, scale * err)
+        assert c.ratio == pytest.approx(ref.ratio, rel=1e-12)
+        assert c.ratio_error == pytest.approx(ref.ratio_error, rel=1e-12)
+        assert c.chi2 == pytest.approx(ref.chi2, rel=1e-9)
+        assert c.mean == pytest.approx(scale * ref.mean, rel=1e-12)
+        assert c.mean_error == pytest.approx(scale * ref.mean_error, rel=1e-12)
+
+
 # ------------------------------------------------------------------------------ momentum balance
 
 

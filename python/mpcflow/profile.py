@@ -388,8 +388,11 @@ class FlatnessCheck:
 
 
 def _weighted_mean(v, s):
-    w = 1.0 / s**2
-    return float((w * v).sum() / w.sum()), float(1.0 / math.sqrt(w.sum()))
+    """Inverse-variance mean of v and its error. The weights 1/s² are scaled by the smallest s first
+    (to (s_min/s)² in (0, 1]): 1/s² overflows for errors below about 1e-154."""
+    s_min = s.min()
+    w = (s_min / s) ** 2
+    return float((w * v).sum() / w.sum()), float(s_min / math.sqrt(w.sum()))
 
 
 def flatness_check(edges, values, errors, bulk_radius: Optional[float] = None, wall_bins: int = 1,
