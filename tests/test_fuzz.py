@@ -647,6 +647,13 @@ def test_weights_summing_past_the_float_limit_normalise():
     assert kde.weighted_mean([1.0, 2.0, 3.0, 4.0], w) == pytest.approx(2.5)
 
 
+def test_mean_over_runs_near_the_float_limit_is_finite():
+    # Regression (fuzz_stats_long): the mean of two runs of 8.99e307 was inf (the sum overflowed).
+    m = stats.mean_over_runs([8.988465674311579e307, 8.98846567431158e307])
+    assert m.mean == pytest.approx(8.98846567431158e307, rel=1e-15)
+    assert math.isfinite(m.spread) and math.isfinite(m.error_of_mean)
+
+
 def test_weighted_quantile_of_huge_finite_values_is_finite():
     q = kde.weighted_quantile([0.0, 0.0, 5.992310449541053e307, 5.992310449541053e307], 0.5)
     assert math.isfinite(float(q))

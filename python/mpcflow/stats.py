@@ -154,8 +154,14 @@ def mean_over_runs(values) -> RunStatistics:
     """
     arr = _as_finite(values, "values", min_size=2, ndim=None)
     n = arr.shape[0]
-    mean = arr.mean(axis=0)
-    spread = arr.std(axis=0, ddof=1)
+    # In units of the largest magnitude, so that the sums cannot overflow: two runs of 9e307 have
+    # the mean 9e307, not inf. (A spread beyond the largest float is still inf.)
+    scale = np.max(np.abs(arr), axis=0)
+    scale = np.where(scale > 0, scale, 1.0)
+    unit = arr / scale
+    mean = unit.mean(axis=0) * scale
+    with np.errstate(over="ignore"):
+        spread = unit.std(axis=0, ddof=1) * scale
     err = spread / math.sqrt(n)
     if arr.ndim == 1:
         return RunStatistics(float(mean), float(spread), float(err), n)
