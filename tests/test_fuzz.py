@@ -641,6 +641,13 @@ def test_radial_kde_of_radii_near_the_float_limit_is_normalised():
     assert abs(norm - 1) < 1e-3, norm
 
 
+def test_radial_kde_with_a_bandwidth_near_the_float_limit_is_refused():
+    # Regression (fuzz_kde_long): the weights concentrate on r = 2.2e-313, Silverman's bandwidth is
+    # 7e-309, and the binned grid's node count overflowed (OverflowError) instead of being refused.
+    with pytest.raises(ValueError, match="grid nodes for bandwidth"):
+        kde.radial_kde([1.0, 2.2250738585072014e-308, 2.2250738585e-313], 1.0, bandwidth="silverman")
+
+
 def test_weights_summing_past_the_float_limit_normalise():
     w = np.full(4, 1e308)
     assert kde.effective_sample_size(w) == pytest.approx(4.0)

@@ -740,12 +740,14 @@ def kde_binned(
     if grid_size is None:
         eps = _positive_scalar(accuracy, "accuracy")
         delta_target = 2.0 * h * math.sqrt(eps)
-        m = int(math.ceil((hi - lo) / delta_target)) + 1
-        if m > _BINNED_MAX_GRID:
+        spans = (hi - lo) / delta_target  # inf when h is near the float limit
+        if not spans + 1 <= _BINNED_MAX_GRID:
+            count = f"{spans + 1:.3g}" if math.isfinite(spans) else "more than 1e308"
             raise ValueError(
-                f"accuracy={accuracy} needs {m} grid nodes for bandwidth {h:.3g} on a range of "
+                f"accuracy={accuracy} needs {count} grid nodes for bandwidth {h:.3g} on a range of "
                 f"{hi - lo:.3g}; relax accuracy or pass grid_size ≤ {_BINNED_MAX_GRID}"
             )
+        m = math.ceil(spans) + 1
         m = max(m, 16)
     else:
         m = int(grid_size)
