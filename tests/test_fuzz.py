@@ -637,7 +637,8 @@ def test_radial_kde_of_radii_near_the_float_limit_is_normalised():
     # summed to inf, every normalised weight was 0 and the normalisation divided by zero.
     P = kde.radial_kde(np.full(3, 2.22507386e-309), 1.0, bandwidth=1.0)
     assert np.isfinite(P.P).all() and P.n_eff == pytest.approx(3.0)
-    norm = np.trapezoid(P.P * 2 * np.pi * P.r, P.r)
+    trapezoid = getattr(np, "trapezoid", None) or np.trapz  # numpy < 2 has only trapz
+    norm = trapezoid(P.P * 2 * np.pi * P.r, P.r)
     assert abs(norm - 1) < 1e-3, norm
 
 
