@@ -747,8 +747,7 @@ def kde_binned(
                 f"accuracy={accuracy} needs {count} grid nodes for bandwidth {h:.3g} on a range of "
                 f"{hi - lo:.3g}; relax accuracy or pass grid_size ≤ {_BINNED_MAX_GRID}"
             )
-        m = math.ceil(spans) + 1
-        m = max(m, 16)
+        m = max(math.ceil(spans) + 1, 16)
     else:
         m = int(grid_size)
         if m < 3:
