@@ -242,24 +242,22 @@ mod simd {
     unsafe fn rectangle4(zig: &Ziggurat, w: __m128i) -> (__m256d, u8) {
         let layer = _mm_and_si128(w, _mm_set1_epi32(0xff));
         let j = _mm_srli_epi32::<9>(w);
-        // SAFETY: layer < 256 indexes the 256-entry tables.
-        // Four scalar loads each: faster than VGATHERDPD on AMD Zen 3 (9.8 -> 8.4 ns a triple).
-        let mut li = [0u32; 4];
-        // SAFETY: 4 u32 are written into a 4-element array.
-        unsafe { _mm_storeu_si128(li.as_mut_ptr() as *mut __m128i, layer) };
-        let li = li.map(|i| i as usize);
-        let scale = _mm256_setr_pd(
-            zig.scale[li[0]],
-            zig.scale[li[1]],
-            zig.scale[li[2]],
-            zig.scale[li[3]],
-        );
-        let accept = _mm_setr_epi32(
-            zig.accept[li[0]] as i32,
-            zig.accept[li[1]] as i32,
-            zig.accept[li[2]] as i32,
-            zig.accept[li[3]] as i32,
-        );
+        let li = [
+            _mm_cvtsi128_si32(layer) as usize,
+            _mm_extract_epi32::<1>(layer) as usize,
+            _mm_extract_epi32::<2>(layer) as usize,
+            _mm_extract_epi32::<3>(layer) as usize,
+        ];
+        // One 16-byte load per word gives its layer's (scale, accept); scalar loads rather than
+        // VGATHERDPD, which is slower on AMD Zen 3 (9.8 -> 8.4 ns a triple) and on Intel with the
+        // Gather Data Sampling fix. With the pairs instead of two tables: 11.9 -> 10.9 ns a
+        // triple (`rng_speed`, Intel Xeon model 85, December 2026).
+        // SAFETY: 2 f64 are read from a 2-element entry (`& 0xff`: the layer is below 256).
+        let p = li.map(|i| unsafe { _mm_loadu_pd(zig.pair[i & 0xff].as_ptr()) });
+        let v02 = _mm256_set_m128d(p[2], p[0]);
+        let v13 = _mm256_set_m128d(p[3], p[1]);
+        let scale = _mm256_unpacklo_pd(v02, v13);
+        let accept = _mm256_unpackhi_pd(v02, v13);
         // j < 2²³, so the signed conversion is the unsigned one.
         let jf = _mm256_cvtepi32_pd(j);
         let x = _mm256_mul_pd(_mm256_add_pd(jf, _mm256_set1_pd(0.5)), scale);
@@ -268,9 +266,9 @@ mod simd {
             _mm_set1_epi32(0x100),
         )));
         let signed = _mm256_castsi256_pd(_mm256_or_si256(_mm256_castpd_si256(x), sign));
-        // j < accept as unsigned 32-bit numbers (both below 2²⁴, so the signed compare is exact).
-        let inside = _mm_cmpgt_epi32(accept, j);
-        (signed, _mm_movemask_ps(_mm_castsi128_ps(inside)) as u8)
+        // j < accept[i] compared as f64: both are integers below 2²⁴, exact in f64.
+        let inside = _mm256_cmp_pd::<_CMP_LT_OQ>(jf, accept);
+        (signed, _mm256_movemask_pd(inside) as u8)
     }
 
     /// The counters of blocks `a` and `b` of `index`, one per half.
@@ -332,6 +330,7 @@ mod simd {
                         let hi = outc.len().min(lo + 8);
                         let outg = &mut outc[lo..hi];
                         let mut inside: u8 = 0xff;
+                        let mut vs = [[_mm256_setzero_pd(); 2]; 3];
                         for k in 0..3 {
                             for half in 0..2 {
                                 let wh = if half == 0 {
@@ -340,23 +339,63 @@ mod simd {
                                     _mm256_extracti128_si256::<1>(w[k])
                                 };
                                 let (v, m) = unsafe { rectangle4(zig, wh) };
-                                // SAFETY: 4 f64 are written into the 8-element row at 4 · half.
-                                unsafe { _mm256_storeu_pd(x[k].as_mut_ptr().add(4 * half), v) };
+                                vs[k][half] = v;
                                 inside &= !((!m & 0xf) << (4 * half));
                             }
                         }
                         if outg.len() == 8 {
-                            for (j, o) in outg.iter_mut().enumerate() {
-                                *o = [x[0][j], x[1][j], x[2][j]];
+                            // The 4 × 3 draws of each half, from rows (x, y, z) to triples,
+                            // transposed in registers: 3 stores of 4 f64 instead of 12 of one.
+                            for half in 0..2 {
+                                let [xv, yv, zv] = [vs[0][half], vs[1][half], vs[2][half]];
+                                // x1 x2 x3 x0; x0 y0 x2 y2; z0 x1 z2 x3; y1 z1 y3 z3.
+                                let a = _mm256_permute4x64_pd::<0b00_11_10_01>(xv);
+                                let t0 = _mm256_unpacklo_pd(xv, yv);
+                                let zx = _mm256_unpacklo_pd(zv, a);
+                                let yz = _mm256_unpackhi_pd(yv, zv);
+                                let o = outg[4 * half..].as_mut_ptr() as *mut f64;
+                                // SAFETY: 12 f64 are written into the 4 triples from 4 · half
+                                // of the 8-triple group.
+                                unsafe {
+                                    _mm256_storeu_pd(o, _mm256_permute2f128_pd::<0x20>(t0, zx));
+                                    _mm256_storeu_pd(
+                                        o.add(4),
+                                        _mm256_permute2f128_pd::<0x30>(yz, t0),
+                                    );
+                                    _mm256_storeu_pd(
+                                        o.add(8),
+                                        _mm256_permute2f128_pd::<0x31>(zx, yz),
+                                    );
+                                }
                             }
+                            // The positions of the rejected triples, packed by a table
+                            // (COMPRESS) into one store of 8 of which the first `held` count.
                             let at = (16 * chunk + lo) as u32;
-                            for j in 0..8 {
-                                redo[held] = at + j as u32;
-                                held += ((!inside >> j) & 1) as usize;
-                            }
+                            let rejected = !inside;
+                            let pick = _mm256_cvtepu8_epi32(_mm_cvtsi64_si128(
+                                COMPRESS[rejected as usize] as i64,
+                            ));
+                            let pos = _mm256_add_epi32(
+                                _mm256_set1_epi32(at as i32),
+                                _mm256_permutevar8x32_epi32(lanes[0], pick),
+                            );
+                            // held ≤ 56 here (≤ 48 after the flush at the chunk's start, then the
+                            // chunk's first group), so 8 more fit.
+                            let dst = &mut redo[held..held + 8];
+                            // SAFETY: 8 u32 are written into an 8-element slice.
+                            unsafe { _mm256_storeu_si256(dst.as_mut_ptr() as *mut __m256i, pos) };
+                            held += rejected.count_ones() as usize;
                             continue;
                         }
                         // A short group (the run's last): lane by lane.
+                        for k in 0..3 {
+                            for half in 0..2 {
+                                // SAFETY: 4 f64 are written into the 8-element row at 4 · half.
+                                unsafe {
+                                    _mm256_storeu_pd(x[k].as_mut_ptr().add(4 * half), vs[k][half])
+                                };
+                            }
+                        }
                         for (j, o) in outg.iter_mut().enumerate() {
                             *o = [x[0][j], x[1][j], x[2][j]];
                             if inside & (1 << j) == 0 {
@@ -443,6 +482,29 @@ mod simd {
         blocks16_aesni
     );
 }
+
+/// For each 8-bit mask, the positions of its set bits, one per byte from the low byte up (the
+/// batched draws' list of rejected triples).
+#[cfg(target_arch = "x86_64")]
+const COMPRESS: [u64; 256] = {
+    let mut t = [0u64; 256];
+    let mut m = 0;
+    while m < 256 {
+        let mut k = 0;
+        let mut v = 0u64;
+        let mut b = 0;
+        while b < 8 {
+            if m & (1 << b) != 0 {
+                v |= (b as u64) << (8 * k);
+                k += 1;
+            }
+            b += 1;
+        }
+        t[m] = v;
+        m += 1;
+    }
+    t
+};
 
 /// Room for the positions of the batched draws' rare triples between two of their redo passes.
 #[cfg(target_arch = "x86_64")]
@@ -664,6 +726,9 @@ pub struct Ziggurat {
     scale: [f64; 256],
     /// j is inside layer i's rectangle (x < x[i+1]) exactly when j < accept[i].
     accept: [u32; 256],
+    /// (scale[i], accept[i]) side by side, accept as an (exact) f64: one load per draw in the
+    /// vector code.
+    pair: [[f64; 2]; 256],
 }
 
 // Marsaglia & Tsang's r for 256 layers, 3.6541528853610088, as the f64 it rounds to.
@@ -699,10 +764,12 @@ impl Ziggurat {
             }
             accept[i] = j;
         }
+        let pair = std::array::from_fn(|i| [scale[i], accept[i] as f64]);
         Self {
             f: fx,
             scale,
             accept,
+            pair,
         }
     }
 
