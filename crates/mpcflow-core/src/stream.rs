@@ -460,6 +460,7 @@ impl Straight {
             let u: [__m512d; 3] = [0, 1, 2].map(|k| _mm512_add_pd(v[k], _mm512_mul_pd(av[k], tv)));
             let rr = _mm512_add_pd(_mm512_mul_pd(f[0], f[0]), _mm512_mul_pd(f[1], f[1]));
             let mut ok: __mmask8 = _mm512_cmp_pd_mask::<_CMP_LE_OQ>(rr, r2);
+            let mut maybe_near: __mmask8 = 0;
             if let Some(ff) = far {
                 // FarFilter::maybe_near on the state before the step, lane by lane.
                 let speed = _mm512_add_pd(
@@ -486,11 +487,8 @@ impl Straight {
                     is_far |= far_on(0) | far_on(1);
                 }
                 let short = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(reach, _mm512_set1_pd(ff.half_period));
-                let maybe_near = !(is_far & short);
+                maybe_near = !(is_far & short);
                 ok &= !maybe_near;
-                for b in 0..8 {
-                    near[j + b] = maybe_near & (1 << b) != 0;
-                }
             }
             let mut q = f;
             let mut idx = [_mm256_setzero_si256(); 3];
@@ -540,6 +538,14 @@ impl Straight {
             // Every lane's cell is stored; the general path sets those of the lanes left.
             // SAFETY: lanes j..j + 8 are within `cells` (checked above).
             unsafe { _mm256_storeu_si256(pc.add(j) as *mut __m256i, c) };
+            if far.is_some() && ok != 0xff {
+                // The filter's verdicts, read only for the particles left (as in the AVX2
+                // flight: 8 byte stores a vector cost the sphere scene's flight ~1 ns per
+                // particle-step).
+                for b in 0..8 {
+                    near[j + b] = maybe_near & (1 << b) != 0;
+                }
+            }
             count_or_leave(ok as u32, 8, j, &cells[j..j + 8], hist, left);
         }
         let rest = Block {
