@@ -160,6 +160,10 @@ impl Grid {
     }
 }
 
+/// Ranges of cells of the sort's parallel prefix (fixed: the prefix is exact integer sums, the
+/// same for any cut, so this sets only the jobs' size).
+const PREFIX_RANGES: usize = 16;
+
 /// Alignment of the particle chunks of the streaming pass and the sort (see `chunk_len`).
 pub const CHUNK_ALIGN: usize = 4096;
 
@@ -214,18 +218,44 @@ impl CellSort {
         let chunks = self.chunk_hist.len();
         let ncell = self.cell_start.len() - 1;
         // Exclusive prefix over (cell, chunk): chunk k's particles of cell c start after all earlier
-        // chunks' particles of that cell. The histograms become write offsets.
-        let mut running = 0u32;
-        for c in 0..ncell {
-            self.cell_start[c] = running;
-            for h in self.chunk_hist.iter_mut() {
-                let count = h[c];
-                h[c] = running;
-                running += count;
-            }
+        // chunks' particles of that cell. The histograms become write offsets. In parallel over
+        // ranges of cells: each range's total first, then each range from the total before it
+        // (integer sums, so the result is that of one serial pass).
+        let range = ncell.div_ceil(PREFIX_RANGES).max(1);
+        let totals = {
+            let hists = &self.chunk_hist;
+            par::map((0..ncell.div_ceil(range)).collect(), |r| {
+                let cells = r * range..((r + 1) * range).min(ncell);
+                hists
+                    .iter()
+                    .map(|h| h[cells.clone()].iter().sum::<u32>())
+                    .sum::<u32>()
+            })
+        };
+        let mut hist_parts: Vec<std::slice::ChunksMut<u32>> = self
+            .chunk_hist
+            .iter_mut()
+            .map(|h| h[..ncell].chunks_mut(range))
+            .collect();
+        let mut jobs = Vec::with_capacity(totals.len());
+        let mut first = 0u32;
+        for (starts, &total) in self.cell_start[..ncell].chunks_mut(range).zip(&totals) {
+            let parts: Vec<&mut [u32]> = hist_parts.iter_mut().filter_map(|p| p.next()).collect();
+            jobs.push((starts, parts, first));
+            first += total;
         }
-        self.cell_start[ncell] = running;
-        debug_assert_eq!(running as usize, n);
+        par::for_each(jobs, |(starts, mut parts, mut running)| {
+            for (c, start) in starts.iter_mut().enumerate() {
+                *start = running;
+                for h in parts.iter_mut() {
+                    let count = h[c];
+                    h[c] = running;
+                    running += count;
+                }
+            }
+        });
+        self.cell_start[ncell] = first;
+        debug_assert_eq!(first as usize, n);
 
         let len = Self::chunk_len(n, chunks);
         let dst = SharedSlots(self.order.as_mut_ptr(), n);
