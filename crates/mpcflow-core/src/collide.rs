@@ -280,7 +280,8 @@ impl DrawWindow {
             lo: 0,
             hi: 0,
             end,
-            ran: Vec::with_capacity(RAN_WINDOW + LANE_CELL),
+            // Full length once: a refill overwrites what it uses (no zeroing per refill).
+            ran: vec![[0.0; 3]; RAN_WINDOW + LANE_CELL],
         }
     }
     /// The standard normal draws of the slots s..e of the sort's order (σ is applied by
@@ -291,14 +292,17 @@ impl DrawWindow {
             let hi = e.max((s + RAN_WINDOW).min(self.end));
             // The draws of slots s.. that the window holds already (cells come in order).
             let kept = if (self.lo..self.hi).contains(&s) {
-                self.ran.copy_within(s - self.lo.., 0);
+                self.ran.copy_within(s - self.lo..self.hi - self.lo, 0);
                 self.hi - s
             } else {
                 0
             };
-            self.ran.resize(hi - s, [0.0; 3]);
+            if self.ran.len() < hi - s {
+                // A cell of more than RAN_WINDOW + LANE_CELL particles (none at n = 10).
+                self.ran.resize(hi - s, [0.0; 3]);
+            }
             // Slots are below the particle count, itself below 2³² (particle ids are u32).
-            rng.normal3_run((s + kept) as u32, &mut self.ran[kept..]);
+            rng.normal3_run((s + kept) as u32, &mut self.ran[kept..hi - s]);
             (self.lo, self.hi) = (s, hi);
         }
         &self.ran[s - self.lo..e - self.lo]
