@@ -144,6 +144,22 @@ unsafe fn rotation_avx2(
     (base, rc, om, _mm256_movemask_pd(ok) as u8)
 }
 
+/// The lanes (bits) in which any of the three sums is ±∞ or NaN (x − x is NaN exactly then).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn not_finite(sums: [std::arch::x86_64::__m256d; 3]) -> i32 {
+    use std::arch::x86_64::*;
+    let unordered = |x: __m256d| {
+        let d = _mm256_sub_pd(x, x);
+        _mm256_cmp_pd::<_CMP_UNORD_Q>(d, d)
+    };
+    let any = _mm256_or_pd(
+        _mm256_or_pd(unordered(sums[0]), unordered(sums[1])),
+        unordered(sums[2]),
+    );
+    _mm256_movemask_pd(any)
+}
+
 /// The rows of the lane a cut cell is being taken into, after its fluid particles: the wall's
 /// ghosts are written here ([`crate::ghosts::fill_ghosts`]), and their momentum summed in their
 /// order, as [`ghost_sum`] sums it over a cell scratch.
@@ -406,12 +422,12 @@ impl CellBatch {
         let st = |a: &mut [f64; LANES], x: __m256d| unsafe { _mm256_storeu_pd(a.as_mut_ptr(), x) };
         let (add, sub, mul) = (_mm256_add_pd, _mm256_sub_pd, _mm256_mul_pd);
         let zero = _mm256_setzero_pd();
-        // x − x is NaN exactly when x is ±∞ or NaN: OR-ed over the stored velocities, a lane
-        // whose result stays ordered holds only finite ones.
-        let mut unordered = zero;
-        let mut check = |x: __m256d| {
-            let d = sub(x, x);
-            unordered = _mm256_or_pd(unordered, _mm256_cmp_pd::<_CMP_UNORD_Q>(d, d));
+        // The stored velocities summed per lane and component: a lane whose three sums are finite
+        // holds only finite velocities (a sum is NaN or ±∞ if a term is). A sum that overflows
+        // from finite terms only marks its lane for the check one by one in `finish`.
+        let mut sums_out = [zero; 3];
+        let mut check = |k: usize, x: __m256d| {
+            sums_out[k] = add(sums_out[k], x);
             x
         };
         let (rel, v, vran) = (&self.rel, &mut self.v, &self.vran);
@@ -449,10 +465,10 @@ impl CellBatch {
             let b = base.map(|x| ld(&x));
             for i in 0..nmax {
                 for k in 0..3 {
-                    st(&mut v[k][i], check(add(b[k], ld(&vran[k][i]))));
+                    st(&mut v[k][i], check(k, add(b[k], ld(&vran[k][i]))));
                 }
             }
-            let bits = _mm256_movemask_pd(unordered);
+            let bits = not_finite(sums_out);
             (0..LANES).for_each(|l| may_be_bad[l] = bits & (1 << l) != 0);
             return;
         }
@@ -504,18 +520,27 @@ impl CellBatch {
             let g = [0, 1, 2].map(|k| ld(&vran[k][i]));
             st(
                 &mut v[0][i],
-                check(add(add(b[0], g[0]), sub(mul(o[1], d[2]), mul(o[2], d[1])))),
+                check(
+                    0,
+                    add(add(b[0], g[0]), sub(mul(o[1], d[2]), mul(o[2], d[1]))),
+                ),
             );
             st(
                 &mut v[1][i],
-                check(add(add(b[1], g[1]), sub(mul(o[2], d[0]), mul(o[0], d[2])))),
+                check(
+                    1,
+                    add(add(b[1], g[1]), sub(mul(o[2], d[0]), mul(o[0], d[2]))),
+                ),
             );
             st(
                 &mut v[2][i],
-                check(add(add(b[2], g[2]), sub(mul(o[0], d[1]), mul(o[1], d[0])))),
+                check(
+                    2,
+                    add(add(b[2], g[2]), sub(mul(o[0], d[1]), mul(o[1], d[0]))),
+                ),
             );
         }
-        let bits = _mm256_movemask_pd(unordered);
+        let bits = not_finite(sums_out);
         (0..LANES).for_each(|l| may_be_bad[l] = bits & (1 << l) != 0);
     }
 
