@@ -249,9 +249,9 @@ mod simd {
             _mm_extract_epi32::<3>(layer) as usize,
         ];
         // One 16-byte load per word gives its layer's (scale, accept); scalar loads rather than
-        // VGATHERDPD, which is slower on AMD Zen 3 (9.8 -> 8.4 ns a triple) and on Intel with the
-        // Gather Data Sampling fix. With the pairs instead of two tables: 11.9 -> 10.9 ns a
-        // triple (`rng_speed`, Intel Xeon model 85, December 2026).
+        // VGATHERDPD, which is slower on AMD Zen 3 (9.8 -> 8.4 ns a triple) and on the Intel
+        // guest (probably its Gather Data Sampling fix). With the pairs instead of two tables:
+        // 11.9 -> 10.9 ns a triple (`rng_speed`, Intel Xeon model 85, December 2026).
         // SAFETY: 2 f64 are read from a 2-element entry (`& 0xff`: the layer is below 256).
         let p = li.map(|i| unsafe { _mm_loadu_pd(zig.pair[i & 0xff].as_ptr()) });
         let v02 = _mm256_set_m128d(p[2], p[0]);
@@ -368,8 +368,9 @@ mod simd {
                                     );
                                 }
                             }
-                            // The positions of the rejected triples, packed by a table
-                            // (COMPRESS) into one store of 8 of which the first `held` count.
+                            // The positions of the rejected triples, packed to the front of
+                            // one store of 8 by a table (COMPRESS); the first as many as were
+                            // rejected count.
                             let at = (16 * chunk + lo) as u32;
                             let rejected = !inside;
                             let pick = _mm256_cvtepu8_epi32(_mm_cvtsi64_si128(
