@@ -28,7 +28,7 @@ particle-step, the STREAM-style triad bandwidth, the bytes per particle-step the
 that bandwidth, and the ratios between scenes and thread counts (paired ratios with the mean and its
 standard error over the repeats). The speed-up from 1 thread is also measured in one process, two
 copies of each scene alternating in blocks of 4 steps (`--interleave-pairs`, default 12 pairs,
-about 30 s per scene).
+about 30 s per scene), and so is the sphere's cost over the bare channel on each thread count.
 """
 
 import argparse
@@ -188,15 +188,29 @@ def main():
             mine = [rate_of(x) for x in results[(t, scene)]]
             one = [rate_of(x) for x in results[(1, scene)]]
             print(f"speed-up {scene} {t} threads / 1 thread: {r / rates[(scene, 1)]:.2f} best / best; {paired(mine, one)}")
-        if scene.startswith("channel-sphere") and ("channel", t) in rates:
-            print(f"cost of {scene} over channel ({t} threads): {100 * (rates[('channel', t)] / r - 1):+.1f} %")
-        if scene != "box" and (("box", t) in rates):
-            print(f"cost of {scene} over box ({t} threads): {100 * (rates[('box', t)] / r - 1):+.1f} %")
+        for base in ("channel", "box"):
+            if base == scene or (base, t) not in rates:
+                continue
+            if base == "channel" and not scene.startswith("channel-sphere"):
+                continue
+            # Time per particle-step of the scene over the base scene's, per repeat (the scenes of
+            # a repeat run seconds apart) and from the best runs.
+            mine = [rate_of(x) for x in results[(t, scene)]]
+            theirs = [rate_of(x) for x in results[(t, base)]]
+            print(f"cost of {scene} over {base} ({t} threads): {100 * (rates[(base, t)] / r - 1):+.1f} % best / best; "
+                  f"time ratio {paired(theirs, mine)}")
     if args.interleave_pairs > 0 and 1 in args.threads:
         for t in (t for t in args.threads if t != 1):
             for scene in args.scenes:
-                r = interleaved_speedup(scene, t, args.interleave_pairs)
+                r = interleaved_ratios((scene, 1), (scene, t), args.interleave_pairs)
                 print(f"speed-up {scene} {t} threads / 1 thread, interleaved in one process: {spread(r, 'block pairs')}")
+    if args.interleave_pairs > 0:
+        for t in args.threads:
+            for scene in (s for s in args.scenes if s.startswith("channel-sphere")):
+                if "channel" in args.scenes:
+                    r = interleaved_ratios((scene, t), ("channel", t), args.interleave_pairs)
+                    print(f"cost of {scene} over channel ({t} threads), time per particle-step interleaved in one "
+                          f"process: {spread(r, 'block pairs')}")
 
 
 def spread(ratios, what):
@@ -208,22 +222,22 @@ def spread(ratios, what):
     return f"{r[n // 2]:.2f} median of {n} {what}, mean {mean:.3f} ± {se:.3f} ({r[0]:.2f}-{r[-1]:.2f})"
 
 
-def interleaved_speedup(scene, threads, pairs, block=4):
-    """Per-pair ratios of the time of `block` steps on one thread to that on `threads`: two copies
-    of the scene (same seed) in one process, their blocks alternating A B B A ... . Blocks of 4 steps
-    (one permutation cycle) of about a second each follow the shared machine's drifts more closely
-    than whole runs do."""
-    one, many = build(scene, 1), build(scene, threads)
-    one.step(block)
-    many.step(block)
+def interleaved_ratios(a, b, pairs, block=4):
+    """Per-pair ratios of the time per particle-step of `block` steps of a = (scene, threads) to
+    that of b: both in one process, their blocks alternating A B B A ... . Blocks of 4 steps (one
+    permutation cycle) of about a second each follow the shared machine's drifts more closely than
+    whole runs do. With the same scene on 1 and on more threads, the ratio is the speed-up."""
+    fa, fb = build(*a), build(*b)
+    fa.step(block)
+    fb.step(block)
     ratios = []
     for k in range(pairs):
-        times = {}
-        for f in ((one, many) if k % 2 == 0 else (many, one)):
+        per = {}
+        for f in ((fa, fb) if k % 2 == 0 else (fb, fa)):
             t = time.perf_counter()
             f.step(block)
-            times[f is one] = time.perf_counter() - t
-        ratios.append(times[True] / times[False])
+            per[f is fa] = (time.perf_counter() - t) / f.particle_count
+        ratios.append(per[True] / per[False])
     return ratios
 
 
