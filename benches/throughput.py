@@ -188,11 +188,9 @@ def main():
             mine = [rate_of(x) for x in results[(t, scene)]]
             one = [rate_of(x) for x in results[(1, scene)]]
             print(f"speed-up {scene} {t} threads / 1 thread: {r / rates[(scene, 1)]:.2f} best / best; {paired(mine, one)}")
-        for base in ("channel", "box"):
-            if base == scene or (base, t) not in rates:
-                continue
-            if base == "channel" and not scene.startswith("channel-sphere"):
-                continue
+        # The sphere scenes over the bare channel, every scene over the box.
+        bases = (("channel",) if scene.startswith("channel-sphere") else ()) + (("box",) if scene != "box" else ())
+        for base in (b for b in bases if (b, t) in rates):
             # Time per particle-step of the scene over the base scene's, per repeat (the scenes of
             # a repeat run seconds apart) and from the best runs.
             mine = [rate_of(x) for x in results[(t, scene)]]
@@ -204,13 +202,12 @@ def main():
             for scene in args.scenes:
                 r = interleaved_ratios((scene, 1), (scene, t), args.interleave_pairs)
                 print(f"speed-up {scene} {t} threads / 1 thread, interleaved in one process: {spread(r, 'block pairs')}")
-    if args.interleave_pairs > 0:
+    if args.interleave_pairs > 0 and "channel" in args.scenes:
         for t in args.threads:
             for scene in (s for s in args.scenes if s.startswith("channel-sphere")):
-                if "channel" in args.scenes:
-                    r = interleaved_ratios((scene, t), ("channel", t), args.interleave_pairs)
-                    print(f"cost of {scene} over channel ({t} threads), time per particle-step interleaved in one "
-                          f"process: {spread(r, 'block pairs')}")
+                r = interleaved_ratios((scene, t), ("channel", t), args.interleave_pairs)
+                print(f"cost of {scene} over channel ({t} threads), time per particle-step interleaved in one "
+                      f"process: {spread(r, 'block pairs')}")
 
 
 def spread(ratios, what):
