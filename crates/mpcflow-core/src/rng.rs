@@ -723,12 +723,9 @@ impl PoissonTable {
 pub struct Ziggurat {
     /// f(x) = exp(−x²/2) at the layer edges x[0] (the base strip's virtual width) > x[1] = r > … > x[256] = 0.
     f: [f64; 257],
-    /// x[i] / 2²³: the abscissa of layer i is (j + ½) · scale[i] for the 23-bit integer j.
-    scale: [f64; 256],
-    /// j is inside layer i's rectangle (x < x[i+1]) exactly when j < accept[i].
-    accept: [u32; 256],
-    /// (scale[i], accept[i]) side by side, accept as an (exact) f64: one load per draw in the
-    /// vector code.
+    /// Layer i's (scale, accept): scale = x[i] / 2²³, the abscissa of layer i being (j + ½) · scale
+    /// for the 23-bit integer j; j is inside the layer's rectangle (x < x[i+1]) exactly when
+    /// j < accept, an integer held exactly as f64. Side by side: one load per draw.
     pair: [[f64; 2]; 256],
 }
 
@@ -766,12 +763,7 @@ impl Ziggurat {
             accept[i] = j;
         }
         let pair = std::array::from_fn(|i| [scale[i], accept[i] as f64]);
-        Self {
-            f: fx,
-            scale,
-            accept,
-            pair,
-        }
+        Self { f: fx, pair }
     }
 
     pub fn get() -> &'static Self {
@@ -784,9 +776,10 @@ impl Ziggurat {
     fn rectangle_draw(&self, w: u32) -> (f64, bool) {
         let i = (w & 0xff) as usize;
         let j = w >> 9;
-        let x = (j as f64 + 0.5) * self.scale[i];
+        let [scale, accept] = self.pair[i];
+        let x = (j as f64 + 0.5) * scale;
         let signed = f64::from_bits(x.to_bits() | (((w & 0x100) as u64) << 55));
-        (signed, j < self.accept[i])
+        (signed, (j as f64) < accept)
     }
 
     /// One draw from `bits`: the rectangle test inline (nearly every draw), the rest out of line.
