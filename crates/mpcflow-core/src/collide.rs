@@ -74,7 +74,7 @@ impl CellScratch {
 const SINGULAR_TOL: f64 = 1e-10;
 
 /// Θ⁻¹ L, with the pseudo-inverse when Θ is (numerically) singular.
-fn solve_inertia(theta: &Matrix3<f64>, l: &Vector3<f64>, n: usize) -> Vector3<f64> {
+pub(crate) fn solve_inertia(theta: &Matrix3<f64>, l: &Vector3<f64>, n: usize) -> Vector3<f64> {
     let scale = theta.trace() / 3.0;
     if scale <= 0.0 {
         return Vector3::zeros();
@@ -221,13 +221,12 @@ impl Moments {
     }
 }
 
-/// What a cell's AT+a collision takes from its moments: `base` = (Σ v − Σ v_ran)/N, the centre of
-/// mass `rc` (relative to the corner) and ω = Θ⁻¹ L (paper eq. 3).
+/// The centre of mass `rc` (relative to the corner) and the inertia tensor Θ about it of a cell of
+/// `n` particles with moments `m` (paper eq. 3).
 #[inline]
-pub(crate) fn rotation_of(m: &Moments, n: usize) -> ([f64; 3], [f64; 3], [f64; 3]) {
+pub(crate) fn inertia_of(m: &Moments, n: usize) -> ([f64; 3], Matrix3<f64>) {
     let inv_n = 1.0 / n as f64;
-    let (sr, srr, srw) = (m.sr, m.srr, m.srw);
-    let base = m.base(n);
+    let (sr, srr) = (m.sr, m.srr);
     let nf = n as f64;
     let rc = sr.map(|x| x * inv_n);
     // Central second moments C = Σ r rᵀ − N r_c r_cᵀ; Θ = tr(C) 1 − C (paper eq. 3).
@@ -251,6 +250,17 @@ pub(crate) fn rotation_of(m: &Moments, n: usize) -> ([f64; 3], [f64; 3], [f64; 3
         -c[4],
         tr - c[5],
     );
+    (rc, theta)
+}
+
+/// What a cell's AT+a collision takes from its moments: `base` = (Σ v − Σ v_ran)/N, the centre of
+/// mass `rc` (relative to the corner) and ω = Θ⁻¹ L (paper eq. 3).
+#[inline]
+pub(crate) fn rotation_of(m: &Moments, n: usize) -> ([f64; 3], [f64; 3], [f64; 3]) {
+    let srw = m.srw;
+    let base = m.base(n);
+    let nf = n as f64;
+    let (rc, theta) = inertia_of(m, n);
     // L about r_c: Σ r × w − N r_c × w̄, with w̄ = (Σ v − Σ v_ran)/N = `base`.
     let wm = base;
     let l = Vector3::new(

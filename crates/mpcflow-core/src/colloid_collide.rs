@@ -17,16 +17,18 @@
 //! exactly what the ghosts lose.
 //!
 //! How: the collision rule is affine in the velocities, so the impulse on the sphere is affine in
-//! y*: Δ(y*) = Δ₀ + G y* (6 components: momentum, angular momentum about the centre). Δ₀ and the
-//! six columns of G are measured by colliding copies of each cell with ghosts at rest and with unit
-//! motions (the random numbers are the same in every copy); then (1 − ½ W G) y* = y + ½ W Δ₀ with
-//! W the sphere's mobility on the motions its mode allows, and the cells are collided for real with
-//! ghosts about y*. Cost: eight collisions per overlapped cell, ~1 % of a step of the paper's scene.
+//! y*: Δ(y*) = Δ₀ + G y* (6 components: momentum, angular momentum about the centre). Δ₀ is
+//! measured by colliding each cell with its ghosts at rest; G, the response to the ghosts' rigid
+//! motion, follows from the cell's centre of mass and inertia tensor and the ghosts' positions in
+//! closed form ([`ghost_response`]; it does not depend on the velocities or the draws). Then
+//! (1 − ½ W G) y* = y + ½ W Δ₀ with W the sphere's mobility on the motions its mode allows, and the
+//! cells are collided for real with ghosts about y*. Cost: two collisions per overlapped cell.
 
-use nalgebra::{Matrix6, Vector6};
+use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
 use crate::collide::{
-    collide_cell, ghost_sum, CellScratch, CollisionTransfer, Gather, ParticleView, ThermalDraws,
+    collide_cell, ghost_sum, inertia_of, solve_inertia, CellScratch, CollisionTransfer, Gather,
+    Moments, ParticleView, ThermalDraws,
 };
 use crate::colloid::{cross, ColloidMode, Impulse, SphereSurface};
 use crate::fluid::Particles;
@@ -66,6 +68,75 @@ fn add_motion(cell: &mut CellScratch, start: usize, offsets: &[[f64; 3]], y: &Ve
             g[k] += v[k] + r[k];
         }
     }
+}
+
+/// The response G of the impulse the colloid's ghosts (from `start`, at `offsets` from the centre)
+/// take up in `cell`'s collision to a rigid motion y = (V, ω) added to their velocities:
+/// Δ(y) − Δ(0) = G y, per unit mass, rows (momentum, angular momentum about the centre), as the
+/// difference of two collisions would give it up to rounding.
+///
+/// A ghost's added velocity δ_j = V + ω × d_j moves the cell's u_c − ⟨v_ran⟩ by Σ δ_j / N and, for
+/// AT+a, the angular velocity of eq. (3) by δΩ = Θ⁻¹ Σ q_j × δ_j (q_j = r_j − r_c); every particle's
+/// new velocity moves by δu + δΩ × q_j. Summed over the ghosts, with Q = Σ q_j, D = Σ d_j,
+/// M = Σ [q_j]×[d_j]× = Σ (d_j q_jᵀ − (q_j · d_j) 1) and J = Σ (|d_j|² 1 − d_j d_jᵀ):
+/// - momentum: N_g δu + δΩ × Q − Σ δ_j;
+/// - angular momentum: D × δu − Mᵀ δΩ − Σ d_j × δ_j,
+///
+/// with, for V: Σ δ_j = N_g V, Σ q_j × δ_j = Q × V, Σ d_j × δ_j = D × V; for ω: Σ δ_j = ω × D,
+/// Σ q_j × δ_j = −M ω, Σ d_j × δ_j = J ω. Θ, r_c and the treatment of a singular Θ are those of
+/// the collision itself; a cell of fewer than two particles is left as it is (G = 0).
+pub(crate) fn ghost_response(
+    rule: CollisionRule,
+    cell: &CellScratch,
+    start: usize,
+    offsets: &[[f64; 3]],
+) -> Matrix6<f64> {
+    let n = cell.len();
+    let mut g = Matrix6::zeros();
+    if n < 2 || start >= n {
+        return g;
+    }
+    let mut m = Moments::default();
+    for i in 0..n {
+        m.add(cell.rel[i], cell.v[i], cell.vran[i]);
+    }
+    let (rc, theta) = inertia_of(&m, n);
+    let (mut q_sum, mut d_sum) = (Vector3::zeros(), Vector3::zeros());
+    let (mut dq, mut dd) = (Matrix3::zeros(), Matrix3::zeros());
+    for (r, d) in cell.rel[start..].iter().zip(offsets) {
+        let q = Vector3::new(r[0] - rc[0], r[1] - rc[1], r[2] - rc[2]);
+        let d = Vector3::new(d[0], d[1], d[2]);
+        q_sum += q;
+        d_sum += d;
+        dq += d * q.transpose();
+        dd += d * d.transpose();
+    }
+    let ghosts = (n - start) as f64;
+    let eye = Matrix3::identity();
+    let m_qd = dq - eye * dq.trace();
+    let j_dd = eye * dd.trace() - dd;
+    let spin = |l: Vector3<f64>| match rule {
+        CollisionRule::AtPlusA => solve_inertia(&theta, &l, n),
+        CollisionRule::AtMinusA => Vector3::zeros(),
+    };
+    for k in 0..6 {
+        let e = Vector3::ith(k % 3, 1.0);
+        // Σ δ_j, Σ q_j × δ_j and Σ d_j × δ_j for the unit motion k.
+        let (sum, lever, turn) = if k < 3 {
+            (e * ghosts, q_sum.cross(&e), d_sum.cross(&e))
+        } else {
+            (e.cross(&d_sum), -(m_qd * e), j_dd * e)
+        };
+        let du = sum / n as f64;
+        let dw = spin(lever);
+        let dp = du * ghosts + dw.cross(&q_sum) - sum;
+        let dl = d_sum.cross(&du) - m_qd.transpose() * dw - turn;
+        for r in 0..3 {
+            g[(r, k)] = dp[r];
+            g[(r + 3, k)] = dl[r];
+        }
+    }
+    g
 }
 
 /// Collide the cells `cells` (ascending) that the colloid overlaps, implicit in its motion (module
@@ -130,23 +201,12 @@ pub(crate) fn collide_sphere_cells(
     let responses = par::map(probe_jobs, |chunk| {
         let mut d0 = Vector6::zeros();
         let mut g = Matrix6::zeros();
-        let (mut probe, mut out) = (CellScratch::default(), CellScratch::default());
+        let mut out = CellScratch::default();
         for (_, cell, offsets, start) in chunk {
-            let (cell, offsets, start) = (cell, offsets.as_slice(), *start);
             out.clone_from(cell);
             collide_cell(rule, &mut out);
-            let base = ghost_impulse(cell, &out, start, offsets);
-            d0 += base;
-            for j in 0..6 {
-                let mut unit = Vector6::zeros();
-                unit[j] = 1.0;
-                probe.clone_from(cell);
-                add_motion(&mut probe, start, offsets, &unit);
-                out.clone_from(&probe);
-                collide_cell(rule, &mut out);
-                let col_j = ghost_impulse(&probe, &out, start, offsets) - base;
-                g.set_column(j, &(g.column(j) + col_j));
-            }
+            d0 += ghost_impulse(cell, &out, *start, offsets);
+            g += ghost_response(rule, cell, *start, offsets);
         }
         (d0, g)
     });
@@ -241,4 +301,89 @@ pub(crate) fn collide_sphere_cells(
         }
     }
     total
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// G by its definition: the ghosts' impulse with each unit motion added, less that at rest.
+    fn response_by_collisions(
+        rule: CollisionRule,
+        cell: &CellScratch,
+        start: usize,
+        offsets: &[[f64; 3]],
+    ) -> Matrix6<f64> {
+        let mut out = cell.clone();
+        collide_cell(rule, &mut out);
+        let base = ghost_impulse(cell, &out, start, offsets);
+        let mut g = Matrix6::zeros();
+        for j in 0..6 {
+            let mut probe = cell.clone();
+            add_motion(&mut probe, start, offsets, &Vector6::ith(j, 1.0));
+            let mut out = probe.clone();
+            collide_cell(rule, &mut out);
+            g.set_column(j, &(ghost_impulse(&probe, &out, start, offsets) - base));
+        }
+        g
+    }
+
+    /// A cell of `n` particles (positions in the unit cell, or on a line when `on_line`), the last
+    /// `ghosts` of them the colloid's, at offsets from a centre about 3 cells away.
+    fn cell_of(n: usize, ghosts: usize, seed: u64, on_line: bool) -> (CellScratch, Vec<[f64; 3]>) {
+        let mut state = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut cell = CellScratch::default();
+        for _ in 0..n {
+            let t = next();
+            let r = if on_line {
+                [t, 0.5 * t, 0.25]
+            } else {
+                [t, next(), next()]
+            };
+            let v = [next() - 0.5, next() - 0.5, next() - 0.5];
+            let g = [next() - 0.5, next() - 0.5, next() - 0.5];
+            cell.push(r, v, g);
+        }
+        let centre = [-2.0, 1.5, 2.5];
+        let offsets = cell.rel[n - ghosts..]
+            .iter()
+            .map(|r| [r[0] - centre[0], r[1] - centre[1], r[2] - centre[2]])
+            .collect();
+        (cell, offsets)
+    }
+
+    #[test]
+    fn closed_form_response_is_the_difference_of_collisions() {
+        let mut checked = 0;
+        for rule in [CollisionRule::AtPlusA, CollisionRule::AtMinusA] {
+            for n in 1..=24 {
+                for ghosts in [0, 1, n / 3, n / 2, n - 1, n] {
+                    for on_line in [false, true] {
+                        let seed = (n * 100 + ghosts) as u64 + on_line as u64 * 7;
+                        let (cell, offsets) = cell_of(n, ghosts, seed, on_line);
+                        let start = n - ghosts;
+                        let want = response_by_collisions(rule, &cell, start, &offsets);
+                        let got = ghost_response(rule, &cell, start, &offsets);
+                        // Both are sums of O(N) terms of size up to |d| ~ 5: agreement to rounding.
+                        let scale = want.abs().max().max(1.0);
+                        let err = (got - want).abs().max();
+                        assert!(
+                            err <= 1e-11 * scale,
+                            "{rule:?} n {n} ghosts {ghosts} line {on_line}: error {err:e} of \
+                             {scale:e}\nclosed form {got}\ncollisions {want}"
+                        );
+                        checked += (want.abs().max() > 0.0) as usize;
+                    }
+                }
+            }
+        }
+        // Most cells have a non-zero response (not only the trivial ones agree).
+        assert!(checked > 400, "{checked} cells with a response");
+    }
 }
