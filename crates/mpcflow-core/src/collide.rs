@@ -73,16 +73,25 @@ impl CellScratch {
 /// Relative tolerance below which Θ counts as singular (eigenvalues below `tol · λ_max` dropped).
 const SINGULAR_TOL: f64 = 1e-10;
 
+/// Θ⁻¹ when [`solve_inertia`] takes it (Θ well conditioned, at least 3 particles): then
+/// `solve_inertia(Θ, l, n)` is `Θ⁻¹ l` for every l.
+pub(crate) fn regular_inverse(theta: &Matrix3<f64>, n: usize) -> Option<Matrix3<f64>> {
+    let scale = theta.trace() / 3.0;
+    if scale > 0.0 && n >= 3 && theta.determinant() > 1e-6 * scale * scale * scale {
+        theta.try_inverse()
+    } else {
+        None
+    }
+}
+
 /// Θ⁻¹ L, with the pseudo-inverse when Θ is (numerically) singular.
 pub(crate) fn solve_inertia(theta: &Matrix3<f64>, l: &Vector3<f64>, n: usize) -> Vector3<f64> {
     let scale = theta.trace() / 3.0;
     if scale <= 0.0 {
         return Vector3::zeros();
     }
-    if n >= 3 && theta.determinant() > 1e-6 * scale * scale * scale {
-        if let Some(inv) = theta.try_inverse() {
-            return inv * l;
-        }
+    if let Some(inv) = regular_inverse(theta, n) {
+        return inv * l;
     }
     let eig = SymmetricEigen::new(*theta);
     let lmax = eig.eigenvalues.max();

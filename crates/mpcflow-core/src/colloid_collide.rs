@@ -27,8 +27,8 @@
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
 use crate::collide::{
-    collide_cell, ghost_sum, inertia_of, solve_inertia, CellScratch, CollisionTransfer, Gather,
-    Moments, ParticleView, ThermalDraws,
+    collide_cell, ghost_sum, inertia_of, regular_inverse, solve_inertia, CellScratch,
+    CollisionTransfer, Gather, Moments, ParticleView, ThermalDraws,
 };
 use crate::colloid::{cross, ColloidMode, Impulse, SphereSurface};
 use crate::fluid::Particles;
@@ -115,9 +115,12 @@ pub(crate) fn ghost_response(
     let eye = Matrix3::identity();
     let m_qd = dq - eye * dq.trace();
     let j_dd = eye * dd.trace() - dd;
-    let spin = |l: Vector3<f64>| match rule {
-        CollisionRule::AtPlusA => solve_inertia(&theta, &l, n),
-        CollisionRule::AtMinusA => Vector3::zeros(),
+    // Θ⁻¹ once for the six motions when the collision takes it (nearly every cell).
+    let inverse = regular_inverse(&theta, n);
+    let spin = |l: Vector3<f64>| match (rule, inverse) {
+        (CollisionRule::AtPlusA, Some(inv)) => inv * l,
+        (CollisionRule::AtPlusA, None) => solve_inertia(&theta, &l, n),
+        (CollisionRule::AtMinusA, _) => Vector3::zeros(),
     };
     for k in 0..6 {
         let e = Vector3::ith(k % 3, 1.0);
@@ -170,11 +173,16 @@ pub(crate) fn collide_sphere_cells(
         |c: u32| &order[cell_start[c as usize] as usize..cell_start[c as usize + 1] as usize];
     let jobs: Vec<&[u32]> = cells.chunks(CELLS_PER_JOB).collect();
 
-    // The cells with the colloid's ghosts at rest, gathered once for the probes and the real
-    // collision (the same random numbers in both).
+    // 1. The cells with the colloid's ghosts at rest, gathered once for the response and the real
+    // collision (the same random numbers in both), and the affine response of the sphere's impulse
+    // to the ghosts' rigid motion, Δ₀ and G (not needed for a fixed sphere: it does not move,
+    // y* = y = 0).
+    let respond = c.mode != ColloidMode::Fixed;
     let gathered = par::map(jobs, |chunk| {
         let (mut cell, mut offsets) = (CellScratch::default(), Vec::new());
-        chunk
+        let mut out = CellScratch::default();
+        let (mut d0, mut g) = (Vector6::zeros(), Matrix6::zeros());
+        let cells = chunk
             .iter()
             .map(|&k| {
                 let start = gather.cell(
@@ -186,35 +194,26 @@ pub(crate) fn collide_sphere_cells(
                     ThermalDraws::FromSlot(cell_start[k as usize] as usize),
                     Some((col, &at_rest)),
                 );
+                if respond {
+                    out.clone_from(&cell);
+                    collide_cell(rule, &mut out);
+                    d0 += ghost_impulse(&cell, &out, start, &offsets);
+                    g += ghost_response(rule, &cell, start, &offsets);
+                }
                 (k, cell.clone(), offsets.clone(), start)
             })
-            .collect::<Vec<_>>()
-    });
-
-    // 1. The affine response of the sphere's impulse to the ghosts' rigid motion (not needed for
-    // a fixed sphere: it does not move, y* = y = 0).
-    let probe_jobs: Vec<&Vec<_>> = if c.mode == ColloidMode::Fixed {
-        Vec::new()
-    } else {
-        gathered.iter().collect()
-    };
-    let responses = par::map(probe_jobs, |chunk| {
-        let mut d0 = Vector6::zeros();
-        let mut g = Matrix6::zeros();
-        let mut out = CellScratch::default();
-        for (_, cell, offsets, start) in chunk {
-            out.clone_from(cell);
-            collide_cell(rule, &mut out);
-            d0 += ghost_impulse(cell, &out, *start, offsets);
-            g += ghost_response(rule, cell, *start, offsets);
-        }
-        (d0, g)
+            .collect::<Vec<_>>();
+        (cells, d0, g)
     });
     let (mut d0, mut g) = (Vector6::zeros(), Matrix6::zeros());
-    for (d, gg) in responses {
-        d0 += d;
-        g += gg;
-    }
+    let gathered: Vec<_> = gathered
+        .into_iter()
+        .map(|(cells, dd, gg)| {
+            d0 += dd;
+            g += gg;
+            cells
+        })
+        .collect();
     d0 *= m;
     g *= m;
 
