@@ -347,9 +347,10 @@ def test_lift_near_the_wall_points_inwards_and_the_sphere_lags_the_flow(r_over_R
 def test_lift_between_the_axis_and_the_equilibrium_points_outwards():
     # The outward inertial lift inside the equilibrium radius, resolved with a long run: a/R = 0.3 at
     # r/R = 0.3, R = 12, Re = 20, with the pressure-gradient force M g on the sphere (true neutral
-    # buoyancy: no lag-induced lift towards the axis mixed in), 400 000 steps (about 55 minutes on 2
-    # cores).  Measured on the benchmark machine: f = 0.53 ± 0.17 (+3.2 σ; the running estimate
-    # crossed 3 σ at 380 000 steps and stayed above), against the thermal noise of the held sphere.
+    # buoyancy: no lag-induced lift towards the axis mixed in), 400 000 steps (30-60 minutes on 2
+    # cores).  Measured: f = 0.88 ± 0.18 (+4.9 σ, session 18, 61 min on the Intel guest); earlier
+    # engines gave 0.53 ± 0.17 (+3.2 σ), 0.77 ± 0.17 and 1.16 ± 0.19, against the thermal noise of
+    # the held sphere.
     # The run is deterministic (seed, any thread count), so it gives the same figures when repeated.
     from mpcflow.colloid import run_constrained
 
