@@ -411,6 +411,47 @@ impl Straight {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx2")]
     unsafe fn run_avx512(&self, grid: &Grid, shift: [f64; 3], block: Block) {
+        let far = block.far.is_some();
+        let geometry = (self.periodic, grid.periodic, self.r2.is_finite());
+        const BOX: ([bool; 3], [bool; 3], bool) = ([true; 3], [true; 3], false);
+        const CHANNEL: ([bool; 3], [bool; 3], bool) =
+            ([false, false, true], [false, false, true], true);
+        let (every_axis, z_only) = ([true; 3], [false, false, true]);
+        // SAFETY (all arms): AVX-512F and AVX2 are present (the caller's promise).
+        unsafe {
+            match (geometry == BOX, geometry == CHANNEL, far) {
+                (true, _, false) => {
+                    self.run_avx512_with::<true, true, false>(every_axis, grid, shift, block)
+                }
+                (true, _, true) => {
+                    self.run_avx512_with::<true, true, true>(every_axis, grid, shift, block)
+                }
+                (_, true, false) => {
+                    self.run_avx512_with::<true, false, false>(z_only, grid, shift, block)
+                }
+                (_, true, true) => {
+                    self.run_avx512_with::<true, false, true>(z_only, grid, shift, block)
+                }
+                _ => self.run_avx512_with::<false, false, false>(self.periodic, grid, shift, block),
+            }
+        }
+    }
+
+    /// The AVX-512 flight: 8 particles per instruction, masks in k registers. `FIXED`, `BOX` and
+    /// `FAR` as for [`Straight::run_avx2_with`]: the box and the channel get code of their own
+    /// (with the run-time tests of the general code its constants and pointers stay on the stack;
+    /// the box's stream −2.25 ± 0.35 ns per particle-step on 1 thread, −0.94 ± 0.20 on 2, the
+    /// sphere scene's −1.04 ± 0.32 and −0.32 ± 0.18: one process, 20 pairs of 4-step blocks).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx2")]
+    #[inline]
+    unsafe fn run_avx512_with<const FIXED: bool, const BOX: bool, const FAR: bool>(
+        &self,
+        periodic: [bool; 3],
+        grid: &Grid,
+        shift: [f64; 3],
+        block: Block,
+    ) {
         use std::arch::x86_64::*;
         let Block {
             pos: [x, y, z],
@@ -455,6 +496,8 @@ impl Straight {
         ]
         .iter()
         .all(|&l| l >= n));
+        const COUNT_GROUP: usize = 32;
+        let mut oks = [0 as __mmask8; COUNT_GROUP];
         for j in (0..full).step_by(8) {
             // SAFETY: lanes j..j + 8 are within every slice (checked above).
             let p = [px, py, pz].map(|a| unsafe { _mm512_loadu_pd(a.add(j)) });
@@ -467,10 +510,15 @@ impl Straight {
                 )
             });
             let u: [__m512d; 3] = [0, 1, 2].map(|k| _mm512_add_pd(v[k], _mm512_mul_pd(av[k], tv)));
-            let rr = _mm512_add_pd(_mm512_mul_pd(f[0], f[0]), _mm512_mul_pd(f[1], f[1]));
-            let mut ok: __mmask8 = _mm512_cmp_pd_mask::<_CMP_LE_OQ>(rr, r2);
+            let mut ok: __mmask8 = if FIXED && BOX {
+                // No wall: every lane passes (a NaN or infinite one fails the wrap test below).
+                0xff
+            } else {
+                let rr = _mm512_add_pd(_mm512_mul_pd(f[0], f[0]), _mm512_mul_pd(f[1], f[1]));
+                _mm512_cmp_pd_mask::<_CMP_LE_OQ>(rr, r2)
+            };
             let mut maybe_near: __mmask8 = 0;
-            if let Some(ff) = far {
+            if let (true, Some(ff)) = (!FIXED || FAR, far) {
                 // FarFilter::maybe_near on the state before the step, lane by lane.
                 let speed = _mm512_add_pd(
                     _mm512_add_pd(
@@ -508,7 +556,7 @@ impl Straight {
             let mut q = f;
             let mut idx = [_mm256_setzero_si256(); 3];
             for k in 0..3 {
-                if self.periodic[k] {
+                if (FIXED && periodic[k]) || (!FIXED && self.periodic[k]) {
                     let l = _mm512_set1_pd(self.len[k]);
                     let above = _mm512_cmp_pd_mask::<_CMP_GE_OQ>(f[k], l);
                     let below = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(f[k], zero);
@@ -524,7 +572,7 @@ impl Straight {
                 let c = _mm512_mul_pd(_mm512_add_pd(d, lc), inv_lc);
                 let c = _mm512_min_pd(_mm512_max_pd(c, zero), top[k]);
                 let mut i = _mm256_sub_epi32(_mm512_cvttpd_epi32(c), one);
-                if grid.periodic[k] {
+                if (FIXED && periodic[k]) || (!FIXED && grid.periodic[k]) {
                     let neg = _mm256_cmpgt_epi32(_mm256_setzero_si256(), i);
                     i = _mm256_add_epi32(i, _mm256_and_si256(neg, dims[k]));
                     let high = _mm256_cmpgt_epi32(i, _mm256_sub_epi32(dims[k], one));
@@ -553,7 +601,7 @@ impl Straight {
             // Every lane's cell is stored; the general path sets those of the lanes left.
             // SAFETY: lanes j..j + 8 are within `cells` (checked above).
             unsafe { _mm256_storeu_si256(pc.add(j) as *mut __m256i, c) };
-            if far.is_some() && ok != 0xff {
+            if far.is_some() && (!FIXED || FAR) && ok != 0xff {
                 // The filter's verdicts, read only for the particles left (as in the AVX2
                 // flight: 8 byte stores a vector cost the sphere scene's flight ~1 ns per
                 // particle-step).
@@ -561,7 +609,19 @@ impl Straight {
                     near[j + b] = maybe_near & (1 << b) != 0;
                 }
             }
-            count_or_leave(ok as u32, 8, j, &cells[j..j + 8], hist, left);
+            // Counted a group of 32 vectors at a time, after their flight: the histogram's
+            // increments (a chain through memory where neighbours share a cell) then wait on no
+            // loads of the particles. Box and sphere scenes, 1 and 2 threads: stream −0.7 to
+            // −1.3 ns per particle-step (one process, 20 pairs of 4-step blocks each).
+            let q = (j / 8) % COUNT_GROUP;
+            oks[q] = ok;
+            if q == COUNT_GROUP - 1 || j + 8 == full {
+                let j0 = j - 8 * q;
+                for (r, &m) in oks[..=q].iter().enumerate() {
+                    let jr = j0 + 8 * r;
+                    count_or_leave(m as u32, 8, jr, &cells[jr..jr + 8], hist, left);
+                }
+            }
         }
         let rest = Block {
             pos: [&mut x[full..n], &mut y[full..n], &mut z[full..n]],
