@@ -13,7 +13,7 @@
 use crate::collide::CellScratch;
 use crate::geometry::{Cylinder, Wall};
 use crate::grid::Grid;
-use crate::rng::{CounterRng, PoissonTable, Stream, WordStream};
+use crate::rng::{uniform_open, CounterRng, PoissonTable, Stream, WordStream};
 
 /// Which columns (ix, iy) of the shifted grid the cylinder wall cuts, for one step.
 #[derive(Debug, Default, Clone)]
@@ -128,7 +128,45 @@ pub fn fill_ghosts_from<W: Wall, R: GhostRows>(
     sigma: f64,
 ) -> usize {
     let mut added = 0;
+    let zig = crate::rng::Ziggurat::get();
     for _ in 0..candidates {
+        // A candidate's 3 position words and, outside, its 6 normals' words (when each falls
+        // inside its rectangle, as 91 % of ghosts' do) read at once; the same words and numbers
+        // as the draws one by one below, without a test per word. Sphere scene, one process,
+        // 24 pairs of 4-step blocks: collision −1.46 ± 0.32 and −1.94 ± 0.59 ns per
+        // particle-step on 2 threads, −2.8 ± 1.6 on 1 (Intel guest, December 2026).
+        if let Some(w) = words.peek::<9>() {
+            let rel = [
+                uniform_open(w[0]) * lc,
+                uniform_open(w[1]) * lc,
+                uniform_open(w[2]) * lc,
+            ];
+            let p = frame([corner[0] + rel[0], corner[1] + rel[1], corner[2] + rel[2]]);
+            if !solid.is_outside(p) {
+                words.skip(3);
+                continue;
+            }
+            let u = solid.surface_velocity(p);
+            let normals = zig.rectangle_draws::<6>(&[w[3], w[4], w[5], w[6], w[7], w[8]]);
+            let g = match normals {
+                Some(g) => {
+                    words.skip(9);
+                    g
+                }
+                None => {
+                    words.skip(3);
+                    std::array::from_fn(|_| words.normal())
+                }
+            };
+            let v = [0, 1, 2].map(|k| u[k] + sigma * g[k]);
+            let vran = [0, 1, 2].map(|k| sigma * g[3 + k]);
+            rows.push_ghost(rel, v, vran);
+            if let Some(out) = positions.as_deref_mut() {
+                out.push(p);
+            }
+            added += 1;
+            continue;
+        }
         let rel = [
             words.uniform() * lc,
             words.uniform() * lc,
@@ -180,6 +218,55 @@ mod tests {
         let centre = grid.locate([0.0, 0.0, 0.5], [0.3, -0.2, 0.1]);
         let [ix, iy, _] = grid.cell_coords(centre.cell as usize);
         assert!(!cut.is_cut(ix, iy));
+    }
+
+    #[test]
+    fn ghosts_are_the_draws_one_by_one() {
+        // fill_ghosts reads 9 words at once where it can; the numbers must be those of the
+        // stream's words drawn one at a time (3 uniforms, then 6 normals for a kept candidate).
+        let lc = 1.0;
+        let wall = Cylinder::new(5.0, 4.0, lc).unwrap();
+        let corner = [4.5, -0.5, 0.0];
+        let rng = wall_ghost_rng(11, 7);
+        let count = PoissonTable::new(10.0);
+        let (sigma, mut kept) = (0.7, 0);
+        for c in 0..4000u32 {
+            let mut fast = CellScratch::default();
+            let mut at = Vec::new();
+            let n = fill_ghosts(
+                &mut fast,
+                Some(&mut at),
+                c,
+                corner,
+                lc,
+                &wall,
+                |p| p,
+                &count,
+                sigma,
+                &rng,
+            );
+            let mut slow = CellScratch::default();
+            let (mut words, candidates) = ghost_candidates(&rng, c, &count);
+            for _ in 0..candidates {
+                let rel = [0; 3].map(|_| words.uniform() * lc);
+                let p = [0, 1, 2].map(|k| corner[k] + rel[k]);
+                if wall.is_outside(p) {
+                    let u = wall.surface_velocity(p);
+                    let v = [0, 1, 2].map(|k| u[k] + sigma * words.normal());
+                    let vran = [0; 3].map(|_| sigma * words.normal());
+                    slow.push(rel, v, vran);
+                }
+            }
+            assert_eq!((fast.rel.len(), at.len()), (n, n));
+            assert_eq!(
+                (&fast.rel, &fast.v, &fast.vran),
+                (&slow.rel, &slow.v, &slow.vran)
+            );
+            kept += n;
+        }
+        // Enough ghosts that rejected normals and refills were met (a ghost's normals are all
+        // inside their rectangles 91 % of the time; a refill comes every 64 words).
+        assert!(kept > 10_000, "{kept}");
     }
 
     #[test]

@@ -600,6 +600,21 @@ impl<'a> WordStream<'a> {
         w
     }
 
+    /// The next `K` words without using them, when `buf` holds them (else `None`: the caller
+    /// draws them one by one, which refills).
+    #[inline(always)]
+    pub fn peek<const K: usize>(&self) -> Option<[u32; K]> {
+        let w = self.buf.get(self.used..self.used + K)?;
+        (self.used + K <= self.len).then(|| std::array::from_fn(|k| w[k]))
+    }
+
+    /// Use the next `k` words (at most those [`WordStream::peek`] returned).
+    #[inline(always)]
+    pub fn skip(&mut self, k: usize) {
+        debug_assert!(self.used + k <= self.len);
+        self.used += k;
+    }
+
     /// The next blocks into `buf`. Past the last block (2¹⁶ − 1) the stream repeats it (never
     /// reached).
     #[inline(never)]
@@ -790,6 +805,19 @@ impl Ziggurat {
         let x = (j as f64 + 0.5) * scale;
         let signed = f64::from_bits(x.to_bits() | (((w & 0x100) as u64) << 55));
         (signed, (j as f64) < accept)
+    }
+
+    /// The draws of `K` words when every one falls inside its layer's rectangle (what
+    /// [`Ziggurat::sample`] gives for them, one word each), else `None`.
+    #[inline(always)]
+    pub fn rectangle_draws<const K: usize>(&self, w: &[u32; K]) -> Option<[f64; K]> {
+        let mut inside = true;
+        let x = std::array::from_fn(|k| {
+            let (x, ok) = self.rectangle_draw(w[k]);
+            inside &= ok;
+            x
+        });
+        inside.then_some(x)
     }
 
     /// One draw from `bits`: the rectangle test inline (nearly every draw), the rest out of line.
