@@ -133,8 +133,8 @@ pub fn fill_ghosts_from<W: Wall, R: GhostRows>(
         // A candidate's 3 position words and, outside, its 6 normals' words (when each falls
         // inside its rectangle, as 91 % of ghosts' do) read at once; the same words and numbers
         // as the draws one by one below, without a test per word. Sphere scene, one process,
-        // 24 pairs of 4-step blocks: collision −1.46 ± 0.32 and −1.94 ± 0.59 ns per
-        // particle-step on 2 threads, −2.8 ± 1.6 on 1 (Intel guest, December 2026).
+        // four runs of 24 pairs of 4-step blocks: collision −1.2 ± 0.2 ns per particle-step on
+        // 2 threads, −2.5 ± 1.1 on 1 (Intel guest, December 2026).
         if let Some(w) = words.peek::<9>() {
             let rel = [
                 uniform_open(w[0]) * lc,
