@@ -134,7 +134,8 @@ pub fn fill_ghosts_from<W: Wall, R: GhostRows>(
         // inside its rectangle, as 91 % of ghosts' do) read at once; the same words and numbers
         // as the draws one by one below, without a test per word. Sphere scene, one process,
         // four runs of 24 pairs of 4-step blocks: collision −1.2 ± 0.2 ns per particle-step on
-        // 2 threads, −2.5 ± 1.1 on 1 (Intel guest, December 2026).
+        // 2 threads, −2.5 ± 1.1 on 1 (Intel guest, December 2026). The two ways as one loop,
+        // the words' source chosen per draw, measured no faster than the one-by-one draws.
         if let Some(w) = words.peek::<9>() {
             let rel = [
                 uniform_open(w[0]) * lc,

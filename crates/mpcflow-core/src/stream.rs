@@ -125,6 +125,16 @@ struct Block<'a> {
     left: &'a mut Vec<u32>,
 }
 
+/// The periodic axes of the box (`true`: all three) or of the channel (z only), the flight's and
+/// the grid's alike.
+const fn fixed_axes(boxed: bool) -> [bool; 3] {
+    if boxed {
+        [true; 3]
+    } else {
+        [false, false, true]
+    }
+}
+
 impl Straight {
     fn new(domain: &Domain, drive: &Drive, dt: f64) -> Option<Self> {
         if drive.kolmogorov.is_some() {
@@ -177,20 +187,27 @@ impl Straight {
     #[target_feature(enable = "avx2")]
     unsafe fn run_avx2(&self, grid: &Grid, shift: [f64; 3], block: Block) {
         let far = block.far.is_some();
-        let geometry = (self.periodic, grid.periodic, self.r2.is_finite());
-        const BOX: ([bool; 3], [bool; 3], bool) = ([true; 3], [true; 3], false);
-        const CHANNEL: ([bool; 3], [bool; 3], bool) =
-            ([false, false, true], [false, false, true], true);
         // SAFETY (all arms): AVX2 is present (the caller's promise).
         unsafe {
-            match (geometry == BOX, geometry == CHANNEL, far) {
-                (true, _, false) => self.run_avx2_for::<true, false>(grid, shift, block),
-                (true, _, true) => self.run_avx2_for::<true, true>(grid, shift, block),
-                (_, true, false) => self.run_avx2_for::<false, false>(grid, shift, block),
-                (_, true, true) => self.run_avx2_for::<false, true>(grid, shift, block),
-                _ => self.run_avx2_any(grid, shift, block),
+            match (self.fixed_geometry(grid), far) {
+                (Some(true), false) => self.run_avx2_for::<true, false>(grid, shift, block),
+                (Some(true), true) => self.run_avx2_for::<true, true>(grid, shift, block),
+                (Some(false), false) => self.run_avx2_for::<false, false>(grid, shift, block),
+                (Some(false), true) => self.run_avx2_for::<false, true>(grid, shift, block),
+                (None, _) => self.run_avx2_any(grid, shift, block),
             }
         }
+    }
+
+    /// Which flight with fixed geometry fits: `Some(true)` the box (periodic on every axis, no
+    /// wall), `Some(false)` the channel (periodic along z only, the wall), `None` neither (the
+    /// flight that reads the axes and the wall at run time).
+    #[inline]
+    fn fixed_geometry(&self, grid: &Grid) -> Option<bool> {
+        let geometry = (self.periodic, grid.periodic, self.r2.is_finite());
+        [true, false]
+            .into_iter()
+            .find(|&boxed| geometry == (fixed_axes(boxed), fixed_axes(boxed), !boxed))
     }
 
     /// [`Straight::run_avx2`] for the box (`BOX`: periodic on every axis, no wall) or the channel
@@ -203,9 +220,8 @@ impl Straight {
         shift: [f64; 3],
         block: Block,
     ) {
-        let periodic = if BOX { [true; 3] } else { [false, false, true] };
         // SAFETY: passed on.
-        unsafe { self.run_avx2_with::<true, BOX, FAR>(periodic, grid, shift, block) }
+        unsafe { self.run_avx2_with::<true, BOX, FAR>(fixed_axes(BOX), grid, shift, block) }
     }
 
     /// [`Straight::run_avx2`] with the axes, the wall and the filter read at run time.
@@ -412,27 +428,25 @@ impl Straight {
     #[target_feature(enable = "avx512f,avx2")]
     unsafe fn run_avx512(&self, grid: &Grid, shift: [f64; 3], block: Block) {
         let far = block.far.is_some();
-        let geometry = (self.periodic, grid.periodic, self.r2.is_finite());
-        const BOX: ([bool; 3], [bool; 3], bool) = ([true; 3], [true; 3], false);
-        const CHANNEL: ([bool; 3], [bool; 3], bool) =
-            ([false, false, true], [false, false, true], true);
-        let (every_axis, z_only) = ([true; 3], [false, false, true]);
+        let (every_axis, z_only) = (fixed_axes(true), fixed_axes(false));
         // SAFETY (all arms): AVX-512F and AVX2 are present (the caller's promise).
         unsafe {
-            match (geometry == BOX, geometry == CHANNEL, far) {
-                (true, _, false) => {
+            match (self.fixed_geometry(grid), far) {
+                (Some(true), false) => {
                     self.run_avx512_with::<true, true, false>(every_axis, grid, shift, block)
                 }
-                (true, _, true) => {
+                (Some(true), true) => {
                     self.run_avx512_with::<true, true, true>(every_axis, grid, shift, block)
                 }
-                (_, true, false) => {
+                (Some(false), false) => {
                     self.run_avx512_with::<true, false, false>(z_only, grid, shift, block)
                 }
-                (_, true, true) => {
+                (Some(false), true) => {
                     self.run_avx512_with::<true, false, true>(z_only, grid, shift, block)
                 }
-                _ => self.run_avx512_with::<false, false, false>(self.periodic, grid, shift, block),
+                (None, _) => {
+                    self.run_avx512_with::<false, false, false>(self.periodic, grid, shift, block)
+                }
             }
         }
     }
