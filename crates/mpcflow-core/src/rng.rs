@@ -456,7 +456,7 @@ mod simd {
                     for (j, &i) in group.iter().enumerate() {
                         let words: [u32; 8] = std::array::from_fn(|q| wl[q / 4][q % 4][j]);
                         let index = first as u64 + i as u64;
-                        out[i as usize] = WordStream::from_blocks(rng, index, words).normal3(zig);
+                        out[i as usize] = zig.normal3_of_words(rng, index, words);
                     }
                 }
             }
@@ -752,6 +752,12 @@ pub struct Ziggurat {
     /// for the 23-bit integer j; j is inside the layer's rectangle (x < x[i+1]) exactly when
     /// j < accept, an integer held exactly as f64. Side by side: one load per draw.
     pair: [[f64; 2]; 256],
+    /// Layer i's squeeze of the wedge test: lines below and above f on the wedge's abscissae
+    /// [x[i+1], x[i]], as (a, b, c, d) with a + b·x ≤ f(x) ≤ c + d·x, each with a margin far
+    /// above the rounding of f's computed value (see [`Ziggurat::build`]). Most wedge draws are
+    /// decided by them without an `exp`; the others, and layers without a squeeze (the tail's
+    /// and the one that holds f's inflection at x = 1: a = −∞, c = +∞), take the exact test.
+    squeeze: [[f64; 4]; 256],
 }
 
 // Marsaglia & Tsang's r for 256 layers, 3.6541528853610088, as the f64 it rounds to.
@@ -788,7 +794,34 @@ impl Ziggurat {
             accept[i] = j;
         }
         let pair = std::array::from_fn(|i| [scale[i], accept[i] as f64]);
-        Self { f: fx, pair }
+        // f'' = (x² − 1) f: on a wedge right of the inflection f lies above its tangent and
+        // below its chord, left of it the other way round. The tangent is taken at the wedge's
+        // midpoint. The margin, 10⁻¹² of f's largest value in the layer, exceeds by far the
+        // rounding of the lines here and of the test's `exp(−x²/2)` (about 10⁻¹⁵ relative), so
+        // the squeeze decides only draws the exact test decides the same way.
+        let squeeze = std::array::from_fn(|i| {
+            let (lo, hi) = (x[i + 1], x[i]);
+            if i == 0 || (lo < 1.0 && hi > 1.0) {
+                return [f64::NEG_INFINITY, 0.0, f64::INFINITY, 0.0];
+            }
+            let slope = (fx[i] - fx[i + 1]) / (hi - lo);
+            let chord = [fx[i + 1] - slope * lo, slope];
+            let m = 0.5 * (lo + hi);
+            let fm = f(m);
+            let tangent = [fm * (1.0 + m * m), -m * fm];
+            let margin = 1e-12 * fx[i + 1];
+            let (below, above) = if lo >= 1.0 {
+                (tangent, chord)
+            } else {
+                (chord, tangent)
+            };
+            [below[0] - margin, below[1], above[0] + margin, above[1]]
+        });
+        Self {
+            f: fx,
+            pair,
+            squeeze,
+        }
     }
 
     pub fn get() -> &'static Self {
@@ -818,6 +851,61 @@ impl Ziggurat {
             x
         });
         inside.then_some(x)
+    }
+
+    /// [`WordStream::normal3`] of the stream whose first words are `words` (blocks 0 and 1 of
+    /// `index`), in straight code on them: the same words in the same order through the same
+    /// tests, so the same numbers. A triple that needs the tail or more than these 8 words
+    /// (about one in 10⁴ of those that come here) goes to the stream.
+    #[inline(always)]
+    fn normal3_of_words(&self, rng: &CounterRng, index: u64, words: [u32; 8]) -> [f64; 3] {
+        let mut used = 0;
+        let mut out = [0.0; 3];
+        for o in &mut out {
+            match self.sample_of_words(&words, &mut used) {
+                Some(x) => *o = x,
+                None => return WordStream::from_blocks(rng, index, words).normal3(self),
+            }
+        }
+        out
+    }
+
+    /// [`Ziggurat::sample`] on the words from `used` on, or `None` when it would need the tail's
+    /// draws or words past the end.
+    #[inline(always)]
+    fn sample_of_words(&self, words: &[u32; 8], used: &mut usize) -> Option<f64> {
+        loop {
+            let w = *words.get(*used)?;
+            *used += 1;
+            let (signed, inside) = self.rectangle_draw(w);
+            if inside {
+                return Some(signed);
+            }
+            let i = (w & 0xff) as usize;
+            if i == 0 {
+                return None;
+            }
+            let u = *words.get(*used)?;
+            *used += 1;
+            if self.wedge_test(i, signed.abs(), u) {
+                return Some(signed);
+            }
+        }
+    }
+
+    /// The wedge test of layer i's abscissa x with uniform word u: whether (x, y) lies below
+    /// f, y = f(x[i]) + u · (f(x[i+1]) − f(x[i])).
+    #[inline(always)]
+    fn wedge_test(&self, i: usize, x: f64, u: u32) -> bool {
+        let y = self.f[i] + uniform_open(u) * (self.f[i + 1] - self.f[i]);
+        let [a, b, c, d] = self.squeeze[i];
+        if y < a + b * x {
+            return true;
+        }
+        if y >= c + d * x {
+            return false;
+        }
+        y < (-0.5 * x * x).exp()
     }
 
     /// One draw from `bits`: the rectangle test inline (nearly every draw), the rest out of line.
@@ -857,8 +945,7 @@ impl Ziggurat {
                 }
             }
             // Wedge between the rectangles of layers i and i + 1.
-            let y = self.f[i] + uniform_open(bits.next_u32()) * (self.f[i + 1] - self.f[i]);
-            if y < (-0.5 * x * x).exp() {
+            if self.wedge_test(i, x, bits.next_u32()) {
                 return sign * x;
             }
         }
@@ -892,6 +979,24 @@ mod tests {
             "no triple of 400 000 needs more than 8 words"
         );
         for &i in long.iter().take(20) {
+            assert_run_is_one_by_one(&rng, i.saturating_sub(20), 40);
+        }
+        // Triples whose first draws fall into the tail (the redo's straight code leaves them to
+        // the stream).
+        let tail: Vec<u32> = (0..400_000u32)
+            .filter(|&i| {
+                let w = rng.block(i as u64, 0);
+                w[..3]
+                    .iter()
+                    .any(|&w| w & 0xff == 0 && !zig.rectangle_draw(w).1)
+            })
+            .collect();
+        assert!(
+            tail.len() > 10,
+            "{} tail draws in 400 000 triples",
+            tail.len()
+        );
+        for &i in tail.iter().take(20) {
             assert_run_is_one_by_one(&rng, i.saturating_sub(20), 40);
         }
     }
@@ -997,6 +1102,61 @@ mod tests {
         assert!(
             (beyond3 as f64 - expect).abs() < 5.0 * (expect * (1.0 - p)).sqrt(),
             "{beyond3} vs {expect}"
+        );
+    }
+
+    /// The wedge's squeeze never decides against the exact test `y < exp(−x²/2)`, even for y
+    /// within a few ulps of the computed exp, and it decides most uniform wedge points itself.
+    #[test]
+    fn wedge_squeeze_agrees_with_the_exact_test() {
+        let zig = Ziggurat::get();
+        let rng = CounterRng::new(5, 0, Stream::InitVelocity);
+        let (mut decided, mut total) = (0u64, 0u64);
+        for i in 1..256usize {
+            let [a, b, c, d] = zig.squeeze[i];
+            // The abscissae outside the rectangle: (j + ½) · scale for accept ≤ j < 2²³.
+            let [scale, accept] = zig.pair[i];
+            let (lo, hi) = ((accept + 0.5) * scale, 8_388_608.0 * scale);
+            assert!(lo < hi, "layer {i}");
+            for k in 0..400u64 {
+                let w = rng.block(i as u64 * 1000 + k, 0);
+                let x = lo + (hi - lo) * uniform_open(w[0]);
+                let exact = (-0.5 * x * x).exp();
+                let y = zig.f[i] + uniform_open(w[1]) * (zig.f[i + 1] - zig.f[i]);
+                let near = [
+                    exact,
+                    exact.next_up(),
+                    exact.next_down(),
+                    exact * (1.0 + 1e-14),
+                ];
+                for (n, y) in [y].into_iter().chain(near).enumerate() {
+                    let accept = y < a + b * x;
+                    let reject = y >= c + d * x;
+                    assert!(!(accept && reject), "layer {i}, x {x}, y {y}");
+                    if accept {
+                        assert!(
+                            y < exact,
+                            "layer {i}: squeeze accepts x {x}, y {y} > f {exact}"
+                        );
+                    }
+                    if reject {
+                        assert!(
+                            y >= exact,
+                            "layer {i}: squeeze rejects x {x}, y {y} < f {exact}"
+                        );
+                    }
+                    if n == 0 {
+                        total += 1;
+                        decided += (accept || reject) as u64;
+                    }
+                }
+            }
+        }
+        let share = decided as f64 / total as f64;
+        eprintln!("the squeeze decides {share} of the wedge points");
+        assert!(
+            share > 0.9,
+            "the squeeze decides only {share} of the wedge points"
         );
     }
 
