@@ -423,8 +423,8 @@ mod simd {
             /// `out[i] = rng.normal3(first + i)` for the positions i in `list` (the triples that
             /// the vector code found with a draw outside its rectangle): blocks 0 and 1 of 8 ids
             /// at a time by vector instructions (one block at a time is bound by the AES
-            /// latency), then the general sampler on them, which goes on to block 2 only in the
-            /// rare case that it needs more than 8 words.
+            /// latency), then [`Ziggurat::normal3_of_words`] on each triple's 8 words, which goes
+            /// on to the stream (block 2 on) only for the tail or past those words.
             #[target_feature(enable = $features)]
             #[inline(never)]
             unsafe fn $redo(
@@ -855,8 +855,8 @@ impl Ziggurat {
 
     /// [`WordStream::normal3`] of the stream whose first words are `words` (blocks 0 and 1 of
     /// `index`), in straight code on them: the same words in the same order through the same
-    /// tests, so the same numbers. A triple that needs the tail or more than these 8 words
-    /// (about one in 10⁴ of those that come here) goes to the stream.
+    /// tests, so the same numbers. A triple that needs the tail (about 1 in 60 of those that
+    /// come here) or more than these 8 words (fewer still) goes to the stream.
     #[inline(always)]
     fn normal3_of_words(&self, rng: &CounterRng, index: u64, words: [u32; 8]) -> [f64; 3] {
         let mut used = 0;
