@@ -19,6 +19,8 @@
     clippy::type_complexity
 )]
 
+#[cfg(feature = "ab")]
+pub mod ab;
 pub mod ars;
 pub mod bench;
 pub mod checkpoint;
