@@ -898,14 +898,22 @@ impl Ziggurat {
     #[inline(always)]
     fn wedge_test(&self, i: usize, x: f64, u: u32) -> bool {
         let y = self.f[i] + uniform_open(u) * (self.f[i + 1] - self.f[i]);
+        self.squeeze_verdict(i, x, y)
+            .unwrap_or_else(|| y < (-0.5 * x * x).exp())
+    }
+
+    /// The squeeze's verdict on y < f(x) in layer i's wedge: `Some(true)` below its lower line,
+    /// `Some(false)` on or above its upper line, `None` between them (the exact test decides).
+    #[inline(always)]
+    fn squeeze_verdict(&self, i: usize, x: f64, y: f64) -> Option<bool> {
         let [a, b, c, d] = self.squeeze[i];
         if y < a + b * x {
-            return true;
+            return Some(true);
         }
         if y >= c + d * x {
-            return false;
+            return Some(false);
         }
-        y < (-0.5 * x * x).exp()
+        None
     }
 
     /// One draw from `bits`: the rectangle test inline (nearly every draw), the rest out of line.
@@ -1113,7 +1121,6 @@ mod tests {
         let rng = CounterRng::new(5, 0, Stream::InitVelocity);
         let (mut decided, mut total) = (0u64, 0u64);
         for i in 1..256usize {
-            let [a, b, c, d] = zig.squeeze[i];
             // The abscissae outside the rectangle: (j + ½) · scale for accept ≤ j < 2²³.
             let [scale, accept] = zig.pair[i];
             let (lo, hi) = ((accept + 0.5) * scale, 8_388_608.0 * scale);
@@ -1130,9 +1137,8 @@ mod tests {
                     exact * (1.0 + 1e-14),
                 ];
                 for (n, y) in [y].into_iter().chain(near).enumerate() {
-                    let accept = y < a + b * x;
-                    let reject = y >= c + d * x;
-                    assert!(!(accept && reject), "layer {i}, x {x}, y {y}");
+                    let verdict = zig.squeeze_verdict(i, x, y);
+                    let (accept, reject) = (verdict == Some(true), verdict == Some(false));
                     if accept {
                         assert!(
                             y < exact,
