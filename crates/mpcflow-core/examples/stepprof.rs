@@ -30,6 +30,15 @@ fn report(label: &str, mut s: Simulation, steps: u64) {
 }
 
 fn main() {
+    // One variant of a working copy's `ab` switch for a whole run (for valgrind, which cannot
+    // tell `abswitch`'s alternating blocks apart): `MPCFLOW_AB=N`, built with `--features ab`.
+    #[cfg(feature = "ab")]
+    if let Some(v) = std::env::var("MPCFLOW_AB")
+        .ok()
+        .and_then(|v| v.parse().ok())
+    {
+        mpcflow_core::ab::set_variant(v);
+    }
     let args: Vec<String> = std::env::args().collect();
     let has = |w: &str| args.iter().any(|a| a == w);
     let small = has("small");
