@@ -4,35 +4,20 @@
 //! or the 40 × 40 × 156 box. PAIRS pairs of 4-step blocks (one permutation cycle) run A B, B A, …
 //! with `ab::variant()` = A (default 0) and B (default 1); prints B − A per pass in ns per
 //! particle-step, mean ± standard error over the pairs.
+#[path = "scenes/mod.rs"]
+mod scenes;
+
 use mpcflow_core::ab::set_variant;
-use mpcflow_core::colloid::ColloidMode;
-use mpcflow_core::sim::WallOptions;
-use mpcflow_core::{CollisionRule, Drive, Params, Simulation};
+use mpcflow_core::Simulation;
 
 const BLOCK: u64 = 4;
 
 fn scene(args: &[String]) -> Simulation {
     let has = |w: &str| args.iter().any(|a| a == w);
     if has("box") {
-        let p = Params::new(1.0, 10.0, 0.1, 1.0, 1.0).unwrap();
-        let dims = [40.0, 40.0, 156.0];
-        return Simulation::periodic_box(p, CollisionRule::AtPlusA, dims, Drive::default(), 1)
-            .unwrap();
+        return scenes::periodic_box([40.0, 40.0, 156.0]);
     }
-    let p = Params::new(1.25, 10.0, 0.1, 1.0, 1.0).unwrap();
-    let drive = Drive {
-        gravity: [0.0, 0.0, 1e-4],
-        kolmogorov: None,
-    };
-    let wall = WallOptions::default();
-    let mut s =
-        Simulation::channel(p, CollisionRule::AtPlusA, 25.0, 250.0, drive, 1, wall).unwrap();
-    if !has("channel") {
-        s.add_colloid(7.5, [10.0, 0.0, 125.0], ColloidMode::Free, [0.0; 3])
-            .unwrap();
-        s.set_colloid_motion([0.0, 0.0, 0.05], [0.0; 3]).unwrap();
-    }
-    s
+    scenes::channel(25.0, 250.0, (!has("channel")).then_some(0.3))
 }
 
 fn main() {

@@ -33,6 +33,14 @@ impl GhostRows for Rows {
     }
 }
 
+/// How much of a cut cell's ghost work one pass does.
+#[derive(Clone, Copy)]
+enum Part {
+    Blocks,
+    Count,
+    Fill,
+}
+
 fn main() {
     let (lc, radius, length, n) = (1.25, 25.0, 250.0, 10.0);
     let grid = Grid::channel(lc, radius, length);
@@ -59,7 +67,7 @@ fn main() {
         len: 0,
         momentum: [0.0; 3],
     };
-    let per_cell = |what: u8, rows: &mut Rows| {
+    let per_cell = |part: Part, rows: &mut Rows| {
         let mut best = f64::INFINITY;
         let mut ghosts = 0;
         for pass in 0..20 {
@@ -67,14 +75,14 @@ fn main() {
             let t = Instant::now();
             ghosts = 0;
             for &(c, corner) in &cells {
-                match what {
-                    0 => {
+                match part {
+                    Part::Blocks => {
                         black_box(WordStream::prefilled(&rng, c as u64));
                     }
-                    1 => {
+                    Part::Count => {
                         black_box(ghost_candidates(&rng, c, &count));
                     }
-                    _ => {
+                    Part::Fill => {
                         let (mut words, candidates) = ghost_candidates(&rng, c, &count);
                         rows.len = 0;
                         rows.momentum = [0.0; 3];
@@ -99,9 +107,9 @@ fn main() {
         }
         (1e9 * best / cells.len() as f64, ghosts)
     };
-    let (blocks, _) = per_cell(0, &mut rows);
-    let (counted, _) = per_cell(1, &mut rows);
-    let (filled, ghosts) = per_cell(2, &mut rows);
+    let (blocks, _) = per_cell(Part::Blocks, &mut rows);
+    let (counted, _) = per_cell(Part::Count, &mut rows);
+    let (filled, ghosts) = per_cell(Part::Fill, &mut rows);
     println!(
         "{} cut cells, {ghosts} ghosts: prefilled blocks {blocks:.1} ns, with the count {counted:.1} ns, \
          with the candidates and ghosts {filled:.1} ns per cut cell",

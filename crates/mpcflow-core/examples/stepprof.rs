@@ -4,9 +4,10 @@
 //! Threads: `RAYON_NUM_THREADS` (default: all), run in a private pool as the Python package does
 //! (with the global pool and one thread, every pass hands over between two threads and measures
 //! 10-25 % slow).
-use mpcflow_core::colloid::ColloidMode;
-use mpcflow_core::sim::WallOptions;
-use mpcflow_core::{CollisionRule, Drive, Params, Simulation};
+#[path = "scenes/mod.rs"]
+mod scenes;
+
+use mpcflow_core::Simulation;
 /// Run `steps` timed steps after three untimed ones and print the time of each pass.
 fn report(label: &str, mut s: Simulation, steps: u64) {
     let threads = std::env::var("RAYON_NUM_THREADS")
@@ -48,7 +49,6 @@ fn main() {
         .next()
         .unwrap_or(10);
     if has("box") {
-        let p = Params::new(1.0, 10.0, 0.1, 1.0, 1.0).unwrap();
         let dims = if small {
             [20.0, 20.0, 20.0]
         } else if has("thin") {
@@ -56,27 +56,14 @@ fn main() {
         } else {
             [40.0, 40.0, 156.0]
         };
-        let s = Simulation::periodic_box(p, CollisionRule::AtPlusA, dims, Drive::default(), 1);
-        return report("box", s.unwrap(), steps);
+        return report("box", scenes::periodic_box(dims), steps);
     }
-    let p = Params::new(1.25, 10.0, 0.1, 1.0, 1.0).unwrap();
     let (r, l) = if small { (10.0, 40.0) } else { (25.0, 250.0) };
-    let drive = Drive {
-        gravity: [0.0, 0.0, 1e-4],
-        kolmogorov: None,
-    };
-    let wall = WallOptions::default();
-    let mut s = Simulation::channel(p, CollisionRule::AtPlusA, r, l, drive, 1, wall).unwrap();
-    if has("sphere") {
-        let a_over_r = args
-            .iter()
+    let sphere = has("sphere").then(|| {
+        args.iter()
             .find_map(|a| a.strip_prefix("a=")?.parse::<f64>().ok())
-            .unwrap_or(0.3);
-        // r = 0.4 R: for a/R = 0.5 a gap of 0.1 R to the wall.
-        let at = [0.4 * r, 0.0, 0.5 * l];
-        s.add_colloid(a_over_r * r, at, ColloidMode::Free, [0.0; 3])
-            .unwrap();
-        s.set_colloid_motion([0.0, 0.0, 0.05], [0.0; 3]).unwrap();
-    }
+            .unwrap_or(0.3)
+    });
+    let s = scenes::channel(r, l, sphere);
     report("channel", s, steps);
 }
