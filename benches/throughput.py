@@ -13,7 +13,10 @@ benches/lammps_srd.py) runs the pure SRD fluid of the box scene's size (cell 1, 
 repeats; when it is not installed the script says so and goes on.
 
 Each repeat runs every thread count, scene and LAMMPS back to back (and measures the triad
-bandwidth first). Besides best and median rates, every ratio (mpcflow / LAMMPS, 2 threads / 1
+bandwidth and the cores' integer throughput first: a virtual CPU that shares its physical core
+with another guest's busy hyperthread gets about half the core's throughput, which slows
+compute-bound code such as mpcflow's collision more than memory-bound code; the triad does not
+show it). Besides best and median rates, every ratio (mpcflow / LAMMPS, 2 threads / 1
 thread) is also given as the median of the ratios within each repeat: on a shared machine whose
 speed drifts by ±15 % over minutes, the paired figure is the one to quote.
 
@@ -24,7 +27,7 @@ Scenes (MPC-AT+a, n = 10, Δt = 0.1, about 2.5·10⁶ particles, the paper's cou
   channel-sphere-0.5, channel-sphere-0.3  the channel with a free sphere of a/R = 0.5 (0.3) at
             r = 0.2 R (0.4 R), moving with the local flow
 Prints fluid particle-steps per second (best and median of repeats), the time per pass in ns per
-particle-step, the STREAM-style triad bandwidth, the bytes per particle-step the step would move at
+particle-step, the STREAM-style triad bandwidth, the cores' clock and independent adds per cycle, the bytes per particle-step the step would move at
 that bandwidth, and the ratios between scenes and thread counts (paired ratios with the mean and its
 standard error over the repeats). The speed-up from 1 thread is also measured in one process, two
 copies of each scene alternating in blocks of 4 steps (`--interleave-pairs`, default 12 pairs,
@@ -124,9 +127,11 @@ def main():
     results = {(t, scene): [] for t in args.threads for scene in args.scenes}
     lammps_runs = {t: [] for t in args.threads}
     bandwidth = {t: [] for t in args.threads}
+    cores = {t: [] for t in args.threads}
     for _ in range(args.repeats):
         for t in args.threads:
             bandwidth[t].append(_core.triad_bandwidth(elements=25_000_000, repeats=5, threads=t))
+            cores[t].append(_core.core_throughput(threads=t))
             for scene in args.scenes:
                 results[(t, scene)].append(measure(scene, args.steps, t))
             if lmp is not None:
@@ -144,6 +149,15 @@ def main():
         bw = bws[len(bws) // 2]
         print(f"threads {t}: triad bandwidth {bw / 1e9:.1f} GB/s median of {len(bws)} "
               f"({bws[0] / 1e9:.1f}-{bws[-1] / 1e9:.1f}; f64 ceiling at ~200 B per particle-step: {bw / 200 / 1e6:.0f} M/s)")
+        probes = [c for c in cores[t] if c is not None]
+        if probes:
+            clock = sorted(c[0] for c in probes)
+            ipc = sorted(c[1] for c in probes)
+            print(f"  cores: clock {clock[len(clock) // 2] / 1e9:.2f} GHz, {ipc[len(ipc) // 2]:.2f} independent adds "
+                  f"per cycle median of {len(ipc)} ({ipc[0]:.2f}-{ipc[-1]:.2f}; 3.56 on a core of its own with 4 "
+                  f"integer ports, about half that while the other hyperthread of a shared core is busy)")
+        else:
+            print("  cores: the integer probe runs on x86-64 only")
         if lammps_runs[t]:
             runs = sorted(lammps_runs[t], key=lambda r: r["loop"])
             r = runs[0]

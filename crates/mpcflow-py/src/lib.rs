@@ -490,6 +490,42 @@ fn triad_bandwidth(
     })
 }
 
+/// The cores' integer throughput on `threads` threads (None: the global pool), all at once:
+/// `(clock_hz, adds_per_cycle)`, from a chain of dependent adds and from 8 independent ones (at
+/// most 3.56 a cycle on a core of its own with 4 integer ports; less when the other hyperthread
+/// of a shared physical core is busy), the best of `repeats` passes of `iterations` loops, averaged
+/// over the threads. None on processors other than x86-64.
+#[pyfunction]
+#[pyo3(signature = (iterations = 20_000_000, repeats = 5, threads = None))]
+fn core_throughput(
+    py: Python<'_>,
+    iterations: u64,
+    repeats: usize,
+    threads: Option<usize>,
+) -> PyResult<Option<(f64, f64)>> {
+    if iterations == 0 {
+        return Err(to_py(mpcflow_core::error::invalid(
+            "iterations",
+            0,
+            "an integer >= 1",
+        )));
+    }
+    let probe = || {
+        mpcflow_core::bench::core_throughput(iterations, repeats)
+            .map(|c| (c.clock_hz, c.adds_per_cycle))
+    };
+    py.detach(|| {
+        guarded(|| match threads {
+            None => Ok(probe()),
+            Some(t) => rayon::ThreadPoolBuilder::new()
+                .num_threads(t)
+                .build()
+                .map(|p| p.install(probe))
+                .map_err(|e| Error::InvalidState(format!("cannot start {t} threads: {e}"))),
+        })
+    })
+}
+
 /// The vector unit the engine uses for its streaming, batched random numbers and filters: 2 for
 /// AVX-512, 1 for AVX2, 0 for scalar code (`MPCFLOW_SIMD=N` caps it at N). Results are the same
 /// bits at every level.
@@ -511,6 +547,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyParams>()?;
     m.add_class::<PySimulation>()?;
     m.add_function(wrap_pyfunction!(triad_bandwidth, m)?)?;
+    m.add_function(wrap_pyfunction!(core_throughput, m)?)?;
     m.add_function(wrap_pyfunction!(simd_level, m)?)?;
     m.add_function(wrap_pyfunction!(aes_level, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
