@@ -83,8 +83,8 @@ unsafe fn rotation_lanes<V: F64Lanes>(
     unsafe {
         let inv_n = V::splat(1.0).div(nf);
         // Moments::base and r_c.
-        let base = each3(|k| sv[k].sub(sran[k]).mul(inv_n));
-        let rc = each3(|k| sr[k].mul(inv_n));
+        let base = [0, 1, 2].map(|k| sv[k].sub(sran[k]).mul(inv_n));
+        let rc = sr.map(|x| x.mul(inv_n));
         let cm = |k: usize, a: usize, b: usize| srr[k].sub(nf.mul(rc[a]).mul(rc[b]));
         let c = [
             cm(0, 0, 0),
@@ -135,20 +135,9 @@ unsafe fn rotation_lanes<V: F64Lanes>(
             ],
         ];
         // Θ⁻¹ L as nalgebra's gemv sums it: column by column.
-        let om = each3(|r| {
-            let row = inv[r];
-            l[0].mul(row[0]).add(l[1].mul(row[1])).add(l[2].mul(row[2]))
-        });
+        let om = inv.map(|row| l[0].mul(row[0]).add(l[1].mul(row[1])).add(l[2].mul(row[2])));
         (base, rc, om, ok)
     }
-}
-
-/// `[f(0), f(1), f(2)]`, always inlined: the vector kernels are generic functions without
-/// target features of their own, inlined into one that has them, and an array's `map` left out of
-/// line there would call each vector operation instead of inlining it.
-#[inline(always)]
-fn each3<T>(f: impl Fn(usize) -> T) -> [T; 3] {
-    [f(0), f(1), f(2)]
 }
 
 /// The lanes (bits) in which any of the three sums is ±∞ or NaN (x − x is NaN exactly then).
@@ -159,7 +148,7 @@ fn each3<T>(f: impl Fn(usize) -> T) -> [T; 3] {
 #[inline(always)]
 unsafe fn not_finite<V: F64Lanes>(sums: [V; 3]) -> u8 {
     // SAFETY: the caller's promise.
-    unsafe { sums[0].sub(sums[0]).nan() | sums[1].sub(sums[1]).nan() | sums[2].sub(sums[2]).nan() }
+    unsafe { sums.iter().fold(0, |bits, x| bits | x.sub(*x).nan()) }
 }
 
 /// The rows of the lane a cut cell is being taken into, after its fluid particles: the wall's
@@ -502,7 +491,7 @@ impl<const L: usize> CellBatch<L> {
                         base[k][l] = (sv[k][l] - sran[k][l]) * inv_n;
                     }
                 }
-                let b = each3(|k| ld(&base[k]));
+                let b = base.map(|x| ld(&x));
                 for i in 0..nmax {
                     for k in 0..3 {
                         st(&mut v[k][i], check(k, b[k].add(ld(&vran[k][i]))));
@@ -517,8 +506,8 @@ impl<const L: usize> CellBatch<L> {
             let mut srr = [zero; 6];
             let mut srw = [zero; 3];
             for i in 0..nmax {
-                let r = each3(|k| ld(&rel[k][i]));
-                let w = each3(|k| ld(&v[k][i]).sub(ld(&vran[k][i])));
+                let r = [0, 1, 2].map(|k| ld(&rel[k][i]));
+                let w = [0, 1, 2].map(|k| ld(&v[k][i]).sub(ld(&vran[k][i])));
                 srr[0] = srr[0].add(r[0].mul(r[0]));
                 srr[1] = srr[1].add(r[0].mul(r[1]));
                 srr[2] = srr[2].add(r[0].mul(r[2]));
@@ -557,11 +546,11 @@ impl<const L: usize> CellBatch<L> {
                         om[k][l] = w[k];
                     }
                 }
-                o = each3(|k| ld(&om[k]));
+                o = om.map(|x| ld(&x));
             }
             for i in 0..nmax {
-                let d = each3(|k| ld(&rel[k][i]).sub(c[k]));
-                let g = each3(|k| ld(&vran[k][i]));
+                let d = [0, 1, 2].map(|k| ld(&rel[k][i]).sub(c[k]));
+                let g = [0, 1, 2].map(|k| ld(&vran[k][i]));
                 let row = [
                     b[0].add(g[0]).add(o[1].mul(d[2]).sub(o[2].mul(d[1]))),
                     b[1].add(g[1]).add(o[2].mul(d[0]).sub(o[0].mul(d[2]))),
