@@ -16,7 +16,7 @@
 
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 
-use crate::collide_lanes::{cell_wraps, CellBatch, LaneRows, LANES_AVX2, LANES_AVX512, LANE_CELL};
+use crate::collide_lanes::{cell_wraps, CellBatch, LaneRows, LANE_CELL};
 use crate::colloid::{colloid_ghost_rng, Impulse};
 use crate::fluid::Particles;
 use crate::geometry::Cylinder;
@@ -524,60 +524,79 @@ impl Gather<'_> {
     }
 }
 
-/// The batches of one thread's jobs in [`collide_all`]: one per size class of fluid cells and one
-/// for the cut cells, each of L cells.
-type Batches<const L: usize> = ([Box<CellBatch<L>>; SIZE_CLASSES], Box<CellBatch<L>>);
-
-/// What every job of [`collide_all`] reads.
-struct CellJobs<'a> {
-    gather: &'a Gather<'a>,
-    pass: &'a CollisionPass<'a>,
-    cell_start: &'a [u32],
-    order: &'a [u32],
-    view: ParticleView<'a>,
-    slabs: Option<&'a SphereSlabs>,
-    /// The bounds of the fluid cells' size classes: n − √n, n, n + √n.
-    limits: [f64; 3],
-}
-
-impl CellJobs<'_> {
-    fn new_batches<const L: usize>(&self) -> Batches<L> {
-        let sigma = self.gather.sigma;
-        (
-            std::array::from_fn(|_| CellBatch::new(sigma)),
-            CellBatch::new(sigma),
-        )
+/// Collide all cells (`cell_start` and `order` list each cell's particle slots, see
+/// [`crate::grid::CellSort`]). Returns what the ghost particles of the wall and of the colloid
+/// took up. The cells the colloid overlaps are collided after the others, together with the
+/// colloid ([`crate::colloid_collide`]).
+pub fn collide_all(
+    parts: &mut Particles,
+    cell_start: &[u32],
+    order: &[u32],
+    pass: &CollisionPass,
+) -> CollisionTransfer {
+    let ncell = cell_start.len() - 1;
+    let params = pass.params;
+    let gather = Gather {
+        grid: pass.grid,
+        shift: pass.shift,
+        ghost_count: PoissonTable::new(params.n),
+        period: period_of(pass.grid),
+        sigma: (params.kbt / params.m).sqrt(),
+        rng: CounterRng::new(pass.seed, pass.step, Stream::CollisionVelocity),
+        wall_rng: wall_ghost_rng(pass.seed, pass.step),
+        colloid_rng: colloid_ghost_rng(pass.seed, pass.step),
+        wall: pass.wall,
+    };
+    // Blocks of whole cells of about `collide_block` particles (fixed by the particle count, not
+    // by the threads).
+    let mut jobs = Vec::new();
+    let mut first = 0;
+    let block = collide_block(order.len());
+    let mut next = block;
+    for c in 1..=ncell {
+        let s = cell_start[c] as usize;
+        if s >= next || c == ncell {
+            jobs.push((first, c));
+            first = c;
+            next = s + block;
+        }
     }
-
-    /// The size class of a fluid cell of `k` particles.
-    fn size_class(&self, k: usize) -> usize {
-        self.limits.iter().filter(|&&b| k as f64 >= b).count()
-    }
-
-    /// Collide the cells c0..c1 (except those the colloid overlaps, which are returned for
-    /// [`crate::colloid_collide`]) with `batches`, which it leaves empty.
-    fn run<const L: usize>(
-        &self,
-        (batches, cut_batch): &mut Batches<L>,
-        (c0, c1): (usize, usize),
-    ) -> (CollisionTransfer, Vec<u32>) {
-        let (gather, pass, cell_start, order, view) = (
-            self.gather,
-            self.pass,
-            self.cell_start,
-            self.order,
-            self.view,
-        );
-        let (grid, rule, m, slabs) = (pass.grid, pass.rule, pass.params.m, &self.slabs);
-        let vel = view.vel;
-        let size_class = |k: usize| self.size_class(k);
+    let vel = par::SharedVelocities::new(parts);
+    let view = ParticleView {
+        pos: [&parts.x, &parts.y, &parts.z],
+        vel,
+        id: &parts.id,
+    };
+    let grid = pass.grid;
+    let rule = pass.rule;
+    let m = params.m;
+    let slabs = pass
+        .colloid
+        .map(|col| SphereSlabs::new(grid, pass.shift, col));
+    let root = params.n.sqrt();
+    let limits = [params.n - root, params.n, params.n + root];
+    let size_class = |k: usize| limits.iter().filter(|&&b| k as f64 >= b).count();
+    // Cells of up to LANE_CELL particles (ghosts included) are collided in batches, on AVX2 when
+    // the processor has it; larger ones one by one (the same bits either way). Fluid cells go to
+    // one of SIZE_CLASSES batches by their size, so that a batch's lanes have about the same length
+    // (the vector kernel runs every lane to the longest: 75 % of its work is used at n = 10 with
+    // cells taken in order, 91 % with the classes); the cut cells keep one batch of their own, so
+    // that the wall's momentum is summed in cell order as before. Each cell's velocities are its
+    // own, whichever batch it is in. The batches (9 KB each) are lent from job to job, and every
+    // job leaves them empty.
+    let new_batches = || {
+        let classes: [Box<CellBatch>; SIZE_CLASSES] =
+            std::array::from_fn(|_| CellBatch::new(gather.sigma));
+        (classes, CellBatch::new(gather.sigma))
+    };
+    let blocks = par::map_init(jobs, new_batches, |(batches, cut_batch), (c0, c1)| {
         let [x, y, z] = view.pos;
         let id = view.id;
         let mut cell = CellScratch::default();
         let mut offsets: Vec<[f64; 3]> = Vec::new();
         let mut took = CollisionTransfer::default();
         // Collide a batch, store its velocities and note its first non-finite one.
-        let flush = |batch: &mut CellBatch<L>, took: &mut CollisionTransfer| {
+        let flush = |batch: &mut CellBatch, took: &mut CollisionTransfer| {
             // SAFETY: the slots of the cells in the batch belong to this job alone.
             let bad = unsafe { batch.collide_and_store(rule, order, &vel, m, &mut took.wall) };
             note_non_finite(took, bad.map(|(k, c)| (id[order[k] as usize], c)));
@@ -630,7 +649,7 @@ impl CellJobs<'_> {
                     let corner = grid.cell_corner(coords, pass.shift);
                     let pos = [x, y, z];
                     let (lc, sigma) = (grid.lc, gather.sigma);
-                    let ghosts = |rows: &mut LaneRows<L>| {
+                    let ghosts = |rows: &mut LaneRows| {
                         let identity = |p| p;
                         fill_ghosts_from(
                             rows, None, &mut words, candidates, corner, lc, wall, identity, sigma,
@@ -659,7 +678,7 @@ impl CellJobs<'_> {
                 let corner = grid.cell_corner(coords, pass.shift);
                 let pos = [x, y, z];
                 let batch = &mut batches[size_class(real)];
-                let no_ghosts = |_: &mut LaneRows<L>| {};
+                let no_ghosts = |_: &mut LaneRows| {};
                 // SAFETY: the slots of this cell belong to this job alone.
                 unsafe {
                     if cell_wraps(coords, grid.dims, &period) {
@@ -712,87 +731,7 @@ impl CellJobs<'_> {
             flush(batch, &mut took);
         }
         (took, sphere_cells)
-    }
-}
-
-/// Collide all cells (`cell_start` and `order` list each cell's particle slots, see
-/// [`crate::grid::CellSort`]). Returns what the ghost particles of the wall and of the colloid
-/// took up. The cells the colloid overlaps are collided after the others, together with the
-/// colloid ([`crate::colloid_collide`]).
-pub fn collide_all(
-    parts: &mut Particles,
-    cell_start: &[u32],
-    order: &[u32],
-    pass: &CollisionPass,
-) -> CollisionTransfer {
-    let ncell = cell_start.len() - 1;
-    let params = pass.params;
-    let gather = Gather {
-        grid: pass.grid,
-        shift: pass.shift,
-        ghost_count: PoissonTable::new(params.n),
-        period: period_of(pass.grid),
-        sigma: (params.kbt / params.m).sqrt(),
-        rng: CounterRng::new(pass.seed, pass.step, Stream::CollisionVelocity),
-        wall_rng: wall_ghost_rng(pass.seed, pass.step),
-        colloid_rng: colloid_ghost_rng(pass.seed, pass.step),
-        wall: pass.wall,
-    };
-    // Blocks of whole cells of about `collide_block` particles (fixed by the particle count, not
-    // by the threads).
-    let mut jobs = Vec::new();
-    let mut first = 0;
-    let block = collide_block(order.len());
-    let mut next = block;
-    for c in 1..=ncell {
-        let s = cell_start[c] as usize;
-        if s >= next || c == ncell {
-            jobs.push((first, c));
-            first = c;
-            next = s + block;
-        }
-    }
-    let vel = par::SharedVelocities::new(parts);
-    let view = ParticleView {
-        pos: [&parts.x, &parts.y, &parts.z],
-        vel,
-        id: &parts.id,
-    };
-    let slabs = pass
-        .colloid
-        .map(|col| SphereSlabs::new(pass.grid, pass.shift, col));
-    let root = params.n.sqrt();
-    let ctx = CellJobs {
-        gather: &gather,
-        pass,
-        cell_start,
-        order,
-        view,
-        slabs: slabs.as_ref(),
-        limits: [params.n - root, params.n, params.n + root],
-    };
-    // Cells of up to LANE_CELL particles (ghosts included) are collided in batches of cells in
-    // vector lanes (8 on AVX-512, 4 otherwise: the batch is as wide as the vector); larger ones one
-    // by one (the same bits either way). Fluid cells go to one of SIZE_CLASSES batches by their
-    // size, so that a batch's lanes have about the same length (the vector kernel runs every lane
-    // to the longest: 75 % of its work is used at n = 10 with 4 cells taken in order, 91 % with
-    // the classes); the cut cells keep one batch of their own, so that the wall's momentum is
-    // summed in cell order as before. Each cell's velocities are its own, whichever batch it is
-    // in. The batches (9 KB each with 4 lanes, 18 KB with 8) are lent from job to job, and every
-    // job leaves them empty.
-    let blocks = if crate::rng::simd_level() >= 2 {
-        par::map_init(
-            jobs,
-            || ctx.new_batches::<LANES_AVX512>(),
-            |batches, job| ctx.run(batches, job),
-        )
-    } else {
-        par::map_init(
-            jobs,
-            || ctx.new_batches::<LANES_AVX2>(),
-            |batches, job| ctx.run(batches, job),
-        )
-    };
+    });
     let mut total = CollisionTransfer::default();
     let mut sphere_cells = Vec::new();
     for (b, cells) in blocks {
@@ -813,8 +752,8 @@ pub fn collide_all(
             &sphere_cells,
             &gather,
             col,
-            pass.rule,
-            params.m,
+            rule,
+            m,
         );
         for k in 0..3 {
             total.wall[k] += t.wall[k];

@@ -1,8 +1,6 @@
 //! The collision of small cells (SPEC §2 step 3; the AT±a rule of [`crate::collide`], paper eqs.
-//! (2)–(3)) on a batch of L cells at once: lane l of every vector holds cell l of the batch, so
-//! each instruction advances the same sum of several cells (a batch of [`LANES_AVX512`] = 8 in one
-//! AVX-512 vector where the processor has it, of [`LANES_AVX2`] = 4 in one AVX2 vector elsewhere).
-//! A cell is either fluid particles read from the
+//! (2)–(3)) on [`LANES`] cells at once: lane l of every vector holds cell l of a batch, so each
+//! instruction advances the same sum of four cells. A cell is either fluid particles read from the
 //! arrays or a gathered scratch with the wall's ghost particles. Every sum of a cell still runs over
 //! its own particles in order with the same operations (no fused multiply-add), so a cell gets the
 //! bits of [`crate::collide::collide_cell`]. Cells of different sizes share a batch: a lane past
@@ -14,40 +12,36 @@ use crate::collide::{
     at_minus_a_velocity, ghost_sum, new_velocity, relative_to_corner, rotation_of, CellScratch,
     Moments, Period,
 };
-#[cfg(target_arch = "x86_64")]
-use crate::f64_lanes::{F64Lanes, V4, V8};
 use crate::ghosts::GhostRows;
 use crate::par::SharedVelocities;
 use crate::params::CollisionRule;
 
-/// Cells per batch on processors with AVX-512F: one f64 vector.
-pub(crate) const LANES_AVX512: usize = 8;
-/// Cells per batch on the others: one f64 vector of AVX2.
-pub(crate) const LANES_AVX2: usize = 4;
+/// Cells per batch (one f64 vector of AVX2).
+pub(crate) const LANES: usize = 4;
 /// Largest cell taken into a batch, ghosts included; larger ones (rare at n = 10) take
 /// [`crate::collide::collide_cell`] one by one.
 pub(crate) const LANE_CELL: usize = 32;
 
-type Column<const L: usize> = [[f64; L]; LANE_CELL];
+type Column = [[f64; LANES]; LANE_CELL];
 
-/// Up to L cells in lanes: positions relative to each cell's corner, velocities and
+/// Up to [`LANES`] cells in lanes: positions relative to each cell's corner, velocities and
 /// thermal draws, `x[k][i][l]` = component k of particle i of the cell in lane l.
-pub(crate) struct CellBatch<const L: usize> {
+pub(crate) struct CellBatch {
     sigma: f64,
     held: usize,
     /// Particles of each cell, ghosts included, and of them the fluid ones (stored back; the
     /// ghosts follow them, the wall's up to `ghosts_end`).
-    n: [usize; L],
-    fluid: [usize; L],
-    ghosts_end: [usize; L],
+    n: [usize; LANES],
+    fluid: [usize; LANES],
+    ghosts_end: [usize; LANES],
     /// Σ v of the wall's ghosts before the collision ([`ghost_sum`]'s order).
-    ghosts_before: [[f64; 3]; L],
-    cell: [u32; L],
+    ghosts_before: [[f64; 3]; LANES],
+    cell: [u32; LANES],
     /// Where the cell's slots start in the sorted order.
-    start: [usize; L],
-    rel: [Column<L>; 3],
-    v: [Column<L>; 3],
-    vran: [Column<L>; 3],
+    start: [usize; LANES],
+    rel: [Column; 3],
+    v: [Column; 3],
+    vran: [Column; 3],
 }
 
 /// Whether cell `coords` may hold particles whose nearest image relative to its corner differs from
@@ -60,108 +54,123 @@ pub(crate) fn cell_wraps(coords: [usize; 3], dims: [usize; 3], period: &Period) 
     (0..3).any(|k| period[k].0 && (coords[k] == 0 || coords[k] + 1 >= dims[k]))
 }
 
-/// [`rotation_of`] on `V::N` cells at once, with the same operations in the same order
-/// (nalgebra's trace, 3 × 3 determinant, cofactor inverse and Θ⁻¹ L, none fused), so that a lane
-/// gets the one-cell bits. Returns base, r_c, ω and the lanes whose ω it solved: those with n ≥ 3,
-/// a positive trace and det Θ above the one-cell code's threshold; any other lane's ω is not
-/// meaningful.
-///
-/// # Safety
-/// `V`'s instruction set must be present.
+/// [`rotation_of`] on four cells at once, with the same operations in the same order (nalgebra's
+/// trace, 3 × 3 determinant, cofactor inverse and Θ⁻¹ L, none fused), so that a lane gets the
+/// one-cell bits. Returns base, r_c, ω and the lanes whose ω it solved: those with n ≥ 3, a positive
+/// trace and det Θ above the one-cell code's threshold; any other lane's ω is not meaningful.
 #[cfg(target_arch = "x86_64")]
-#[inline(always)]
+#[target_feature(enable = "avx2")]
 #[allow(clippy::type_complexity)]
-unsafe fn rotation_lanes<V: F64Lanes>(
-    sv: [V; 3],
-    sran: [V; 3],
-    sr: [V; 3],
-    srr: [V; 6],
-    srw: [V; 3],
-    nf: V,
-) -> ([V; 3], [V; 3], [V; 3], u8) {
-    // SAFETY: the caller's promise.
-    unsafe {
-        let inv_n = V::splat(1.0).div(nf);
-        // Moments::base and r_c.
-        let base = [0, 1, 2].map(|k| sv[k].sub(sran[k]).mul(inv_n));
-        let rc = sr.map(|x| x.mul(inv_n));
-        let cm = |k: usize, a: usize, b: usize| srr[k].sub(nf.mul(rc[a]).mul(rc[b]));
-        let c = [
-            cm(0, 0, 0),
-            cm(1, 0, 1),
-            cm(2, 0, 2),
-            cm(3, 1, 1),
-            cm(4, 1, 2),
-            cm(5, 2, 2),
-        ];
-        let tr = c[0].add(c[3]).add(c[5]);
-        // Θ row by row (m_ij of nalgebra's 3 × 3 code).
-        let (m11, m12, m13) = (tr.sub(c[0]), c[1].neg(), c[2].neg());
-        let (m21, m22, m23) = (c[1].neg(), tr.sub(c[3]), c[4].neg());
-        let (m31, m32, m33) = (c[2].neg(), c[4].neg(), tr.sub(c[5]));
-        let wm = base;
-        let cross = |a: usize, b: usize| rc[a].mul(wm[b]).sub(rc[b].mul(wm[a]));
-        let l = [
-            srw[0].sub(nf.mul(cross(1, 2))),
-            srw[1].sub(nf.mul(cross(2, 0))),
-            srw[2].sub(nf.mul(cross(0, 1))),
-        ];
-        // solve_inertia: the trace from +0, det Θ > 10⁻⁶ scale³, then the cofactor inverse.
-        let scale = V::splat(0.0).add(m11).add(m22).add(m33).div(V::splat(3.0));
-        let minor_12_23 = m22.mul(m33).sub(m32.mul(m23));
-        let minor_11_23 = m21.mul(m33).sub(m31.mul(m23));
-        let minor_11_22 = m21.mul(m32).sub(m31.mul(m22));
-        let det = m11
-            .mul(minor_12_23)
-            .sub(m12.mul(minor_11_23))
-            .add(m13.mul(minor_11_22));
-        let limit = V::splat(1e-6).mul(scale).mul(scale).mul(scale);
-        let ok = nf.ge(V::splat(3.0)) & scale.gt(V::splat(0.0)) & det.gt(limit);
-        let inv = [
-            [
-                minor_12_23.div(det),
-                m13.mul(m32).sub(m33.mul(m12)).div(det),
-                m12.mul(m23).sub(m22.mul(m13)).div(det),
-            ],
-            [
-                minor_11_23.neg().div(det),
-                m11.mul(m33).sub(m31.mul(m13)).div(det),
-                m13.mul(m21).sub(m23.mul(m11)).div(det),
-            ],
-            [
-                minor_11_22.div(det),
-                m12.mul(m31).sub(m32.mul(m11)).div(det),
-                m11.mul(m22).sub(m21.mul(m12)).div(det),
-            ],
-        ];
-        // Θ⁻¹ L as nalgebra's gemv sums it: column by column.
-        let om = inv.map(|row| l[0].mul(row[0]).add(l[1].mul(row[1])).add(l[2].mul(row[2])));
-        (base, rc, om, ok)
-    }
+unsafe fn rotation_avx2(
+    sv: [std::arch::x86_64::__m256d; 3],
+    sran: [std::arch::x86_64::__m256d; 3],
+    sr: [std::arch::x86_64::__m256d; 3],
+    srr: [std::arch::x86_64::__m256d; 6],
+    srw: [std::arch::x86_64::__m256d; 3],
+    nf: std::arch::x86_64::__m256d,
+) -> (
+    [std::arch::x86_64::__m256d; 3],
+    [std::arch::x86_64::__m256d; 3],
+    [std::arch::x86_64::__m256d; 3],
+    u8,
+) {
+    use std::arch::x86_64::*;
+    let (add, sub, mul, div) = (_mm256_add_pd, _mm256_sub_pd, _mm256_mul_pd, _mm256_div_pd);
+    let neg = |x: __m256d| _mm256_xor_pd(x, _mm256_set1_pd(-0.0));
+    let inv_n = div(_mm256_set1_pd(1.0), nf);
+    // Moments::base and r_c.
+    let base = [0, 1, 2].map(|k| mul(sub(sv[k], sran[k]), inv_n));
+    let rc = sr.map(|x| mul(x, inv_n));
+    let cm = |k: usize, a: usize, b: usize| sub(srr[k], mul(mul(nf, rc[a]), rc[b]));
+    let c = [
+        cm(0, 0, 0),
+        cm(1, 0, 1),
+        cm(2, 0, 2),
+        cm(3, 1, 1),
+        cm(4, 1, 2),
+        cm(5, 2, 2),
+    ];
+    let tr = add(add(c[0], c[3]), c[5]);
+    // Θ row by row (m_ij of nalgebra's 3 × 3 code).
+    let (m11, m12, m13) = (sub(tr, c[0]), neg(c[1]), neg(c[2]));
+    let (m21, m22, m23) = (neg(c[1]), sub(tr, c[3]), neg(c[4]));
+    let (m31, m32, m33) = (neg(c[2]), neg(c[4]), sub(tr, c[5]));
+    let wm = base;
+    let cross = |a: usize, b: usize| sub(mul(rc[a], wm[b]), mul(rc[b], wm[a]));
+    let l = [
+        sub(srw[0], mul(nf, cross(1, 2))),
+        sub(srw[1], mul(nf, cross(2, 0))),
+        sub(srw[2], mul(nf, cross(0, 1))),
+    ];
+    // solve_inertia: the trace from +0, det Θ > 10⁻⁶ scale³, then the cofactor inverse.
+    let scale = div(
+        add(add(add(_mm256_setzero_pd(), m11), m22), m33),
+        _mm256_set1_pd(3.0),
+    );
+    let minor_12_23 = sub(mul(m22, m33), mul(m32, m23));
+    let minor_11_23 = sub(mul(m21, m33), mul(m31, m23));
+    let minor_11_22 = sub(mul(m21, m32), mul(m31, m22));
+    let det = add(
+        sub(mul(m11, minor_12_23), mul(m12, minor_11_23)),
+        mul(m13, minor_11_22),
+    );
+    let limit = mul(mul(mul(_mm256_set1_pd(1e-6), scale), scale), scale);
+    let ok = _mm256_and_pd(
+        _mm256_and_pd(
+            _mm256_cmp_pd::<_CMP_GE_OQ>(nf, _mm256_set1_pd(3.0)),
+            _mm256_cmp_pd::<_CMP_GT_OQ>(scale, _mm256_setzero_pd()),
+        ),
+        _mm256_cmp_pd::<_CMP_GT_OQ>(det, limit),
+    );
+    let inv = [
+        [
+            div(minor_12_23, det),
+            div(sub(mul(m13, m32), mul(m33, m12)), det),
+            div(sub(mul(m12, m23), mul(m22, m13)), det),
+        ],
+        [
+            div(neg(minor_11_23), det),
+            div(sub(mul(m11, m33), mul(m31, m13)), det),
+            div(sub(mul(m13, m21), mul(m23, m11)), det),
+        ],
+        [
+            div(minor_11_22, det),
+            div(sub(mul(m12, m31), mul(m32, m11)), det),
+            div(sub(mul(m11, m22), mul(m21, m12)), det),
+        ],
+    ];
+    // Θ⁻¹ L as nalgebra's gemv sums it: column by column.
+    let om = inv.map(|row| add(add(mul(l[0], row[0]), mul(l[1], row[1])), mul(l[2], row[2])));
+    (base, rc, om, _mm256_movemask_pd(ok) as u8)
 }
 
 /// The lanes (bits) in which any of the three sums is ±∞ or NaN (x − x is NaN exactly then).
-///
-/// # Safety
-/// `V`'s instruction set must be present.
 #[cfg(target_arch = "x86_64")]
-#[inline(always)]
-unsafe fn not_finite<V: F64Lanes>(sums: [V; 3]) -> u8 {
-    // SAFETY: the caller's promise.
-    unsafe { sums.iter().fold(0, |bits, x| bits | x.sub(*x).nan()) }
+#[target_feature(enable = "avx2")]
+fn not_finite(sums: [std::arch::x86_64::__m256d; 3]) -> i32 {
+    use std::arch::x86_64::*;
+    let unordered = |x: __m256d| {
+        let d = _mm256_sub_pd(x, x);
+        _mm256_cmp_pd::<_CMP_UNORD_Q>(d, d)
+    };
+    let any = _mm256_or_pd(
+        _mm256_or_pd(unordered(sums[0]), unordered(sums[1])),
+        unordered(sums[2]),
+    );
+    _mm256_movemask_pd(any)
 }
 
 /// The rows of the lane a cut cell is being taken into, after its fluid particles: the wall's
 /// ghosts are written here ([`crate::ghosts::fill_ghosts`]), and their momentum summed in their
 /// order, as [`ghost_sum`] sums it over a cell scratch.
-pub struct LaneRows<'a, const L: usize> {
-    batch: &'a mut CellBatch<L>,
+pub struct LaneRows<'a> {
+    batch: &'a mut CellBatch,
     lane: usize,
     len: usize,
     momentum: [f64; 3],
 }
 
-impl<const L: usize> GhostRows for LaneRows<'_, L> {
+impl GhostRows for LaneRows<'_> {
     #[inline]
     fn push_ghost(&mut self, rel: [f64; 3], v: [f64; 3], vran: [f64; 3]) {
         let (i, l) = (self.len, self.lane);
@@ -178,26 +187,26 @@ impl<const L: usize> GhostRows for LaneRows<'_, L> {
     }
 }
 
-impl<const L: usize> CellBatch<L> {
+impl CellBatch {
     /// An empty batch whose thermal draws have standard deviation `sigma` per component.
     pub fn new(sigma: f64) -> Box<Self> {
         Box::new(Self {
             sigma,
             held: 0,
-            n: [0; L],
-            fluid: [0; L],
-            ghosts_end: [0; L],
-            ghosts_before: [[0.0; 3]; L],
-            cell: [0; L],
-            start: [0; L],
-            rel: [[[0.0; L]; LANE_CELL]; 3],
-            v: [[[0.0; L]; LANE_CELL]; 3],
-            vran: [[[0.0; L]; LANE_CELL]; 3],
+            n: [0; LANES],
+            fluid: [0; LANES],
+            ghosts_end: [0; LANES],
+            ghosts_before: [[0.0; 3]; LANES],
+            cell: [0; LANES],
+            start: [0; LANES],
+            rel: [[[0.0; LANES]; LANE_CELL]; 3],
+            v: [[[0.0; LANES]; LANE_CELL]; 3],
+            vran: [[[0.0; LANES]; LANE_CELL]; 3],
         })
     }
 
     pub fn is_full(&self) -> bool {
-        self.held == L
+        self.held == LANES
     }
 
     /// Take cell `cell` into the next lane: its fluid particles (its slots `order[start..start +
@@ -227,12 +236,12 @@ impl<const L: usize> CellBatch<L> {
         normals: &[[f64; 3]],
         corner: [f64; 3],
         period: &Period,
-        ghosts: impl FnOnce(&mut LaneRows<L>),
+        ghosts: impl FnOnce(&mut LaneRows),
     ) {
         let l = self.held;
         let n = slots.len();
         // One check for the cell (the lanes' rows and the draws), none per particle.
-        assert!(l < L && (1..=LANE_CELL).contains(&n) && normals.len() == n);
+        assert!(l < LANES && (1..=LANE_CELL).contains(&n) && normals.len() == n);
         let sigma = self.sigma;
         for (i, (&slot, g)) in slots.iter().zip(normals).enumerate() {
             let j = slot as usize;
@@ -276,7 +285,7 @@ impl<const L: usize> CellBatch<L> {
     ) {
         let l = self.held;
         let n = scratch.len();
-        debug_assert!(l < L && n <= LANE_CELL && fluid <= ghosts_end && ghosts_end <= n);
+        debug_assert!(l < LANES && n <= LANE_CELL && fluid <= ghosts_end && ghosts_end <= n);
         for i in 0..n {
             for k in 0..3 {
                 self.rel[k][i][l] = scratch.rel[i][k];
@@ -313,48 +322,55 @@ impl<const L: usize> CellBatch<L> {
         m: f64,
         wall: &mut [f64; 3],
     ) -> Option<(usize, u32)> {
-        let level = crate::rng::simd_level();
-        // SAFETY: passed on from the caller; the vector kernels only where the processor has them.
-        unsafe { self.finish(rule, order, vel, level, m, wall) }
+        let avx2 = crate::rng::simd_level() >= 1;
+        // SAFETY: passed on from the caller; AVX2 only when present.
+        unsafe { self.finish(rule, order, vel, avx2, m, wall) }
     }
 
-    /// [`CellBatch::collide_and_store`] with the kernel of `level`: 2 AVX-512F (a batch of
-    /// [`LANES_AVX512`] in one vector; a smaller batch takes AVX2), 1 AVX2 (the lanes in vectors of
-    /// four), 0 the portable one.
+    /// [`CellBatch::collide_and_store`] with the AVX2 kernel or the portable one.
     ///
     /// # Safety
-    /// As [`CellBatch::collide_and_store`]; `level` at most the processor's
-    /// ([`crate::rng::detected_simd_level`]).
+    /// As [`CellBatch::collide_and_store`]; `avx2` only if the processor has AVX2.
     #[allow(clippy::too_many_arguments)]
     unsafe fn finish(
         &mut self,
         rule: CollisionRule,
         order: &[u32],
         vel: &SharedVelocities,
-        level: u8,
+        avx2: bool,
         m: f64,
         wall: &mut [f64; 3],
     ) -> Option<(usize, u32)> {
         if self.held == 0 {
             return None;
         }
-        for l in self.held..L {
+        for l in self.held..LANES {
             self.n[l] = 0;
         }
-        // Lanes whose new velocities may not all be finite (the vector kernels tell; the portable
+        // Lanes whose new velocities may not all be finite (the AVX2 kernel tells; the portable
         // one is checked particle by particle).
-        let mut may_be_bad = [true; L];
+        let mut may_be_bad = [true; LANES];
         #[cfg(target_arch = "x86_64")]
-        match level {
-            // SAFETY: AVX-512F is present (the caller's promise).
-            2 if L == LANES_AVX512 => unsafe { self.collide_avx512(rule, &mut may_be_bad) },
+        if avx2 {
+            let nmax = self.n.iter().copied().max().unwrap_or(0);
+            // The vector kernel reads every lane up to the longest cell: zeros past each end.
+            for l in 0..LANES {
+                for i in self.n[l]..nmax {
+                    for k in 0..3 {
+                        self.rel[k][i][l] = 0.0;
+                        self.v[k][i][l] = 0.0;
+                        self.vran[k][i][l] = 0.0;
+                    }
+                }
+            }
             // SAFETY: AVX2 is present (the caller's promise).
-            1 => unsafe { self.collide_avx2(rule, &mut may_be_bad) },
-            _ => self.collide(rule),
+            unsafe { self.collide_avx2(rule, nmax, &mut may_be_bad) };
+        } else {
+            self.collide(rule);
         }
         #[cfg(not(target_arch = "x86_64"))]
         {
-            let _ = level;
+            let _ = avx2;
             self.collide(rule);
         }
         let mut bad = None;
@@ -390,189 +406,150 @@ impl<const L: usize> CellBatch<L> {
         bad
     }
 
-    /// [`CellBatch::collide`] in AVX-512F instructions: the eight lanes in one vector (L = 8).
-    ///
-    /// # Safety
-    /// AVX-512F must be present.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    unsafe fn collide_avx512(&mut self, rule: CollisionRule, may_be_bad: &mut [bool; L]) {
-        // SAFETY: AVX-512F is present (the caller's promise); 8 lanes from lane 0.
-        unsafe { self.collide_vectors::<V8>(rule, 0, may_be_bad) }
-    }
-
-    /// [`CellBatch::collide`] in AVX2 instructions: the lanes four at a time, each group run to
-    /// its own longest cell.
-    ///
-    /// # Safety
-    /// AVX2 must be present.
+    /// [`CellBatch::collide`] in AVX2 instructions, one cell per lane, with the sums in two passes
+    /// (nine accumulators each, so that they stay in the sixteen registers). Clears
+    /// `may_be_bad[l]` when every new velocity of lane l (up to `nmax`) is finite.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn collide_avx2(&mut self, rule: CollisionRule, may_be_bad: &mut [bool; L]) {
-        for first in (0..self.held).step_by(V4::N) {
-            // SAFETY: AVX2 is present (the caller's promise); 4 lanes from `first`, and L is a
-            // multiple of 4 (LANES_AVX2 or LANES_AVX512).
-            unsafe { self.collide_vectors::<V4>(rule, first, may_be_bad) }
-        }
-    }
-
-    /// [`CellBatch::collide`] in vectors of `V::N` lanes, for the lanes `first..first + V::N`:
-    /// one cell per lane, with the sums in two passes (nine accumulators each, so that they stay in
-    /// the sixteen registers of AVX2). The rows are read up to the longest of these cells, with
-    /// zeros written past each shorter one. Clears `may_be_bad[l]` when every new velocity of lane
-    /// l is finite.
-    ///
-    /// # Safety
-    /// `V`'s instruction set must be present, and `first + V::N` ≤ L.
-    #[cfg(target_arch = "x86_64")]
-    #[inline(always)]
-    unsafe fn collide_vectors<V: F64Lanes>(
+    unsafe fn collide_avx2(
         &mut self,
         rule: CollisionRule,
-        first: usize,
-        may_be_bad: &mut [bool; L],
+        nmax: usize,
+        may_be_bad: &mut [bool; LANES],
     ) {
-        let lanes = first..first + V::N;
-        assert!(lanes.end <= L);
-        let nmax = self.n[lanes.clone()].iter().copied().max().unwrap_or(0);
-        // The vector kernel reads every lane up to the longest cell: zeros past each end.
-        for l in lanes.clone() {
-            for i in self.n[l]..nmax {
-                for k in 0..3 {
-                    self.rel[k][i][l] = 0.0;
-                    self.v[k][i][l] = 0.0;
-                    self.vran[k][i][l] = 0.0;
-                }
+        use std::arch::x86_64::*;
+        let ld = |a: &[f64; LANES]| unsafe { _mm256_loadu_pd(a.as_ptr()) };
+        let st = |a: &mut [f64; LANES], x: __m256d| unsafe { _mm256_storeu_pd(a.as_mut_ptr(), x) };
+        let (add, sub, mul) = (_mm256_add_pd, _mm256_sub_pd, _mm256_mul_pd);
+        let zero = _mm256_setzero_pd();
+        // The stored velocities summed per lane and component: a lane whose three sums are finite
+        // holds only finite velocities (a sum is NaN or ±∞ if a term is). A sum that overflows
+        // from finite terms only marks its lane for the check one by one in `finish`.
+        let mut sums_out = [zero; 3];
+        let mut check = |k: usize, x: __m256d| {
+            sums_out[k] = add(sums_out[k], x);
+            x
+        };
+        let (rel, v, vran) = (&self.rel, &mut self.v, &self.vran);
+        let mut sv = [zero; 3];
+        let mut sran = [zero; 3];
+        let mut sr = [zero; 3];
+        for i in 0..nmax {
+            for k in 0..3 {
+                sv[k] = add(sv[k], ld(&v[k][i]));
+                sran[k] = add(sran[k], ld(&vran[k][i]));
+                sr[k] = add(sr[k], ld(&rel[k][i]));
             }
         }
-        // SAFETY (the whole kernel): `V`'s instruction set is present (the caller's promise), and
-        // every load and store covers lanes first..first + V::N of a row of L lanes.
-        unsafe {
-            let ld = |a: &[f64; L]| V::load(a.as_ptr().add(first));
-            let st = |a: &mut [f64; L], x: V| x.store(a.as_mut_ptr().add(first));
-            let zero = V::splat(0.0);
-            // The stored velocities summed per lane and component: a lane whose three sums are
-            // finite holds only finite velocities (a sum is NaN or ±∞ if a term is). A sum that
-            // overflows from finite terms only marks its lane for the check one by one in `finish`.
-            let mut sums_out = [zero; 3];
-            let mut check = |k: usize, x: V| {
-                sums_out[k] = sums_out[k].add(x);
-                x
-            };
-            let (rel, v, vran) = (&self.rel, &mut self.v, &self.vran);
-            let mut sv = [zero; 3];
-            let mut sran = [zero; 3];
-            let mut sr = [zero; 3];
+        let out = |x: [__m256d; 3]| {
+            let mut a = [[0.0; LANES]; 3];
+            for k in 0..3 {
+                st(&mut a[k], x[k]);
+            }
+            a
+        };
+        // The sums as vectors for the solve, and lane by lane for AT−a and the fallback lanes.
+        let sums = (sv, sran, sr);
+        let (sv, sran, sr) = (out(sv), out(sran), out(sr));
+        let mut base = [[0.0; LANES]; 3];
+        if rule == CollisionRule::AtMinusA {
+            for l in 0..LANES {
+                if self.n[l] < 2 {
+                    continue;
+                }
+                let inv_n = 1.0 / self.n[l] as f64;
+                for k in 0..3 {
+                    base[k][l] = (sv[k][l] - sran[k][l]) * inv_n;
+                }
+            }
+            let b = base.map(|x| ld(&x));
             for i in 0..nmax {
                 for k in 0..3 {
-                    sv[k] = sv[k].add(ld(&v[k][i]));
-                    sran[k] = sran[k].add(ld(&vran[k][i]));
-                    sr[k] = sr[k].add(ld(&rel[k][i]));
-                }
-            }
-            let out = |x: [V; 3]| {
-                let mut a = [[0.0; L]; 3];
-                for k in 0..3 {
-                    st(&mut a[k], x[k]);
-                }
-                a
-            };
-            // The sums as vectors for the solve, and lane by lane for AT−a and the fallback lanes.
-            let sums = (sv, sran, sr);
-            let (sv, sran, sr) = (out(sv), out(sran), out(sr));
-            let mut base = [[0.0; L]; 3];
-            if rule == CollisionRule::AtMinusA {
-                for l in lanes.clone() {
-                    if self.n[l] < 2 {
-                        continue;
-                    }
-                    let inv_n = 1.0 / self.n[l] as f64;
-                    for k in 0..3 {
-                        base[k][l] = (sv[k][l] - sran[k][l]) * inv_n;
-                    }
-                }
-                let b = base.map(|x| ld(&x));
-                for i in 0..nmax {
-                    for k in 0..3 {
-                        st(&mut v[k][i], check(k, b[k].add(ld(&vran[k][i]))));
-                    }
-                }
-                let bits = not_finite(sums_out);
-                lanes
-                    .clone()
-                    .for_each(|l| may_be_bad[l] = bits & (1 << (l - first)) != 0);
-                return;
-            }
-            let mut srr = [zero; 6];
-            let mut srw = [zero; 3];
-            for i in 0..nmax {
-                let r = [0, 1, 2].map(|k| ld(&rel[k][i]));
-                let w = [0, 1, 2].map(|k| ld(&v[k][i]).sub(ld(&vran[k][i])));
-                srr[0] = srr[0].add(r[0].mul(r[0]));
-                srr[1] = srr[1].add(r[0].mul(r[1]));
-                srr[2] = srr[2].add(r[0].mul(r[2]));
-                srr[3] = srr[3].add(r[1].mul(r[1]));
-                srr[4] = srr[4].add(r[1].mul(r[2]));
-                srr[5] = srr[5].add(r[2].mul(r[2]));
-                srw[0] = srw[0].add(r[1].mul(w[2]).sub(r[2].mul(w[1])));
-                srw[1] = srw[1].add(r[2].mul(w[0]).sub(r[0].mul(w[2])));
-                srw[2] = srw[2].add(r[0].mul(w[1]).sub(r[1].mul(w[0])));
-            }
-            let nf = ld(&self.n.map(|n| n as f64));
-            let (b, c, mut o, solved) = rotation_lanes(sums.0, sums.1, sums.2, srr, srw, nf);
-            // Lanes the vector solve does not cover (fewer than 3 particles, a nearly singular Θ,
-            // a non-finite sum) take the one-cell code: the pseudo-inverse there.
-            let fallback = lanes
-                .clone()
-                .filter(|&l| self.n[l] >= 2 && solved & (1 << (l - first)) == 0);
-            if fallback.clone().next().is_some() {
-                let mut om = out(o);
-                let mut srr_a = [[0.0; L]; 6];
-                for k in 0..6 {
-                    st(&mut srr_a[k], srr[k]);
-                }
-                let srw = out(srw);
-                for l in fallback {
-                    let m = Moments {
-                        sv: [sv[0][l], sv[1][l], sv[2][l]],
-                        sran: [sran[0][l], sran[1][l], sran[2][l]],
-                        sr: [sr[0][l], sr[1][l], sr[2][l]],
-                        srr: [0, 1, 2, 3, 4, 5].map(|k| srr_a[k][l]),
-                        srw: [srw[0][l], srw[1][l], srw[2][l]],
-                    };
-                    // base and r_c are the vector code's bits; only ω differs.
-                    let (_, _, w) = rotation_of(&m, self.n[l]);
-                    for k in 0..3 {
-                        om[k][l] = w[k];
-                    }
-                }
-                o = om.map(|x| ld(&x));
-            }
-            for i in 0..nmax {
-                let d = [0, 1, 2].map(|k| ld(&rel[k][i]).sub(c[k]));
-                let g = [0, 1, 2].map(|k| ld(&vran[k][i]));
-                let row = [
-                    b[0].add(g[0]).add(o[1].mul(d[2]).sub(o[2].mul(d[1]))),
-                    b[1].add(g[1]).add(o[2].mul(d[0]).sub(o[0].mul(d[2]))),
-                    b[2].add(g[2]).add(o[0].mul(d[1]).sub(o[1].mul(d[0]))),
-                ];
-                for k in 0..3 {
-                    st(&mut v[k][i], check(k, row[k]));
+                    st(&mut v[k][i], check(k, add(b[k], ld(&vran[k][i]))));
                 }
             }
             let bits = not_finite(sums_out);
-            lanes
-                .clone()
-                .for_each(|l| may_be_bad[l] = bits & (1 << (l - first)) != 0);
+            (0..LANES).for_each(|l| may_be_bad[l] = bits & (1 << l) != 0);
+            return;
         }
+        let mut srr = [zero; 6];
+        let mut srw = [zero; 3];
+        for i in 0..nmax {
+            let r = [0, 1, 2].map(|k| ld(&rel[k][i]));
+            let w = [0, 1, 2].map(|k| sub(ld(&v[k][i]), ld(&vran[k][i])));
+            srr[0] = add(srr[0], mul(r[0], r[0]));
+            srr[1] = add(srr[1], mul(r[0], r[1]));
+            srr[2] = add(srr[2], mul(r[0], r[2]));
+            srr[3] = add(srr[3], mul(r[1], r[1]));
+            srr[4] = add(srr[4], mul(r[1], r[2]));
+            srr[5] = add(srr[5], mul(r[2], r[2]));
+            srw[0] = add(srw[0], sub(mul(r[1], w[2]), mul(r[2], w[1])));
+            srw[1] = add(srw[1], sub(mul(r[2], w[0]), mul(r[0], w[2])));
+            srw[2] = add(srw[2], sub(mul(r[0], w[1]), mul(r[1], w[0])));
+        }
+        let nf = ld(&self.n.map(|n| n as f64));
+        let (b, c, mut o, solved) = rotation_avx2(sums.0, sums.1, sums.2, srr, srw, nf);
+        // Lanes the vector solve does not cover (fewer than 3 particles, a nearly singular Θ, a
+        // non-finite sum) take the one-cell code: the pseudo-inverse there.
+        let fallback = (0..LANES).filter(|&l| self.n[l] >= 2 && solved & (1 << l) == 0);
+        if fallback.clone().next().is_some() {
+            let mut om = out(o);
+            let mut srr_a = [[0.0; LANES]; 6];
+            for k in 0..6 {
+                st(&mut srr_a[k], srr[k]);
+            }
+            let srw = out(srw);
+            for l in fallback {
+                let m = Moments {
+                    sv: [sv[0][l], sv[1][l], sv[2][l]],
+                    sran: [sran[0][l], sran[1][l], sran[2][l]],
+                    sr: [sr[0][l], sr[1][l], sr[2][l]],
+                    srr: [0, 1, 2, 3, 4, 5].map(|k| srr_a[k][l]),
+                    srw: [srw[0][l], srw[1][l], srw[2][l]],
+                };
+                // base and r_c are the vector code's bits; only ω differs.
+                let (_, _, w) = rotation_of(&m, self.n[l]);
+                for k in 0..3 {
+                    om[k][l] = w[k];
+                }
+            }
+            o = om.map(|x| ld(&x));
+        }
+        for i in 0..nmax {
+            let d = [0, 1, 2].map(|k| sub(ld(&rel[k][i]), c[k]));
+            let g = [0, 1, 2].map(|k| ld(&vran[k][i]));
+            st(
+                &mut v[0][i],
+                check(
+                    0,
+                    add(add(b[0], g[0]), sub(mul(o[1], d[2]), mul(o[2], d[1]))),
+                ),
+            );
+            st(
+                &mut v[1][i],
+                check(
+                    1,
+                    add(add(b[1], g[1]), sub(mul(o[2], d[0]), mul(o[0], d[2]))),
+                ),
+            );
+            st(
+                &mut v[2][i],
+                check(
+                    2,
+                    add(add(b[2], g[2]), sub(mul(o[0], d[1]), mul(o[1], d[0]))),
+                ),
+            );
+        }
+        let bits = not_finite(sums_out);
+        (0..LANES).for_each(|l| may_be_bad[l] = bits & (1 << l) != 0);
     }
 
     /// The rule on every lane, lane by lane with the one-cell code ([`Moments::add`],
     /// [`rotation_of`], [`new_velocity`]); the portable twin of [`CellBatch::collide_avx2`].
     fn collide(&mut self, rule: CollisionRule) {
         let (rel, v, vran) = (&self.rel, &mut self.v, &self.vran);
-        let at = |x: &[Column<L>; 3], i: usize, l: usize| [x[0][i][l], x[1][i][l], x[2][i][l]];
-        for l in 0..L {
+        let at = |x: &[Column; 3], i: usize, l: usize| [x[0][i][l], x[1][i][l], x[2][i][l]];
+        for l in 0..LANES {
             let n = self.n[l];
             if n < 2 {
                 continue;
@@ -657,8 +634,8 @@ mod tests {
 
     /// Push test cell `c` ((start, end, corner) of [`cells`]) into `batch`, on one thread.
     #[allow(clippy::too_many_arguments)]
-    fn push_test_cell<const L: usize>(
-        batch: &mut CellBatch<L>,
+    fn push_test_cell(
+        batch: &mut CellBatch,
         c: usize,
         (s, e, corner): (usize, usize, [f64; 3]),
         order: &[u32],
@@ -693,20 +670,17 @@ mod tests {
     /// The thermal speed of the tests (the draws pushed are standard normal ones).
     const SIGMA: f64 = 0.7;
 
-    /// The kernels to compare (their [`crate::rng::simd_level`]): the portable one, and the AVX2
-    /// and AVX-512F ones where the processor has them.
-    fn kernel_paths() -> &'static [u8] {
-        &[0, 1, 2][..=crate::rng::detected_simd_level() as usize]
+    /// The kernels to compare: the portable one, and the AVX2 one when the processor has it.
+    fn kernel_paths() -> &'static [bool] {
+        if crate::rng::detected_simd_level() >= 1 {
+            &[false, true]
+        } else {
+            &[false]
+        }
     }
 
     #[test]
     fn lanes_give_the_bits_of_the_one_cell_kernel() {
-        lanes_give_the_bits_with::<LANES_AVX2>();
-        lanes_give_the_bits_with::<LANES_AVX512>();
-    }
-
-    /// [`lanes_give_the_bits_of_the_one_cell_kernel`] with batches of L cells.
-    fn lanes_give_the_bits_with<const L: usize>() {
         let (grid, parts, vran, cells) = cells();
         let order: Vec<u32> = (0..parts.len() as u32).collect();
         let period = period_of(&grid);
@@ -727,67 +701,49 @@ mod tests {
                     (reference.vx[j], reference.vy[j], reference.vz[j]) = (v[0], v[1], v[2]);
                 }
             }
-            for &level in paths {
+            for &avx2 in paths {
                 let mut lanes = parts.clone();
                 let vel = SharedVelocities::new(&mut lanes);
-                let mut batch = CellBatch::<L>::new(SIGMA);
+                let mut batch = CellBatch::new(SIGMA);
                 let pos = [&parts.x[..], &parts.y[..], &parts.z[..]];
                 for (c, &cell) in cells.iter().enumerate() {
                     push_test_cell(&mut batch, c, cell, &order, pos, &vel, &vran, &period);
                     if batch.is_full() {
                         // SAFETY: as above; AVX2 only when detected.
                         assert_eq!(
-                            unsafe { batch.finish(rule, &order, &vel, level, 1.0, &mut [0.0; 3]) },
+                            unsafe { batch.finish(rule, &order, &vel, avx2, 1.0, &mut [0.0; 3]) },
                             None
                         );
                     }
                 }
-                // The last batch holds 3 cells (11 = 4 + 4 + 3 = 8 + 3).
+                // The last batch holds 3 cells (11 = 4 + 4 + 3).
                 assert_eq!(batch.held, 3);
                 // SAFETY: as above.
                 assert_eq!(
-                    unsafe { batch.finish(rule, &order, &vel, level, 1.0, &mut [0.0; 3]) },
+                    unsafe { batch.finish(rule, &order, &vel, avx2, 1.0, &mut [0.0; 3]) },
                     None
                 );
-                assert_same_velocities(
-                    &lanes,
-                    &reference,
-                    &format!("{rule:?} {L} lanes kernel {level}"),
-                );
+                assert_same_velocities(&lanes, &reference, &format!("{rule:?} avx2 {avx2}"));
             }
         }
     }
 
-    /// The vector solve, in 4 lanes (AVX2) and in 8 (AVX-512F) where the processor has them,
-    /// gives [`rotation_of`]'s bits on every lane it claims, and claims the ordinary cells: random
-    /// cells of 2 to 32 particles, some of them on a line, in a plane or on one point (Θ
-    /// singular), some far from the corner or with wild velocities.
+    /// The four-lane solve gives [`rotation_of`]'s bits on every lane it claims, and claims the
+    /// ordinary cells: random cells of 2 to 32 particles, some of them on a line, in a plane or on
+    /// one point (Θ singular), some far from the corner or with wild velocities.
     #[cfg(target_arch = "x86_64")]
     #[test]
-    fn vector_solve_gives_the_bits_of_the_one_cell_solve() {
-        let level = crate::rng::detected_simd_level();
-        if level >= 1 {
-            // SAFETY: AVX2 is present.
-            unsafe { solve_in_lanes::<V4>() };
+    fn four_lane_solve_gives_the_bits_of_the_one_cell_solve() {
+        use std::arch::x86_64::*;
+        if crate::rng::simd_level() < 1 {
+            return;
         }
-        if level >= 2 {
-            // SAFETY: AVX-512F is present.
-            unsafe { solve_in_lanes::<V8>() };
-        }
-    }
-
-    /// [`vector_solve_gives_the_bits_of_the_one_cell_solve`] in vectors `V`.
-    ///
-    /// # Safety
-    /// `V`'s instruction set must be present.
-    #[cfg(target_arch = "x86_64")]
-    unsafe fn solve_in_lanes<V: F64Lanes>() {
         let mut seed = 5u64;
         let (mut solved_lanes, mut lanes) = (0, 0);
         for _ in 0..4000 {
-            let mut m = [Moments::default(); LANES_AVX512];
-            let mut n = [0usize; LANES_AVX512];
-            for l in 0..V::N {
+            let mut m = [Moments::default(); LANES];
+            let mut n = [0usize; LANES];
+            for l in 0..LANES {
                 n[l] = 2 + (lcg(&mut seed) * 31.0) as usize;
                 let kind = (lcg(&mut seed) * 10.0) as u32;
                 let dir = [lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)];
@@ -805,9 +761,10 @@ mod tests {
                     m[l].add(r, v, g);
                 }
             }
-            // SAFETY (the loads and stores): V::N ≤ 8 f64 of an 8-element array; `V`'s
-            // instruction set is present (the caller's promise).
-            let lane = |f: &dyn Fn(&Moments) -> f64| unsafe { V::load(m.map(|x| f(&x)).as_ptr()) };
+            let lane = |f: &dyn Fn(&Moments) -> f64| {
+                // SAFETY: 4 f64 are read from a 4-element array.
+                unsafe { _mm256_loadu_pd([0, 1, 2, 3].map(|l| f(&m[l])).as_ptr()) }
+            };
             let v3 = |f: &dyn Fn(&Moments, usize) -> f64| {
                 [0, 1, 2].map(|k| lane(&|x: &Moments| f(x, k)))
             };
@@ -816,18 +773,18 @@ mod tests {
             let sr = v3(&|x, k| x.sr[k]);
             let srw = v3(&|x, k| x.srw[k]);
             let srr = [0, 1, 2, 3, 4, 5].map(|k| lane(&|x: &Moments| x.srr[k]));
-            // SAFETY: as above.
-            let nf = unsafe { V::load(n.map(|x| x as f64).as_ptr()) };
-            // SAFETY: as above.
-            let (b, c, o, solved) = unsafe { rotation_lanes(sv, sran, sr, srr, srw, nf) };
-            let get = |x: [V; 3]| {
-                let mut a = [[0.0; LANES_AVX512]; 3];
-                // SAFETY: as above.
-                (0..3).for_each(|k| unsafe { x[k].store(a[k].as_mut_ptr()) });
+            // SAFETY: 4 f64 are read from a 4-element array.
+            let nf = unsafe { _mm256_loadu_pd(n.map(|x| x as f64).as_ptr()) };
+            // SAFETY: AVX2 is present (checked above).
+            let (b, c, o, solved) = unsafe { rotation_avx2(sv, sran, sr, srr, srw, nf) };
+            let get = |x: [__m256d; 3]| {
+                let mut a = [[0.0; LANES]; 3];
+                // SAFETY: 4 f64 are written into each 4-element row.
+                (0..3).for_each(|k| unsafe { _mm256_storeu_pd(a[k].as_mut_ptr(), x[k]) });
                 a
             };
             let (b, c, o) = (get(b), get(c), get(o));
-            for l in 0..V::N {
+            for l in 0..LANES {
                 let (rb, rcm, ro) = rotation_of(&m[l], n[l]);
                 for k in 0..3 {
                     assert_eq!(b[k][l].to_bits(), rb[k].to_bits(), "base, lane {l}");
@@ -846,11 +803,7 @@ mod tests {
             }
         }
         // About 3 cells in 10 are degenerate or have 2 particles; the rest must be solved here.
-        assert!(
-            solved_lanes * 10 > lanes * 6,
-            "{solved_lanes} of {lanes} ({} lanes)",
-            V::N
-        );
+        assert!(solved_lanes * 10 > lanes * 6, "{solved_lanes} of {lanes}");
     }
 
     /// A cell that [`cell_wraps`] clears needs no nearest image: for every position in it,
@@ -894,12 +847,6 @@ mod tests {
 
     #[test]
     fn lanes_report_the_first_non_finite_velocity_in_cell_order() {
-        first_non_finite_with::<LANES_AVX2>();
-        first_non_finite_with::<LANES_AVX512>();
-    }
-
-    /// [`lanes_report_the_first_non_finite_velocity_in_cell_order`] with batches of L cells.
-    fn first_non_finite_with<const L: usize>() {
         let (grid, mut parts, vran, cells) = cells();
         let order: Vec<u32> = (0..parts.len() as u32).collect();
         let period = period_of(&grid);
@@ -909,7 +856,7 @@ mod tests {
         let pos_arrays = parts.clone();
         let pos = [&pos_arrays.x[..], &pos_arrays.y[..], &pos_arrays.z[..]];
         let vel = SharedVelocities::new(&mut parts);
-        let mut batch = CellBatch::<L>::new(1.0);
+        let mut batch = CellBatch::new(1.0);
         for (c, &cell) in cells.iter().take(4).enumerate() {
             push_test_cell(&mut batch, c, cell, &order, pos, &vel, &vran, &period);
         }
@@ -926,13 +873,6 @@ mod tests {
     /// ghosts written into the lane's rows) give the one-cell rule's bits and wall momentum.
     #[test]
     fn lanes_with_wall_ghosts_give_the_bits_and_the_wall_momentum_of_the_one_cell_rule() {
-        wall_ghosts_with::<LANES_AVX2>();
-        wall_ghosts_with::<LANES_AVX512>();
-    }
-
-    /// [`lanes_with_wall_ghosts_give_the_bits_and_the_wall_momentum_of_the_one_cell_rule`] with
-    /// batches of L cells.
-    fn wall_ghosts_with<const L: usize>() {
         // Cells straddling a channel wall of radius 3: fluid particles inside, ghosts outside
         // (some cells with one fluid particle, some without ghosts).
         let wall = Cylinder::new(3.0, 4.0, 1.0).unwrap();
@@ -1002,17 +942,17 @@ mod tests {
                 }
             }
             assert!(wall_ref.iter().all(|w| w.abs() > 0.0));
-            for (&level, straight) in paths.iter().flat_map(|a| [(a, false), (a, true)]) {
+            for (&avx2, straight) in paths.iter().flat_map(|a| [(a, false), (a, true)]) {
                 let mut lanes = parts.clone();
                 let vel = SharedVelocities::new(&mut lanes);
-                let mut batch = CellBatch::<L>::new(1.0);
+                let mut batch = CellBatch::new(1.0);
                 let mut wall_lanes = [0.0; 3];
                 let pos = [&parts.x[..], &parts.y[..], &parts.z[..]];
                 for (c, (start, fluid, cell, corner)) in scratches.iter().enumerate() {
                     if straight {
                         let (mut words, candidates) = ghost_candidates(&rng, c as u32, &count);
                         assert!(fluid + candidates <= LANE_CELL);
-                        let ghosts = |rows: &mut LaneRows<L>| {
+                        let ghosts = |rows: &mut LaneRows| {
                             let corner = *corner;
                             fill_ghosts_from(
                                 rows,
@@ -1041,15 +981,15 @@ mod tests {
                     if batch.is_full() {
                         // SAFETY: one thread; AVX2 only when detected.
                         let bad =
-                            unsafe { batch.finish(rule, &order, &vel, level, m, &mut wall_lanes) };
+                            unsafe { batch.finish(rule, &order, &vel, avx2, m, &mut wall_lanes) };
                         assert_eq!(bad, None);
                     }
                 }
                 // SAFETY: as above.
-                let bad = unsafe { batch.finish(rule, &order, &vel, level, m, &mut wall_lanes) };
+                let bad = unsafe { batch.finish(rule, &order, &vel, avx2, m, &mut wall_lanes) };
                 assert_eq!(bad, None);
                 assert_eq!(wall_lanes.map(f64::to_bits), wall_ref.map(f64::to_bits));
-                let what = format!("{rule:?} {L} lanes kernel {level} straight {straight}");
+                let what = format!("{rule:?} avx2 {avx2} straight {straight}");
                 assert_same_velocities(&lanes, &reference, &what);
             }
         }

@@ -30,7 +30,6 @@ pub mod colloid;
 pub mod colloid_collide;
 pub mod colloid_stream;
 pub mod error;
-pub(crate) mod f64_lanes;
 pub mod fluid;
 pub mod geometry;
 pub mod ghosts;
