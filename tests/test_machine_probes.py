@@ -18,7 +18,8 @@ def test_triad_bandwidth_is_a_memory_rate():
 @pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"), reason="the probe is x86-64 assembly")
 @pytest.mark.parametrize("threads", [1, 2])
 def test_core_probe_runs_its_loops(threads):
-    clock, per_cycle = _core.core_throughput(iterations=2_000_000, repeats=5, threads=threads)
+    # Short passes, many of them: the fastest of each loop is one that ran undisturbed.
+    clock, per_cycle = _core.core_throughput(iterations=200_000, repeats=40, threads=threads)
     # A folded loop would give an absurd clock; independent adds overlap on any superscalar core
     # and 4 integer ports bound them by 3.56 a cycle (5 on the newest cores).
     assert 2e8 < clock < 1e10

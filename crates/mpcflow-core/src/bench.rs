@@ -140,17 +140,17 @@ mod probe {
 mod tests {
     use super::*;
 
-    /// The probe runs its loops (a loop folded away would give an absurd clock) and the
-    /// independent adds outpace the dependent chain on any superscalar core.
+    /// The probe runs its loops: a loop folded away would give an absurd clock, a broken
+    /// measurement an absurd ratio. Only bounds that hold while the other tests run beside this
+    /// one on the same cores (which can slow either loop); tests/test_machine_probes.py checks the
+    /// physical bounds where nothing else runs.
     #[test]
     #[cfg(target_arch = "x86_64")]
-    fn core_probe_gives_a_plausible_clock_and_overlaps_independent_adds() {
-        let p = core_throughput(2_000_000, 5).unwrap();
+    fn core_probe_runs_its_loops() {
+        let p = core_throughput(200_000, 40).unwrap();
         assert!((2e8..1e10).contains(&p.clock_hz), "clock {} Hz", p.clock_hz);
-        // 1 a cycle would mean no overlap at all; 4 integer ports bound it by 3.56 (5 on the
-        // newest cores, hence the margin).
         assert!(
-            (1.2..5.0).contains(&p.adds_per_cycle),
+            (0.3..8.0).contains(&p.adds_per_cycle),
             "adds per cycle {}",
             p.adds_per_cycle
         );
