@@ -194,6 +194,14 @@ def main():
                 mine = [rate_of(r) for r in results[(t, scene)]]
                 print(f"ratio mpcflow {scene} / LAMMPS fix srd ({t} thread(s) / rank(s)): "
                       f"{rates[(scene, t)] / lr:.2f} best / best; {paired(mine, lammps_each)}")
+        # Repeat by repeat, the ratios next to the cores' adds per cycle measured just before: on a
+        # guest whose cores are shared with other guests' hyperthreads the ratio follows the share.
+        probes = cores[t]
+        if all(c is not None for c in probes):
+            for k, c in enumerate(probes):
+                mine = ", ".join(f"{scene} {rate_of(results[(t, scene)][k]) / lammps_each[k]:.2f}"
+                                 for scene in args.scenes)
+                print(f"  repeat {k + 1}, {t} thread(s): {c[1]:.2f} adds per cycle; ratio to LAMMPS {mine}")
         if t != 1 and 1 in lammps_rates:
             one = [r["rate"] for r in lammps_runs[1]]
             print(f"LAMMPS speed-up {t} ranks / 1 rank: {lr / lammps_rates[1]:.2f} best / best; {paired(lammps_each, one)}")
