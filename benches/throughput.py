@@ -27,9 +27,10 @@ Scenes (MPC-AT+a, n = 10, Δt = 0.1, about 2.5·10⁶ particles, the paper's cou
   channel-sphere-0.5, channel-sphere-0.3  the channel with a free sphere of a/R = 0.5 (0.3) at
             r = 0.2 R (0.4 R), moving with the local flow
 Prints fluid particle-steps per second (best and median of repeats), the time per pass in ns per
-particle-step, the STREAM-style triad bandwidth, the cores' clock and independent adds per cycle, the bytes per particle-step the step would move at
-that bandwidth, and the ratios between scenes and thread counts (paired ratios with the mean and its
-standard error over the repeats). The speed-up from 1 thread is also measured in one process, two
+particle-step, the STREAM-style triad bandwidth, the cores' clock and independent adds per cycle
+(also repeat by repeat, next to the ratios to LAMMPS), the bytes per particle-step the step would
+move at that bandwidth, and the ratios between scenes and thread counts (paired ratios with the
+mean and its standard error over the repeats). The speed-up from 1 thread is also measured in one process, two
 copies of each scene alternating in blocks of 4 steps (`--interleave-pairs`, default 12 pairs,
 about 30 s per scene), and so is the sphere's cost over the bare channel on each thread count.
 """
