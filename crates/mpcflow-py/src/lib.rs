@@ -479,14 +479,22 @@ fn triad_bandwidth(
         )));
     }
     py.detach(|| {
-        guarded(|| match threads {
-            None => Ok(mpcflow_core::bench::triad_bandwidth(elements, repeats)),
-            Some(t) => rayon::ThreadPoolBuilder::new()
-                .num_threads(t)
-                .build()
-                .map(|p| p.install(|| mpcflow_core::bench::triad_bandwidth(elements, repeats)))
-                .map_err(|e| Error::InvalidState(format!("cannot start {t} threads: {e}"))),
+        on_threads(threads, || {
+            mpcflow_core::bench::triad_bandwidth(elements, repeats)
         })
+    })
+}
+
+/// `measure` on a pool of `threads` threads (None: the global pool), for the machine
+/// measurements, which run on every thread of the pool they are given.
+fn on_threads<T: Send>(threads: Option<usize>, measure: impl FnOnce() -> T + Send) -> PyResult<T> {
+    guarded(|| match threads {
+        None => Ok(measure()),
+        Some(t) => rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build()
+            .map(|p| p.install(measure))
+            .map_err(|e| Error::InvalidState(format!("cannot start {t} threads: {e}"))),
     })
 }
 
@@ -510,18 +518,10 @@ fn core_throughput(
             "an integer >= 1",
         )));
     }
-    let probe = || {
-        mpcflow_core::bench::core_throughput(iterations, repeats)
-            .map(|c| (c.clock_hz, c.adds_per_cycle))
-    };
     py.detach(|| {
-        guarded(|| match threads {
-            None => Ok(probe()),
-            Some(t) => rayon::ThreadPoolBuilder::new()
-                .num_threads(t)
-                .build()
-                .map(|p| p.install(probe))
-                .map_err(|e| Error::InvalidState(format!("cannot start {t} threads: {e}"))),
+        on_threads(threads, || {
+            mpcflow_core::bench::core_throughput(iterations, repeats)
+                .map(|c| (c.clock_hz, c.adds_per_cycle))
         })
     })
 }
