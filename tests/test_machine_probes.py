@@ -30,3 +30,11 @@ def test_core_probe_runs_its_loops(threads):
 def test_probes_refuse_an_empty_measurement(probe, name):
     with pytest.raises(ParameterError, match=name):
         probe(**{name: 0})
+
+
+@pytest.mark.parametrize("probe", [_core.triad_bandwidth, _core.core_throughput])
+@pytest.mark.parametrize("name", ["repeats", "threads"])
+def test_probes_refuse_no_passes_and_no_threads(probe, name):
+    # Zero passes has no best, and zero threads is no pool (None means every core): both by name.
+    with pytest.raises(ParameterError, match=name):
+        probe(**{name: 0})

@@ -478,6 +478,7 @@ fn triad_bandwidth(
             "an integer >= 1",
         )));
     }
+    refuse_no_repeats(repeats)?;
     py.detach(|| {
         on_threads(threads, || {
             mpcflow_core::bench::triad_bandwidth(elements, repeats)
@@ -485,9 +486,28 @@ fn triad_bandwidth(
     })
 }
 
+/// The machine measurements take the best of `repeats` passes, so they need at least one.
+fn refuse_no_repeats(repeats: usize) -> PyResult<()> {
+    if repeats == 0 {
+        return Err(to_py(mpcflow_core::error::invalid(
+            "repeats",
+            0,
+            "an integer >= 1",
+        )));
+    }
+    Ok(())
+}
+
 /// `measure` on a pool of `threads` threads (None: the global pool), for the machine
 /// measurements, which run on every thread of the pool they are given.
 fn on_threads<T: Send>(threads: Option<usize>, measure: impl FnOnce() -> T + Send) -> PyResult<T> {
+    if threads == Some(0) {
+        return Err(to_py(mpcflow_core::error::invalid(
+            "threads",
+            0,
+            "an integer >= 1, or None for every core",
+        )));
+    }
     guarded(|| match threads {
         None => Ok(measure()),
         Some(t) => rayon::ThreadPoolBuilder::new()
@@ -518,6 +538,7 @@ fn core_throughput(
             "an integer >= 1",
         )));
     }
+    refuse_no_repeats(repeats)?;
     py.detach(|| {
         on_threads(threads, || {
             mpcflow_core::bench::core_throughput(iterations, repeats)
