@@ -9,7 +9,7 @@ use mpcflow_core::ghosts::{
     fill_ghosts_from, ghost_candidates, wall_ghost_rng, GhostRows, WallCut,
 };
 use mpcflow_core::grid::Grid;
-use mpcflow_core::rng::{PoissonTable, WordStream};
+use mpcflow_core::rng::WordStream;
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -47,7 +47,7 @@ fn main() {
     let wall = Cylinder::new(radius, length, lc).unwrap();
     let shift = [0.21, -0.33, 0.1];
     let mut cut = WallCut::default();
-    cut.prepare(&grid, shift, &wall);
+    cut.prepare(&grid, shift, &wall, n);
     let [nx, ny, nz] = grid.dims;
     let mut cells = Vec::new();
     for iz in 0..nz {
@@ -55,12 +55,11 @@ fn main() {
             for ix in 0..nx {
                 if cut.is_cut(ix, iy) {
                     let c = (ix + nx * (iy + ny * iz)) as u32;
-                    cells.push((c, grid.cell_corner([ix, iy, iz], shift)));
+                    cells.push((c, grid.cell_corner([ix, iy, iz], shift), cut.column(ix, iy)));
                 }
             }
         }
     }
-    let count = PoissonTable::new(n);
     let sigma = 1.0;
     let mut rows = Rows {
         rows: [[0.0; 9]; 64],
@@ -74,16 +73,16 @@ fn main() {
             let rng = wall_ghost_rng(1, pass);
             let t = Instant::now();
             ghosts = 0;
-            for &(c, corner) in &cells {
+            for &(c, corner, column) in &cells {
                 match part {
                     Part::Blocks => {
                         black_box(WordStream::prefilled(&rng, c as u64));
                     }
                     Part::Count => {
-                        black_box(ghost_candidates(&rng, c, &count));
+                        black_box(ghost_candidates(&rng, c, &column.count));
                     }
                     Part::Fill => {
-                        let (mut words, candidates) = ghost_candidates(&rng, c, &count);
+                        let (mut words, candidates) = ghost_candidates(&rng, c, &column.count);
                         rows.len = 0;
                         rows.momentum = [0.0; 3];
                         // At most as many as the lane's rows hold (the collision checks the same).
@@ -94,7 +93,7 @@ fn main() {
                             &mut words,
                             candidates,
                             corner,
-                            lc,
+                            &column.candidates,
                             &wall,
                             |p| p,
                             sigma,

@@ -20,7 +20,9 @@ use crate::collide_lanes::{cell_wraps, CellBatch, LaneRows, LANE_CELL};
 use crate::colloid::{colloid_ghost_rng, Impulse};
 use crate::fluid::Particles;
 use crate::geometry::Cylinder;
-use crate::ghosts::{fill_ghosts, fill_ghosts_from, ghost_candidates, wall_ghost_rng, WallCut};
+use crate::ghosts::{
+    fill_ghosts, fill_ghosts_from, ghost_candidates, wall_ghost_rng, CandidateBox, WallCut,
+};
 use crate::grid::Grid;
 use crate::par;
 use crate::params::{CollisionRule, Params};
@@ -414,7 +416,8 @@ fn collide_block(n: usize) -> usize {
 pub(crate) struct Gather<'a> {
     pub grid: &'a Grid,
     pub shift: [f64; 3],
-    /// The Poisson table of the ghost candidates per cell (mean n).
+    /// The Poisson table of the colloid's ghost candidates per cell (mean n; the wall's cut columns
+    /// have their own, see [`WallCut`]).
     pub ghost_count: PoissonTable,
     pub period: Period,
     pub sigma: f64,
@@ -487,19 +490,20 @@ impl Gather<'_> {
                 cell.push(rel, v, [s * g[0], s * g[1], s * g[2]]);
             }
         }
-        if let Some((wall, _)) = self
+        if let Some((wall, cut)) = self
             .wall
             .filter(|(_, cut)| cut.is_cut(coords[0], coords[1]))
         {
+            let column = cut.column(coords[0], coords[1]);
             fill_ghosts(
                 cell,
                 None,
                 c as u32,
                 corner,
-                self.grid.lc,
+                &column.candidates,
                 wall,
                 |p| p,
-                &self.ghost_count,
+                &column.count,
                 self.sigma,
                 &self.wall_rng,
             );
@@ -512,7 +516,7 @@ impl Gather<'_> {
                 Some(offsets),
                 c as u32,
                 corner,
-                self.grid.lc,
+                &CandidateBox::cell(self.grid.lc),
                 surface,
                 |p| col.offset(p, centre),
                 &self.ghost_count,
@@ -638,21 +642,23 @@ pub fn collide_all(
                 continue;
             }
             let slots = &order[s..e];
-            if let Some((wall, _)) = pass.wall.filter(|_| cut && real < LANE_CELL) {
+            if let Some((wall, wall_cut)) = pass.wall.filter(|_| cut && real < LANE_CELL) {
                 // The wall's ghosts go straight into the lane after the fluid particles, when the
                 // lane holds them all (the candidates bound them; short of that, very rarely at
                 // n = 10, the cell takes the scratch below with the same draws).
+                let column = wall_cut.column(coords[0], coords[1]);
                 let (mut words, candidates) =
-                    ghost_candidates(&gather.wall_rng, c as u32, &gather.ghost_count);
+                    ghost_candidates(&gather.wall_rng, c as u32, &column.count);
                 if real + candidates <= LANE_CELL {
                     let normals = draws.get(&gather.rng, s, e);
                     let corner = grid.cell_corner(coords, pass.shift);
                     let pos = [x, y, z];
-                    let (lc, sigma) = (grid.lc, gather.sigma);
+                    let (region, sigma) = (&column.candidates, gather.sigma);
                     let ghosts = |rows: &mut LaneRows| {
                         let identity = |p| p;
                         fill_ghosts_from(
-                            rows, None, &mut words, candidates, corner, lc, wall, identity, sigma,
+                            rows, None, &mut words, candidates, corner, region, wall, identity,
+                            sigma,
                         );
                     };
                     // SAFETY: the slots of this cell belong to this job alone.

@@ -585,7 +585,7 @@ mod tests {
     use crate::fluid::Particles;
     use crate::geometry::Cylinder;
     use crate::geometry::PeriodicBox;
-    use crate::ghosts::{fill_ghosts, fill_ghosts_from, ghost_candidates};
+    use crate::ghosts::{fill_ghosts, fill_ghosts_from, ghost_candidates, CandidateBox};
     use crate::grid::Grid;
     use crate::rng::{CounterRng, PoissonTable, Stream};
 
@@ -912,7 +912,7 @@ mod tests {
                 None,
                 c,
                 corner,
-                1.0,
+                &CandidateBox::cell(1.0),
                 &wall,
                 |p| p,
                 &count,
@@ -960,7 +960,7 @@ mod tests {
                                 &mut words,
                                 candidates,
                                 corner,
-                                1.0,
+                                &CandidateBox::cell(1.0),
                                 &wall,
                                 |p| p,
                                 1.0,

@@ -566,7 +566,7 @@ mod tests {
                             Some(&mut offs),
                             id,
                             corner,
-                            lc,
+                            &crate::ghosts::CandidateBox::cell(lc),
                             &c.surface([0.0; 3], c.velocity),
                             |p| sub(p, c.position),
                             &count,

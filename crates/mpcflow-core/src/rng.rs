@@ -706,21 +706,31 @@ pub struct PoissonTable {
 
 impl PoissonTable {
     pub fn new(mean: f64) -> Self {
+        let mut table = Self {
+            cdf: Vec::new(),
+            zero_from: usize::MAX,
+        };
+        table.reset(mean);
+        table
+    }
+
+    /// Make this the table of `mean`, reusing its storage (the same sums as [`PoissonTable::new`]).
+    pub fn reset(&mut self, mean: f64) {
         let mut p = (-mean).exp();
-        let mut cdf = vec![p];
+        self.cdf.clear();
+        self.cdf.push(p);
+        self.zero_from = usize::MAX;
         let mut k = 0u32;
-        let mut zero_from = usize::MAX;
         while k < POISSON_MAX {
             k += 1;
             p *= mean / k as f64;
-            let c = cdf[cdf.len() - 1] + p;
-            cdf.push(c);
+            let c = self.cdf[self.cdf.len() - 1] + p;
+            self.cdf.push(c);
             if p == 0.0 {
-                zero_from = k as usize;
+                self.zero_from = k as usize;
                 break;
             }
         }
-        Self { cdf, zero_from }
     }
 
     /// [`poisson_by_recurrence`] of `u` from the table.

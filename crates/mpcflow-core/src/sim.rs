@@ -371,7 +371,8 @@ impl Simulation {
         let t2 = Instant::now();
         let wall = match (&self.domain, self.ghosts) {
             (Domain::Channel { wall, .. }, true) => {
-                self.wall_cut.prepare(&self.grid, shift, wall);
+                self.wall_cut
+                    .prepare(&self.grid, shift, wall, self.params.n);
                 Some((wall, &self.wall_cut))
             }
             _ => None,

@@ -3,7 +3,7 @@
 
 use mpcflow_core::collide::{collide_cell, CellScratch};
 use mpcflow_core::colloid::{colloid_ghost_rng, cross, Colloid, ColloidMode};
-use mpcflow_core::ghosts::fill_ghosts;
+use mpcflow_core::ghosts::{fill_ghosts, CandidateBox};
 use mpcflow_core::rng::PoissonTable;
 use mpcflow_core::CollisionRule;
 
@@ -64,7 +64,7 @@ fn ghost_collisions_conserve_total_momentum_and_angular_momentum() {
             Some(&mut offsets),
             cell_id,
             corner,
-            1.0,
+            &CandidateBox::cell(1.0),
             &c.surface([0.0; 3], c.velocity),
             |p| [p[0] - centre[0], p[1] - centre[1], p[2] - centre[2]],
             &count,
