@@ -645,8 +645,12 @@ def test_radial_kde_of_radii_near_the_float_limit_is_normalised():
 def test_radial_kde_with_a_bandwidth_near_the_float_limit_is_refused():
     # Regression (fuzz_kde_long): the weights concentrate on r = 2.2e-313, Silverman's bandwidth is
     # 7e-309, and the binned grid's node count overflowed (OverflowError) instead of being refused.
-    with pytest.raises(ValueError, match="grid nodes for bandwidth"):
-        kde.radial_kde([1.0, 2.2250738585072014e-308, 2.2250738585e-313], 1.0, bandwidth="silverman")
+    # The refusal comes without floating-point warnings on the way (the normalisation's overflow
+    # to ±inf is its exact limit).
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ValueError, match="grid nodes for bandwidth"):
+            kde.radial_kde([1.0, 2.2250738585072014e-308, 2.2250738585e-313], 1.0, bandwidth="silverman")
 
 
 def test_weights_summing_past_the_float_limit_normalise():

@@ -853,11 +853,15 @@ def radial_weights(r) -> np.ndarray:
 
 def _ring_integral(c: np.ndarray, h: float, upper: float) -> np.ndarray:
     """∫₀^upper r K_h(r − c) dr for each centre c (closed form for the Gaussian kernel)."""
-    a = (0.0 - c) / h
-    b = (upper - c) / h
-    phi_a = np.exp(-0.5 * a * a) / SQRT_2PI
-    phi_b = np.exp(-0.5 * b * b) / SQRT_2PI
-    return c * (_special.ndtr(b) - _special.ndtr(a)) + h * (phi_a - phi_b)
+    # For a bandwidth near the float limit (c − 0)/h or its square overflows to ±inf; the closed
+    # form then takes its exact limits (ndtr(±inf) = 1 or 0, exp(−inf) = 0), so the overflow is
+    # not an error.
+    with np.errstate(over="ignore"):
+        a = (0.0 - c) / h
+        b = (upper - c) / h
+        phi_a = np.exp(-0.5 * a * a) / SQRT_2PI
+        phi_b = np.exp(-0.5 * b * b) / SQRT_2PI
+        return c * (_special.ndtr(b) - _special.ndtr(a)) + h * (phi_a - phi_b)
 
 
 def _radial_normalisation(r: np.ndarray, p: np.ndarray, h: float, r_outer: float) -> float:
