@@ -471,14 +471,8 @@ fn triad_bandwidth(
     repeats: usize,
     threads: Option<usize>,
 ) -> PyResult<f64> {
-    if elements == 0 {
-        return Err(to_py(mpcflow_core::error::invalid(
-            "elements",
-            0,
-            "an integer >= 1",
-        )));
-    }
-    refuse_no_repeats(repeats)?;
+    require_at_least_one("elements", elements as u64)?;
+    require_at_least_one("repeats", repeats as u64)?;
     py.detach(|| {
         on_threads(threads, || {
             mpcflow_core::bench::triad_bandwidth(elements, repeats)
@@ -486,11 +480,12 @@ fn triad_bandwidth(
     })
 }
 
-/// The machine measurements take the best of `repeats` passes, so they need at least one.
-fn refuse_no_repeats(repeats: usize) -> PyResult<()> {
-    if repeats == 0 {
+/// The machine measurements' sizes and counts (elements, iterations, and `repeats`, of which they
+/// take the best) must be at least one.
+fn require_at_least_one(name: &'static str, value: u64) -> PyResult<()> {
+    if value == 0 {
         return Err(to_py(mpcflow_core::error::invalid(
-            "repeats",
+            name,
             0,
             "an integer >= 1",
         )));
@@ -531,14 +526,8 @@ fn core_throughput(
     repeats: usize,
     threads: Option<usize>,
 ) -> PyResult<Option<(f64, f64)>> {
-    if iterations == 0 {
-        return Err(to_py(mpcflow_core::error::invalid(
-            "iterations",
-            0,
-            "an integer >= 1",
-        )));
-    }
-    refuse_no_repeats(repeats)?;
+    require_at_least_one("iterations", iterations)?;
+    require_at_least_one("repeats", repeats as u64)?;
     py.detach(|| {
         on_threads(threads, || {
             mpcflow_core::bench::core_throughput(iterations, repeats)
