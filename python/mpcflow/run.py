@@ -149,6 +149,8 @@ RESUMABLE_CHANGES = ("name", "description", "run.steps", "run.checkpoint_every_s
                      "output.flush_every_seconds")
 #: the seed of the viscosity calibration (fixed: all runs of a sweep get the same ν and g)
 CALIBRATION_SEED = 1
+#: calibrations done in this process, by (lc, n, dt, rule): a sweep's runs in one worker share one
+_CALIBRATIONS: Dict[Any, Any] = {}
 
 
 def _utc_now() -> str:
@@ -684,11 +686,19 @@ def _resolve_viscosity(scene, threads, progress):
     if nu == "calibrate":
         from .params import calibrate_viscosity
 
+        key = (scene.fluid.lc, scene.fluid.n, scene.fluid.dt, scene.fluid.rule)
+        if key in _CALIBRATIONS:
+            # the same fluid was calibrated in this process: the same seed gives the same bits
+            cal = _CALIBRATIONS[key]
+            progress.note(f"{scene.name}: nu = {cal.viscosity:.5f} +- {cal.viscosity_error:.5f} "
+                          "(calibrated earlier in this process)")
+            return cal.viscosity, cal.viscosity_error, "calibrated", cal, 0.0
         progress.note(f"{scene.name}: calibrating the viscosity (Kolmogorov flow, seed {CALIBRATION_SEED}) ...")
         t0 = time.perf_counter()
         cal = calibrate_viscosity(scene.params(), rule=scene.fluid.rule, seed=CALIBRATION_SEED,
                                   threads=threads)
         seconds = time.perf_counter() - t0
+        _CALIBRATIONS[key] = cal
         progress.note(f"{scene.name}: nu = {cal.viscosity:.5f} +- {cal.viscosity_error:.5f} "
                       f"(formula {cal.viscosity_formula:.5f}) in {seconds:.1f} s")
         return cal.viscosity, cal.viscosity_error, "calibrated", cal, seconds
