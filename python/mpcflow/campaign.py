@@ -60,7 +60,7 @@ SHA-256 of the run's scene TOML), ``seed``, ``mpcflow_version``, the point's key
 ``steps`` (engine steps, warm-up included), ``warmup``, ``samples``, ``sample_every``,
 ``cpu_seconds``, ``wall_seconds``, ``calibration_seconds``, ``particles``, the flow (``nu``,
 ``nu_error``, ``nu_source``, ``body_force``, ``u_max_design``, ``reynolds``, ``mach``,
-``schmidt``) and every numeric result of the run (``mpcflow.sweep.run_values``: e.g.
+``schmidt``), the scene (``scene.<path>`` for the keys of :data:`SCENE_COLUMNS`) and every numeric result of the run (``mpcflow.sweep.run_values``: e.g.
 ``lift_force_scaled`` with ``lift_force_scaled_error`` from the run's blocking analysis).
 """
 
@@ -93,6 +93,11 @@ EXIT_STOPPED = 3
 _NAME = re.compile(r"^[A-Za-z0-9._-]+$")
 SWEEP_KEYS = ("name", "scene", "figures", "runs", "min_runs", "set", "grid", "target")
 TARGET_KEYS = ("quantity", "error", "relative")
+#: scene keys copied into every runs.csv row as ``scene.<key>``
+SCENE_COLUMNS = ("fluid.lc", "fluid.n", "fluid.dt", "fluid.rule", "channel.radius", "channel.length",
+                 "channel.bounce", "flow.reynolds", "flow.viscosity", "colloid.a_over_R",
+                 "colloid.r_over_R", "colloid.neutral_buoyancy", "colloid.axial_force", "run.steps",
+                 "run.warmup", "run.sample_every")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -418,6 +423,11 @@ def run_record(spec: SweepSpec, task, data) -> Dict[str, Any]:
            "particles": int(a["particle_count"])}
     for k, v in task.point.items():
         row[f"point.{k}"] = v
+    # the physical scene, so that the report can group runs into curves without the campaign file
+    flat = task.scene.flat()
+    for k in SCENE_COLUMNS:
+        if k in flat:
+            row[f"scene.{k}"] = flat[k]
     for key, name in (("viscosity", "nu"), ("viscosity_error", "nu_error"), ("viscosity_source", "nu_source"),
                       ("viscosity_formula", "nu_formula"), ("body_force", "body_force"),
                       ("max_velocity", "u_max_design"), ("reynolds", "reynolds"), ("mach", "mach"),
@@ -524,6 +534,16 @@ def _run_one(scene_toml: str, path: str, threads: Optional[int], max_seconds: Op
             "cpu_seconds": s.cpu_seconds, "wall_seconds": s.wall_seconds}
 
 
+def _run_inline(*args) -> cf.Future:
+    """Run a task in this process (workers = 1) and hand back a finished future."""
+    fut: cf.Future = cf.Future()
+    try:
+        fut.set_result(_run_one(*args))
+    except Exception as e:  # noqa: BLE001 - reported per task like the pool's
+        fut.set_exception(e)
+    return fut
+
+
 @dataclasses.dataclass
 class CampaignReport:
     """What :func:`run_campaign` did."""
@@ -544,7 +564,8 @@ def _hours(seconds: float) -> str:
 
 
 def run_campaign(campaign, out: Optional[str] = None, results: Optional[str] = None, *,
-                 max_hours: Optional[float] = None, workers: Optional[int] = None,
+                 max_hours: Optional[float] = None, max_seconds: Optional[float] = None,
+                 workers: Optional[int] = None,
                  threads: Optional[int] = None, dask=None, only: Optional[Sequence[str]] = None,
                  log=sys.stderr) -> CampaignReport:
     """Run what the campaign still needs (module docstring) and record each finished run in `results`.
@@ -554,6 +575,7 @@ def run_campaign(campaign, out: Optional[str] = None, results: Optional[str] = N
         out: scratch folder of the run files (default ``campaign-<name>``).
         results: the results folder (default ``results/<name>``).
         max_hours: stop cleanly after this wall time (running runs checkpoint; resume later).
+        max_seconds: the same limit in seconds (the smaller of the two applies).
         workers: runs at a time on this machine (default: the CPU count); ignored with `dask`.
         threads: engine threads per run (default: CPUs // workers).
         dask: a ``dask.distributed`` Client or scheduler address: the runs go to that cluster
@@ -570,6 +592,10 @@ def run_campaign(campaign, out: Optional[str] = None, results: Optional[str] = N
     if max_hours is not None and (isinstance(max_hours, bool) or not isinstance(max_hours, (int, float))
                                   or not max_hours > 0):
         raise ParameterError(f"invalid parameter max_hours = {max_hours!r}: a number of hours > 0 (--max-hours)")
+    if max_seconds is not None and (isinstance(max_seconds, bool) or not isinstance(max_seconds, (int, float))
+                                    or not max_seconds > 0):
+        raise ParameterError(f"invalid parameter max_seconds = {max_seconds!r}: a number of seconds > 0")
+    limits = [x for x in (None if max_hours is None else 3600.0 * max_hours, max_seconds) if x is not None]
     ncpu = os.cpu_count() or 1
     for name, v in (("workers", workers), ("threads", threads)):
         if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
@@ -580,7 +606,7 @@ def run_campaign(campaign, out: Optional[str] = None, results: Optional[str] = N
     with open(os.path.join(results, CAMPAIGN_COPY), "w", encoding="utf-8") as f:
         f.write(campaign.to_toml())
     t0 = time.perf_counter()
-    deadline = None if max_hours is None else t0 + 3600.0 * max_hours
+    deadline = t0 + min(limits) if limits else None
     rows = read_runs(results)
     states = plan(campaign, out, results, only)
     specs = {s.name: s for s in campaign.sweeps}
@@ -660,6 +686,9 @@ def run_campaign(campaign, out: Optional[str] = None, results: Optional[str] = N
         capacity = max(1, sum(client.nthreads().values()) // max(threads, 1)) if hasattr(client, "nthreads") else workers
         submit = lambda *a: client.submit(_run_one, *a, pure=False)  # noqa: E731
         pool = None
+    elif workers == 1:
+        capacity, pool = 1, None
+        submit = _run_inline
     else:
         capacity = workers
         ctx = multiprocessing.get_context("spawn")

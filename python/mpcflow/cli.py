@@ -5,6 +5,7 @@
     mpcflow scenes [--kind KIND] [--match TEXT] [--show NAME] [--export DIR]
     mpcflow sweep ...      (ensembles and sweeps: mpcflow.sweep.main)
     mpcflow report ...     (figures and tables from saved results: mpcflow.report.main)
+    mpcflow reproduce ...  (a campaign of sweeps until each point is good enough: mpcflow.campaign.main)
 
 SCENE is a TOML file or the name of a shipped scene (``mpcflow scenes`` lists them; the format is in
 :mod:`mpcflow.scene`). ``run SCENE`` writes the HDF5 file of :mod:`mpcflow.run` with a progress bar
@@ -255,6 +256,8 @@ def main(argv=None):
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] in ("sweep", "report"):
         return _delegate(argv[0], argv[1:])
+    if argv and argv[0] == "reproduce":
+        return _delegate("campaign", argv[1:])
     parser = argparse.ArgumentParser(prog="mpcflow", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command")
     run = sub.add_parser("run", help="run a scene (a TOML file, a shipped scene name, or a built-in scene)",
@@ -307,6 +310,8 @@ def main(argv=None):
     sc.add_argument("--export", default=None, metavar="DIR", help="write the (selected) scenes as TOML files")
     sub.add_parser("sweep", help="ensembles and sweeps (mpcflow.sweep)", add_help=False)
     sub.add_parser("report", help="figures and tables from saved results (mpcflow.report)", add_help=False)
+    sub.add_parser("reproduce", help="run a campaign: the sweeps of a set of figures (mpcflow.campaign)",
+                   add_help=False)
     args = parser.parse_args(argv)
     if args.command is None:
         args = parser.parse_args(["run"] + argv)

@@ -1,0 +1,137 @@
+"""mpcflow reproduce: a tiny campaign end to end (skip, stop and resume, target-error stopping)."""
+
+import csv
+import os
+import textwrap
+
+import pytest
+
+from mpcflow.campaign import load_campaign, main, plan, read_runs, read_series, run_campaign, series_path
+from mpcflow.errors import ParameterError
+
+SCENE = """
+name = "tiny"
+kind = "constrained"
+[fluid]
+lc = 1.0
+n = 5.0
+dt = 0.1
+[channel]
+radius = 4.0
+length = 4.0
+[flow]
+reynolds = 2.0
+viscosity = "formula"
+[colloid]
+a_over_R = 0.3
+r_over_R = 0.2
+[run]
+steps = {steps}
+warmup = 0
+sample_every = 20
+checkpoint_every_seconds = 0.0
+"""
+
+
+def _campaign(tmp_path, steps=400, loose=1e9, tight=1e-12, runs=3):
+    (tmp_path / "tiny.toml").write_text(SCENE.format(steps=steps))
+    text = textwrap.dedent(f"""
+        name = "tiny"
+        description = "test"
+        [defaults]
+        runs = {runs}
+        min_runs = 2
+        [[sweep]]
+        name = "loose"
+        scene = "tiny.toml"
+        [sweep.grid]
+        "colloid.r_over_R" = [0.0, 0.2]
+        [sweep.target]
+        quantity = "lift_force"
+        error = {loose}
+        [[sweep]]
+        name = "tight"
+        scene = "tiny.toml"
+        [sweep.set]
+        "colloid.r_over_R" = 0.3
+        [sweep.target]
+        quantity = "lift_force"
+        error = {tight}
+        """)
+    path = tmp_path / "camp.toml"
+    path.write_text(text)
+    return str(path)
+
+
+def test_campaign_skips_what_results_hold_and_stops_points_at_their_target(tmp_path):
+    camp = _campaign(tmp_path)
+    out, res = str(tmp_path / "scratch"), str(tmp_path / "results")
+    rep = run_campaign(camp, out, res, workers=1, log=None)
+    assert rep.failed == {} and not rep.stopped
+    rows = read_runs(res)
+    per_point = {}
+    for r in rows:
+        per_point.setdefault((r["sweep"], r["label"]), []).append(r["run"])
+    # a target that any error meets: the points stop at min_runs; one no error meets: all runs
+    assert sorted(per_point[("loose", "r_over_R=0")]) == [0, 1]
+    assert sorted(per_point[("loose", "r_over_R=0.2")]) == [0, 1]
+    assert sorted(per_point[("tight", "base")]) == [0, 1, 2]
+    assert rep.finished_points == rep.total_points == 3
+    for r in rows:
+        assert r["cpu_seconds"] > 0 and r["samples"] == 20 and r["kind"] == "constrained"
+        assert r["scene.colloid.a_over_R"] == 0.3
+        s = read_series(series_path(res, r["sweep"], r["label"], r["run"]))
+        assert s["lift_force"].size == 20
+    # a second call runs nothing, even with the scratch folder gone (the results decide)
+    import shutil
+
+    shutil.rmtree(out)
+    rep2 = run_campaign(camp, out, res, workers=1, log=None)
+    assert rep2.ran == [] and read_runs(res) == rows
+
+
+def test_campaign_stopped_by_its_time_limit_resumes_to_the_same_numbers(tmp_path):
+    camp = _campaign(tmp_path, steps=4000, runs=2, loose=1e9, tight=1e9)
+    ref_out, ref_res = str(tmp_path / "ref"), str(tmp_path / "ref_results")
+    run_campaign(camp, ref_out, ref_res, workers=1, log=None, only=["tight"])
+    out, res = str(tmp_path / "scratch"), str(tmp_path / "results")
+    rep = run_campaign(camp, out, res, workers=1, log=None, only=["tight"], max_seconds=0.2)
+    assert rep.stopped and read_runs(res) == []
+    assert os.path.isdir(os.path.join(out, "tight", "runs", "base__run000.h5.checkpoint"))
+    rep = run_campaign(camp, out, res, workers=1, log=None, only=["tight"])
+    assert not rep.stopped and len(rep.ran) == 2
+    key = lambda rows: sorted((r["run"], r["lift_force"], r["axial_velocity"], r["seed"]) for r in rows)  # noqa: E731
+    assert key(read_runs(res)) == key(read_runs(ref_res))
+
+
+def test_reproduce_command_exit_codes_and_plan(tmp_path, capsys):
+    camp = _campaign(tmp_path, steps=4000, runs=2)
+    out, res = str(tmp_path / "scratch"), str(tmp_path / "results")
+    assert main([camp, "--out", out, "--results", res, "--workers", "1", "--only", "tight",
+                 "--max-hours", str(0.2 / 3600)]) == 3
+    assert main([camp, "--out", out, "--results", res, "--plan"]) == 0
+    text = capsys.readouterr().out
+    assert "tight" in text and "0/2 runs open" in text
+    assert main([camp, "--only", "nonesuch", "--out", out, "--results", res]) == 2
+    assert "has no sweep 'nonesuch'" in capsys.readouterr().err
+
+
+def test_campaign_file_errors_name_the_key(tmp_path):
+    (tmp_path / "tiny.toml").write_text(SCENE.format(steps=400))
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\n[[sweep]]\nname = "a"\nscene = "tiny.toml"\nruns = 0\n')
+    with pytest.raises(ParameterError, match=r"sweep 'a' runs = 0: an integer >= 1"):
+        load_campaign(str(bad))
+    bad.write_text('name = "x"\n[[sweep]]\nname = "a"\nscene = "tiny.toml"\n[sweep.grid]\n'
+                   '"colloid.a_over_R" = [2.0]\n')
+    with pytest.raises(ParameterError, match=r"colloid.a_over_R = 2.0"):
+        load_campaign(str(bad))
+
+
+def test_shipped_reduced_campaign_loads_and_plans(tmp_path):
+    c = load_campaign("reduced")
+    states = plan(c, str(tmp_path / "o"), str(tmp_path / "r"))
+    assert len(states) >= 10
+    names = {s.spec.name for s in states}
+    assert {"poiseuille-re20", "lift-re20-a0.3-mg", "lift-re20-a0.3"} <= names
+    assert load_campaign(c.source).to_toml() == c.to_toml()
