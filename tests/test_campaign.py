@@ -135,3 +135,34 @@ def test_shipped_reduced_campaign_loads_and_plans(tmp_path):
     names = {s.spec.name for s in states}
     assert {"poiseuille-re20", "lift-re20-a0.3-mg", "lift-re20-a0.3"} <= names
     assert load_campaign(c.source).to_toml() == c.to_toml()
+
+
+@pytest.mark.parametrize("signame,code", [("SIGTERM", 143), ("SIGINT", 130)])
+def test_a_signal_stops_the_campaign_cleanly_and_the_next_call_resumes(tmp_path, signame, code):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    camp = _campaign(tmp_path, steps=6000, runs=2, tight=1e9)
+    text = (tmp_path / "tiny.toml").read_text().replace("checkpoint_every_seconds = 0.0",
+                                                         "checkpoint_every_steps = 200")
+    (tmp_path / "tiny.toml").write_text(text)
+    out, res = str(tmp_path / "scratch"), str(tmp_path / "results")
+    cmd = [sys.executable, "-m", "mpcflow.cli", "reproduce", camp, "--out", out, "--results", res,
+           "--only", "tight", "--workers", "2", "--threads", "1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    ckpt = os.path.join(out, "tight", "runs", "base__run000.h5.checkpoint", "fluid.ckpt")
+    t0 = time.time()
+    while not os.path.exists(ckpt) and time.time() - t0 < 60:
+        time.sleep(0.1)
+    proc.send_signal(getattr(signal, signame))
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == code, stderr
+    assert "Traceback" not in stderr and "stopped by signal" in stderr
+    assert read_runs(res) == []
+    import multiprocessing  # noqa: F401 - the workers are gone: nothing writes the files any more
+
+    assert os.path.exists(ckpt)
+    rep = run_campaign(camp, out, res, workers=1, log=None, only=["tight"])
+    assert len(rep.ran) == 2 and not rep.stopped

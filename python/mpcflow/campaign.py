@@ -46,7 +46,8 @@ is there (same sweep, point, run index and scene hash) is skipped, so a fresh cl
 results continues where the campaign stopped. An interrupted run resumes from its checkpoint in
 ``--out`` if that is still there, and starts afresh otherwise. ``--max-hours`` stops cleanly: the
 running runs checkpoint and stop, nothing new starts, and the exit code is 3 (as ``--max-seconds``
-of ``mpcflow run``).
+of ``mpcflow run``). SIGINT (Ctrl-C) and SIGTERM end the running runs (they lose at most their
+``run.checkpoint_every_seconds``) and exit with 130 / 143; the next call resumes them.
 
 Results folder (``--results``), one set per campaign::
 
@@ -82,7 +83,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from .errors import MpcflowError, ParameterError
+from .errors import MpcflowError, ParameterError, StateError
 from .scene import Scene, dict_to_toml, load_scene, tomllib
 
 CAMPAIGN_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "campaigns")
@@ -534,6 +535,55 @@ def _run_one(scene_toml: str, path: str, threads: Optional[int], max_seconds: Op
             "cpu_seconds": s.cpu_seconds, "wall_seconds": s.wall_seconds}
 
 
+def _lock(out: str):
+    """An exclusive lock on the scratch folder: two campaigns writing the same run files would
+    corrupt them. Released when the returned file is closed (or the process ends)."""
+    import fcntl
+
+    f = open(os.path.join(out, ".lock"), "w")
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        f.close()
+        raise StateError(f"another campaign is running into {out} (it holds {os.path.join(out, '.lock')}); "
+                         "wait for it, stop it, or use another --out") from None
+    return f
+
+
+class _Interrupted(Exception):
+    def __init__(self, signum):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _raise_interrupted(signum, frame):
+    raise _Interrupted(signum)
+
+
+def _catch_signals():
+    """SIGINT and SIGTERM stop the campaign cleanly (main thread only); returns the old handlers."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+    return {s: signal.signal(s, _raise_interrupted) for s in (signal.SIGINT, signal.SIGTERM)}
+
+
+def _restore_signals(handlers):
+    import signal
+
+    for s, h in handlers.items():
+        signal.signal(s, h)
+
+
+def _worker_init():
+    """Pool workers leave Ctrl-C to the campaign process, which ends them."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _run_inline(*args) -> cf.Future:
     """Run a task in this process (workers = 1) and hand back a finished future."""
     fut: cf.Future = cf.Future()
@@ -554,6 +604,7 @@ class CampaignReport:
     failed: Dict[str, str]
     stopped: bool
     wall_seconds: float
+    signal: Optional[int] = None    #: the signal that stopped the call (SIGINT, SIGTERM) or None
 
 
 def _hours(seconds: float) -> str:
@@ -603,6 +654,8 @@ def run_campaign(campaign, out: Optional[str] = None, results: Optional[str] = N
     workers = workers or ncpu
     threads = threads or max(1, ncpu // workers)
     os.makedirs(results, exist_ok=True)
+    os.makedirs(out, exist_ok=True)
+    lock = _lock(out)
     with open(os.path.join(results, CAMPAIGN_COPY), "w", encoding="utf-8") as f:
         f.write(campaign.to_toml())
     t0 = time.perf_counter()
@@ -675,7 +728,7 @@ def run_campaign(campaign, out: Optional[str] = None, results: Optional[str] = N
         say(f"{st.spec.name} {task.label} run {task.run}: recorded ({row['samples']} samples, "
             f"{row['cpu_seconds'] / 3600:.2f} CPU-h){extra}")
 
-    ran, failed, stopped = [], {}, False
+    ran, failed, stopped, interrupted = [], {}, False, None
     progress(set())
     client = own_client = None
     if dask is not None:
@@ -692,9 +745,10 @@ def run_campaign(campaign, out: Optional[str] = None, results: Optional[str] = N
     else:
         capacity = workers
         ctx = multiprocessing.get_context("spawn")
-        pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+        pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
         submit = lambda *a: pool.submit(_run_one, *a)  # noqa: E731
     running: Dict[Any, Any] = {}
+    handlers = _catch_signals()
     try:
         while True:
             now = time.perf_counter()
@@ -736,14 +790,25 @@ def run_campaign(campaign, out: Optional[str] = None, results: Optional[str] = N
             if failed and not running and not ready(set()):
                 break
             progress({t.path for t in running.values()})
+    except _Interrupted as e:
+        # the runs lose at most their checkpoint interval; the next call resumes them
+        interrupted = e.signum
+        stopped = True
+        say(f"stopped by signal {e.signum}: {len(running)} running runs ended; run the command again "
+            "to resume them from their last checkpoints")
+        for child in multiprocessing.active_children():
+            child.terminate()
     finally:
+        _restore_signals(handlers)
         if pool is not None:
-            pool.shutdown(wait=True, cancel_futures=True)
+            pool.shutdown(wait=interrupted is None, cancel_futures=True)
         if own_client:
             client.close()
+        lock.close()
     fin = sum(st.finished for st in states)
     return CampaignReport(finished_points=fin, total_points=len(states), ran=ran, failed=failed,
-                          stopped=stopped and fin < len(states), wall_seconds=time.perf_counter() - t0)
+                          stopped=stopped and fin < len(states), wall_seconds=time.perf_counter() - t0,
+                          signal=interrupted)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -799,6 +864,8 @@ def main(argv=None) -> int:
     print(f"mpcflow reproduce {c.name}: {rep.finished_points}/{rep.total_points} points finished, "
           f"{len(rep.ran)} runs recorded in {results}, {len(rep.failed)} failed, "
           f"{rep.wall_seconds / 3600:.2f} h wall")
+    if rep.signal is not None:
+        return 128 + int(rep.signal)
     if rep.failed:
         return 1
     return EXIT_STOPPED if rep.stopped else 0
