@@ -1097,7 +1097,9 @@ def main(argv=None) -> int:
                                      description="The paper's figures, a table of every number with its error and "
                                                  "CPU time, and the error against run time, from saved runs.")
     parser.add_argument("inputs", nargs="+", metavar="DIR_OR_FILES", help="run files, folders, sweep summaries")
-    parser.add_argument("--out", required=True, metavar="REPORTDIR", help="folder for the PNGs and tables")
+    parser.add_argument("--out", default=None, metavar="REPORTDIR",
+                        help="folder for the PNGs and tables (required for run files; for campaign results "
+                             "folders, with a runs.csv, the default is docs: docs/reproduction.md)")
     parser.add_argument("--target-error", action="append", default=None, metavar="[NAME=]X[%]",
                         help="predict the run time to reach this error (absolute, or X%% relative; repeatable)")
     parser.add_argument("--discard", default=None, metavar="STEPS|X%|auto",
@@ -1106,7 +1108,19 @@ def main(argv=None) -> int:
                              "of each run's samples, or auto (per run, the start of the stationary part of its "
                              "main observable); default: none")
     args = parser.parse_args(argv)
+    from .reproduction import is_results_input, make_reproduction
+
     try:
+        if is_results_input(args.inputs):
+            if args.target_error or args.discard:
+                parser.error("--target-error and --discard apply to run files, not to campaign results "
+                             "(the campaign's targets are in its file)")
+            path = make_reproduction(args.inputs, args.out or "docs")
+            print(f"mpcflow report: the reproduction report {path} and its figures in "
+                  f"{os.path.join(args.out or 'docs', 'reproduction')}/")
+            return 0
+        if args.out is None:
+            parser.error("--out REPORTDIR is required for run files")
         rep = make_report(args.inputs, args.out, args.target_error, discard=args.discard)
     except MpcflowError as e:
         print(f"mpcflow report: error: {e}", file=sys.stderr)

@@ -1,0 +1,851 @@
+"""The reproduction report: the paper's numbers beside mpcflow's, built from committed campaign results alone.
+
+    mpcflow report results/ [--out docs/]
+
+reads every campaign results folder under the inputs (a folder with a ``runs.csv``, written by
+``mpcflow reproduce``, :mod:`mpcflow.campaign`) and writes ``OUT/reproduction.md`` with its figures
+in ``OUT/reproduction/``. Nothing is simulated: every number comes from the ``runs.csv`` rows and
+the series CSVs next to them, and the same results give the same text (the Boltzmann error sampling
+uses a fixed seed; no dates are written).
+
+How runs become numbers
+-----------------------
+Runs are grouped into points by their physical scene (kind, R, L, lc, Re, a/R, r/R, M g on the
+sphere or not), whatever sweep or campaign they came from. For a quantity x of a point with N runs:
+
+* the mean x̄ = (1/N) Σ x̂ᵢ;
+* the **error of the mean** σ_x̄ = (Σ εᵢ²)^½ / N from the runs' own blocking errors εᵢ (every
+  sample enters; the kind is written "σ_mean (blocking)");
+* the paper's **eq. (11) spread** σ = [Σ (x̂ᵢ − x̄)² / (N − 1)]^½, the spread of single runs
+  (written "σ eq. 11", N ≥ 2), and the χ² of the runs about their mean against their own errors,
+  which says whether the blocking errors are honest.
+
+Figures use σ_x̄ for error bars unless a label says otherwise. The CPU hours of a number are those
+of the runs behind it (calibration of ν included).
+
+Derived numbers
+---------------
+* r_eq: the first sign change of f_lift from + to − at r > 0, by linear interpolation between the
+  two bracketing points; σ(r_eq) from their errors (first-order propagation). A curve without such a
+  change is reported as "no off-axis zero" with the largest f/σ found.
+* the exponent m of f ∝ (a/R)^m: weighted fit of log f against log(a/R) at each r/R ≤ 0.2 that has
+  a positive lift at two sizes or more (:func:`mpcflow.stats.fit_power_law`).
+* v̄_z/u(r): u(r) = A − B r² from the parabola fits of the Poiseuille runs of the same channel and Re
+  (slip included), not the design formula; the lag exponent from 1 − v̄_z(0)/u_max against a/R.
+* Boltzmann P(r): U(r) = −∫ f, P ∝ exp(−U/kBT), kBT = 1, linear interpolation (the paper's choice),
+  errors by sampling the lift table (:func:`mpcflow.boltzmann.boltzmann_uncertainty`); r_max, b.
+* free runs: the weighted KDE P(r) of the pooled r series (:func:`mpcflow.kde.radial_kde`); r_max, b
+  per run and their spread; the L1 distance to the Boltzmann P(r) with its block-bootstrap error
+  and the distance that sampling noise alone gives (:func:`mpcflow.boltzmann.compare_with_samples`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import glob
+import math
+import os
+import shutil
+import warnings
+from typing import Any, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from .campaign import RUNS_CSV, read_runs, read_series, series_path
+
+#: the paper's numbers that a reproduction is compared with (text, Table 1 and figure captions)
+PAPER = {
+    "slip": "about 1 % of u_max for all Re (Fig. 2 inset)",
+    "m": 3.13, "m_fe": 3.28, "m_asymptotic": 4.0,
+    "lag_exponent": 1.68,
+    "b_exponent_a": -1.75, "b_exponent_re": -0.92, "b_prefactor_printed": 7.84,
+    "table1": [  # dt, lc, n, Re, Ma, Sc, nu (formula ν)
+        (0.1, 1.25, 10, 10, 0.10, 8.3, 0.62), (0.1, 1.25, 10, 20, 0.19, 8.3, 0.62),
+        (0.1, 1.25, 10, 30, 0.29, 8.3, 0.62), (0.1, 1.00, 10, 40, 0.26, 5.6, 0.42)],
+}
+FIG_DIR = "reproduction"
+REPORT = "reproduction.md"
+SOUND_SPEED = math.sqrt(5.0 / 3.0)  # (5 kBT / 3m)^½ with kBT = m = 1
+BOLTZMANN_SEED = 20120080
+BOLTZMANN_SAMPLES = 400
+
+
+# ----------------------------------------------------------------------------------------------
+# loading and grouping
+
+
+def find_results(inputs: Sequence[str]) -> List[str]:
+    """Campaign results folders (those holding a runs.csv) under the given paths, sorted."""
+    found = []
+    for p in inputs:
+        p = os.fspath(p)
+        if os.path.isfile(os.path.join(p, RUNS_CSV)):
+            found.append(p)
+        elif os.path.isdir(p):
+            found.extend(os.path.dirname(f) for f in glob.glob(os.path.join(p, "**", RUNS_CSV), recursive=True))
+    return sorted(set(os.path.normpath(f) for f in found))
+
+
+def is_results_input(inputs: Sequence[str]) -> bool:
+    """True if the inputs hold campaign results (and should get this report)."""
+    return bool(find_results(inputs))
+
+
+@dataclasses.dataclass(frozen=True)
+class Key:
+    """What makes a point: the physical scene."""
+
+    kind: str
+    R: float
+    L: float
+    lc: float
+    re: float
+    a: float      # a/R (nan without a colloid)
+    r: float      # r/R of a held sphere; start r/R of a free one
+    mg: bool      # M g applied to the sphere
+
+    def curve(self) -> Tuple:
+        return (self.kind, self.R, self.L, self.lc, self.re, self.a, self.mg)
+
+    def channel(self) -> Tuple:
+        return (self.R, self.L, self.lc, self.re)
+
+    def size(self) -> str:
+        return f"R = {self.R:g}, L = {self.L / self.R:g} R, lc = {self.lc:g}"
+
+    def force(self) -> str:
+        return "with M g" if self.mg else "force-free"
+
+
+def _key(row) -> Key:
+    g = lambda k, d=math.nan: row.get(f"scene.{k}", d)  # noqa: E731
+    mg = g("colloid.neutral_buoyancy", False)
+    return Key(kind=row["kind"], R=float(g("channel.radius")), L=float(g("channel.length")),
+               lc=float(g("fluid.lc")), re=float(g("flow.reynolds")),
+               a=float(g("colloid.a_over_R")) if row["kind"] in ("constrained", "free") else math.nan,
+               r=float(g("colloid.r_over_R")) if row["kind"] in ("constrained", "free") else math.nan,
+               mg=bool(mg) if isinstance(mg, bool) else str(mg).lower() == "true")
+
+
+@dataclasses.dataclass
+class Est:
+    """A number with its error of the mean, eq. 11 spread, runs, χ² of the runs and CPU hours."""
+
+    mean: float
+    error: float
+    spread: float
+    n: int
+    chi2: float
+    cpu_hours: float
+
+    def fmt(self, digits: int = 3) -> str:
+        return f"{_g(self.mean, digits)} ± {_g(self.error, 2)}"
+
+
+@dataclasses.dataclass
+class Point:
+    key: Key
+    rows: List[Dict[str, Any]]
+    results_dir: Dict[int, str]
+
+    @property
+    def cpu_hours(self) -> float:
+        return sum(float(r.get("cpu_seconds", 0.0)) + float(r.get("calibration_seconds", 0.0))
+                   for r in self.rows) / 3600.0
+
+    @property
+    def n(self) -> int:
+        return len(self.rows)
+
+    def est(self, name: str, scale: float = 1.0) -> Est:
+        vals = np.array([float(r.get(name, math.nan)) for r in self.rows]) * scale
+        errs = np.array([float(r.get(name + "_error", math.nan)) for r in self.rows]) * abs(scale)
+        ok = np.isfinite(vals)
+        vals, errs = vals[ok], errs[ok]
+        n = vals.size
+        if n == 0:
+            return Est(math.nan, math.nan, math.nan, 0, math.nan, self.cpu_hours)
+        mean = float(vals.mean())
+        err = float(math.sqrt(np.sum(errs**2)) / n) if np.all(np.isfinite(errs)) else math.nan
+        spread = float(vals.std(ddof=1)) if n >= 2 else math.nan
+        chi2 = float(np.sum(((vals - mean) / errs) ** 2)) if n >= 2 and np.all(errs > 0) else math.nan
+        return Est(mean, err, spread, n, chi2, self.cpu_hours)
+
+    def series(self, i: int) -> Dict[str, np.ndarray]:
+        row = self.rows[i]
+        return read_series(series_path(self.results_dir[i], row["sweep"], row["label"], int(row["run"])))
+
+
+def load_points(inputs: Sequence[str]) -> List[Point]:
+    """Every point of the campaign results under `inputs`, grouped by :class:`Key`."""
+    groups: Dict[Key, Point] = {}
+    for d in find_results(inputs):
+        for row in read_runs(d):
+            k = _key(row)
+            p = groups.setdefault(k, Point(k, [], {}))
+            p.results_dir[len(p.rows)] = d
+            p.rows.append(row)
+    return sorted(groups.values(), key=lambda p: (p.key.kind, p.key.R, p.key.lc, p.key.L, p.key.re,
+                                                  p.key.mg, _nan_last(p.key.a), _nan_last(p.key.r)))
+
+
+def _nan_last(x):
+    return (1, 0.0) if not math.isfinite(x) else (0, x)
+
+
+def _g(x, digits=3) -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "—"
+    if x == 0:
+        return "0"
+    return f"{x:.{digits}g}"
+
+
+# ----------------------------------------------------------------------------------------------
+# derived numbers
+
+
+def zero_crossing(r, f, err) -> Optional[Tuple[float, float, int]]:
+    """(r_eq, σ, index of the left point) of the first + → − sign change at r > 0, or None."""
+    r, f, err = (np.asarray(x, dtype=float) for x in (r, f, err))
+    for i in range(len(r) - 1):
+        if r[i + 1] <= 0:
+            continue
+        if f[i] > 0 >= f[i + 1] and (r[i] > 0 or f[i] > 0):
+            d = f[i] - f[i + 1]
+            r0 = r[i] + f[i] * (r[i + 1] - r[i]) / d
+            # ∂r0/∂f_i = (r1 - r0)/d ... first order in both neighbours
+            dr = r[i + 1] - r[i]
+            d_fi = dr * (-f[i + 1]) / d**2
+            d_fj = dr * f[i] / d**2
+            sig = math.hypot(d_fi * err[i], d_fj * err[i + 1])
+            return float(r0), float(sig), i
+    return None
+
+
+@dataclasses.dataclass
+class Flow:
+    """The measured flow of one channel (Poiseuille runs of the same R, L, lc, Re)."""
+
+    point: Point
+    u_max: Est
+    intercept: float
+    curvature: float
+    slip: Est
+    nu: float
+    nu_error: float
+    reynolds_realised: float
+    reynolds_realised_error: float
+    mach: float
+
+    def u(self, r):
+        return self.intercept - self.curvature * np.asarray(r, dtype=float) ** 2
+
+
+def flows(points: List[Point]) -> Dict[Tuple, Flow]:
+    out = {}
+    for p in points:
+        if p.key.kind != "poiseuille":
+            continue
+        umax = p.est("fit.max_velocity")
+        slip = p.est("fit.slip_fraction")
+        A = float(np.mean([r["fit.intercept"] for r in p.rows]))
+        B = float(np.mean([r["fit.curvature"] for r in p.rows]))
+        nu = float(p.rows[0].get("nu", math.nan))
+        nu_err = float(p.rows[0].get("nu_error", math.nan))
+        R = p.key.R
+        re = 2 * R * umax.mean / nu
+        re_err = re * math.hypot(umax.error / umax.mean, nu_err / nu)
+        out[p.key.channel()] = Flow(p, umax, A, B, slip, nu, nu_err, re, re_err, umax.mean / SOUND_SPEED)
+    return out
+
+
+@dataclasses.dataclass
+class Curve:
+    """The held-sphere points of one (channel, Re, a/R, force) sorted by r."""
+
+    key: Key
+    points: List[Point]
+
+    @property
+    def r(self):
+        return np.array([p.key.r for p in self.points])
+
+    def lift(self):
+        e = [p.est("lift_force_scaled") for p in self.points]
+        return np.array([x.mean for x in e]), np.array([x.error for x in e]), e
+
+    @property
+    def cpu_hours(self):
+        return sum(p.cpu_hours for p in self.points)
+
+    def label(self) -> str:
+        k = self.key
+        return f"Re = {k.re:g}, a/R = {k.a:g}, {k.force()}"
+
+
+def curves(points: List[Point]) -> List[Curve]:
+    groups: Dict[Tuple, List[Point]] = {}
+    for p in points:
+        if p.key.kind == "constrained":
+            groups.setdefault(p.key.curve(), []).append(p)
+    out = [Curve(ps[0].key, sorted(ps, key=lambda p: p.key.r)) for ps in groups.values()]
+    return sorted(out, key=lambda c: (c.key.R, c.key.lc, c.key.L, c.key.re, c.key.mg, c.key.a))
+
+
+# ----------------------------------------------------------------------------------------------
+# the report
+
+
+class _Report:
+    def __init__(self, points: List[Point], out: str):
+        self.points = points
+        self.out = out
+        self.fig_dir = os.path.join(out, FIG_DIR)
+        self.lines: List[str] = []
+        self.figures: List[str] = []
+        self.cost_rows: List[Tuple[str, float]] = []
+        self.flows = flows(points)
+        self.curves = curves(points)
+        self.free = [p for p in points if p.key.kind == "free"]
+        self.boltzmann: Dict[Tuple, Any] = {}
+
+    # -- helpers -------------------------------------------------------------------------------
+
+    def w(self, text: str = ""):
+        self.lines.append(text)
+
+    def table(self, head: Sequence[str], rows: Sequence[Sequence[str]]):
+        self.w("| " + " | ".join(head) + " |")
+        self.w("|" + "|".join("---" for _ in head) + "|")
+        for r in rows:
+            self.w("| " + " | ".join(str(x) for x in r) + " |")
+        self.w()
+
+    def save(self, fig, name: str, caption: str):
+        os.makedirs(self.fig_dir, exist_ok=True)
+        path = os.path.join(self.fig_dir, name + ".png")
+        fig.savefig(path, dpi=110, metadata={"Software": None})
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+        self.figures.append(name + ".png")
+        self.w(f"![{caption}]({FIG_DIR}/{name}.png)")
+        self.w()
+
+    @staticmethod
+    def plt():
+        from .report import _pyplot
+
+        return _pyplot()
+
+    def flow_for(self, key: Key) -> Optional[Flow]:
+        return self.flows.get(key.channel())
+
+    # -- sections ------------------------------------------------------------------------------
+
+    def header(self):
+        cpu = sum(p.cpu_hours for p in self.points)
+        n_runs = sum(p.n for p in self.points)
+        self.w("# Reproduction of Prohm, Gierlak & Stark, Eur. Phys. J. E 35, 80 (2012)")
+        self.w()
+        self.w("Generated by `mpcflow report results/ --out docs/` from the committed campaign results "
+               "alone (`results/*/runs.csv` and the series next to it; nothing is simulated). Do not edit "
+               "by hand: run the campaign (`mpcflow reproduce reduced`) and regenerate.")
+        self.w()
+        self.w(f"Behind this report: {n_runs} runs at {len(self.points)} points, {cpu:.1f} CPU hours.")
+        self.w()
+        self.w("Error kinds used throughout: **σ_mean** is the error of the mean of a point, from the "
+               "runs' own blocking errors pooled, (Σ εᵢ²)^½/N; **σ eq. 11** is the paper's eq. (11), the "
+               "spread of single runs about their mean (σ, not σ/√N); it is what the paper's error bars "
+               "show. χ²/(N−1) of the runs about their mean, near 1, says the blocking errors are honest.")
+        self.w()
+
+    def units(self):
+        self.w("## Units and conventions (SPEC §8)")
+        self.w()
+        self.w("- **Which ν sets the flow.** Every run here sets g = 2ν²Re/R³ from the *measured* "
+               "viscosity of the fluid (Kolmogorov-flow calibration, `flow.viscosity = \"calibrate\"`), "
+               "not the kinetic-theory formula the paper used; the realised Re from the Poiseuille runs' "
+               "u_max is given beside the nominal one (Fig. 2). The paper's runs, with the formula ν, had "
+               "a realised Re 6–10 % above nominal.")
+        self.w("- **Lift force unit** ρν² with the same measured ν; kBT = 1 for the Boltzmann route.")
+        self.w("- **Lag** v̄_z/u(r) is normalised by the flow the channel really carries (parabola fit "
+               "of the Poiseuille runs of the same channel and Re, slip included).")
+        self.w("- **The width fit.** The paper prints b/R = 7.84 (a/R)^−1.75 Re^−0.92, which at a/R = 0.2, "
+               "Re = 20 gives b/R = 8.3, wider than the channel. It is read here as b in the paper's "
+               "length unit with R = 25: b/R = 0.314 (a/R)^−1.75 Re^−0.92. Exponents are compared; "
+               "prefactors at a reduced R are not the paper's (thermal widths scale as "
+               "(kBT/(ρν²R))^½).")
+        self.w("- **Force on the sphere.** The paper lets the sphere move without external force in a "
+               "body-force-driven fluid (\"force-free\"); a sphere in a real pressure-driven flow also "
+               "feels M g (\"with M g\", `colloid.neutral_buoyancy = true`). Both are measured where "
+               "the campaign holds both.")
+        self.w()
+
+    def sizes(self):
+        self.w("## What was run")
+        self.w()
+        rows = []
+        for p in self.points:
+            k = p.key
+            what = {"poiseuille": "Poiseuille", "constrained": f"held sphere a/R = {k.a:g} at r/R = {k.r:g}",
+                    "free": f"free sphere a/R = {k.a:g} from r/R = {k.r:g}"}[k.kind]
+            if k.kind != "poiseuille":
+                what += f", {k.force()}"
+            steps = sum(int(r["steps"]) for r in p.rows)
+            rows.append([what, f"{k.re:g}", k.size(), p.n, f"{steps:.3g}", f"{p.cpu_hours:.2f}"])
+        self.table(["point", "Re", "size", "runs", "engine steps", "CPU h"], rows)
+
+    def fig02(self):
+        self.w("## Fig. 2: Poiseuille flow, wall slip, realised Re and Ma")
+        self.w()
+        if not self.flows:
+            self.w("No Poiseuille runs in the results yet: cannot tell. The campaign's `poiseuille-*` sweeps "
+                   "give them.")
+            self.w()
+            return
+        plt = self.plt()
+        fig, ax = plt.subplots(figsize=(6, 4))
+        rows = []
+        for key, fl in sorted(self.flows.items()):
+            p = fl.point
+            R = p.key.R
+            prof = [p.series(i) for i in range(p.n)]
+            r_mid = 0.5 * (prof[0]["r_inner"] + prof[0]["r_outer"])
+            u = np.mean([s["velocity"] for s in prof], axis=0)
+            ue = np.sqrt(np.sum([s["velocity_error"] ** 2 for s in prof], axis=0)) / len(prof)
+            line = ax.errorbar(r_mid / R, u / fl.u_max.mean, ue / fl.u_max.mean, fmt="o", ms=3,
+                               label=f"Re = {p.key.re:g}, {p.key.size()} ({p.n} runs)")
+            rr = np.linspace(0, R, 100)
+            ax.plot(rr / R, fl.u(rr) / fl.u_max.mean, "-", color=line[0].get_color(), lw=1)
+            design_mach = float(p.rows[0].get("mach", math.nan))
+            rows.append([f"{p.key.re:g}", p.key.size(), f"{100 * fl.slip.mean:.2f} ± {100 * fl.slip.error:.2f} %",
+                         f"{fl.reynolds_realised:.2f} ± {fl.reynolds_realised_error:.2f}",
+                         f"{fl.mach:.3f}", f"{design_mach:.3f}", f"{fl.nu:.4f} ± {fl.nu_error:.4f}",
+                         f"{float(p.rows[0].get('nu_formula', math.nan)):.4f}",
+                         f"{np.mean([r['fit.reduced_chi2'] for r in p.rows]):.2f}", f"{p.cpu_hours:.2f}"])
+            self.cost_rows.append((f"Fig. 2 Re = {p.key.re:g}", p.cpu_hours))
+        ax.set_xlabel("r / R")
+        ax.set_ylabel("u_z(r) / u_max (fit)")
+        ax.set_title("Poiseuille profile: bins ± σ_mean, parabola fit", fontsize=10)
+        ax.legend(fontsize=8, loc="lower left")
+        ax.set_xlim(0, 1.02)
+        ax.set_ylim(0, 1.08)
+        fig.tight_layout()
+        self.save(fig, "fig02_poiseuille", "Poiseuille profile")
+        self.table(["Re (nominal)", "size", "slip u(R)/u_max (σ_mean)", "Re realised = 2R u_max/ν",
+                    "Ma = u_max/c_s", "Ma (design)", "ν measured (calibration)", "ν formula",
+                    "χ²/dof of the parabola", "CPU h"], rows)
+        slips = [fl.slip for fl in self.flows.values()]
+        self.w("Paper: slip " + PAPER["slip"] + "; Table 1 (R = 25, formula ν): Re = 10, 20, 30 at "
+               "lc = 1.25 give Ma = 0.10, 0.19, 0.29, Sc = 8.3, ν = 0.62; Re = 40 at lc = 1 gives Ma = 0.26, "
+               "Sc = 5.6, ν = 0.42. At R = 12, lc = 1 the same Re needs about twice the flow speed "
+               "(Ma ∝ Re ν / R), hence the larger Ma here.")
+        self.w()
+        verdicts = []
+        for s, fl in zip(slips, self.flows.values()):
+            pct, err = 100 * s.mean, 100 * s.error
+            if abs(pct) <= 1.0 + 2 * err:
+                v = "agrees (within the paper's ≈ 1 %)"
+            else:
+                v = f"disagrees: {pct:.2f} % is {(abs(pct) - 1) / err:.1f} σ above 1 %"
+            verdicts.append(f"Re = {fl.point.key.re:g}: {v}")
+        self.w("**Verdict (slip):** " + "; ".join(verdicts) + ".")
+        self.w()
+
+    def fig09(self):
+        self.w("## Fig. 9: lift force f_lift/(ρν²) against r/R; r_eq")
+        self.w()
+        if not self.curves:
+            self.w("No held-sphere runs in the results yet: cannot tell.")
+            self.w()
+            return
+        plt = self.plt()
+        fig, ax = plt.subplots(figsize=(6.4, 4.4))
+        rows = []
+        for c in self.curves:
+            f, e, ests = c.lift()
+            r = c.r
+            ls = "-" if c.key.mg else "--"
+            ax.errorbar(r, f, e, fmt="o" + ls, ms=4, capsize=2, lw=1,
+                        label=f"{c.label()} ({c.key.size()})")
+            zc = zero_crossing(r, f, e)
+            axis = [x for x, rr in zip(ests, r) if rr == 0]
+            axis_txt = (f"{axis[0].mean:.3g} ± {axis[0].error:.2g} ({abs(axis[0].mean) / axis[0].error:.1f} σ from 0)"
+                        if axis and axis[0].error > 0 else "not run")
+            if zc is not None:
+                r_eq = f"{zc[0]:.3f} ± {zc[1]:.3f}"
+                ax.axvline(zc[0], color="0.6", lw=0.6, ls=":")
+            else:
+                off = [(x.mean / x.error) for x, rr in zip(ests, r) if rr > 0 and x.error > 0]
+                best = max(off) if off else math.nan
+                r_eq = f"no off-axis zero (largest f/σ at r > 0: {best:+.1f})"
+            chis = [x.chi2 / (x.n - 1) for x in ests if x.n >= 2 and math.isfinite(x.chi2)]
+            rows.append([c.label(), c.key.size(), len(r), f"{r.min():g}–{r.max():g}", axis_txt, r_eq,
+                         f"{np.median(chis):.2f}" if chis else "—", f"{c.cpu_hours:.2f}"])
+            self.cost_rows.append((f"Fig. 9 {c.label()}", c.cpu_hours))
+        ax.axhline(0, color="k", lw=0.6)
+        ax.set_xlabel("r / R")
+        ax.set_ylabel("f_lift / (ρ ν²)   (± σ_mean)")
+        ax.set_title("Lift force on the held sphere (solid: with M g, dashed: force-free)", fontsize=9)
+        ax.legend(fontsize=7, loc="lower left")
+        fig.tight_layout()
+        self.save(fig, "fig09_lift", "Lift force against r/R")
+        self.table(["curve", "size", "points", "r/R range", "f(0)/(ρν²) (must be 0)", "r_eq/R (σ)",
+                    "median χ²/(N−1) of runs", "CPU h"], rows)
+        self.w("Paper (Fig. 9, R = 25): f > 0 near the axis, one stable zero r_eq, negative and diverging "
+               "towards the wall; magnitude grows with Re and a/R; r_eq agrees with r_max of P(r). The paper "
+               "gives no number for r_eq in its text (only the curves).")
+        self.w()
+        for c in self.curves:
+            f, e, ests = c.lift()
+            zc = zero_crossing(c.r, f, e)
+            if zc is not None:
+                v = (f"{c.label()}: an off-axis equilibrium at r_eq/R = {zc[0]:.3f} ± {zc[1]:.3f} with outward "
+                     "lift inside it and inward lift outside: the shape of the paper's Fig. 9")
+            else:
+                pos = [x.mean / x.error for x, rr in zip(ests, c.r) if rr > 0 and x.error > 0]
+                v = (f"{c.label()}: no sign change from + to − at r > 0 in {len(c.r)} points; largest "
+                     f"f/σ_mean at r > 0 is {max(pos):+.1f}" if pos else f"{c.label()}: too few points")
+                v += (": the lift points to the axis (or is zero within errors) everywhere measured, so "
+                      "this sphere focuses on the axis, not on an annulus" if pos and max(pos) < 2 else "")
+            self.w(f"- **Verdict:** {v}.")
+        self.w()
+
+    def force_convention(self):
+        pairs = {}
+        for c in self.curves:
+            pairs.setdefault((c.key.R, c.key.L, c.key.lc, c.key.re, c.key.a), {})[c.key.mg] = c
+        both = {k: v for k, v in pairs.items() if len(v) == 2}
+        self.w("## The force on the sphere: force-free (the paper's choice) against M g")
+        self.w()
+        if not both:
+            self.w("No curve measured both ways yet: cannot tell.")
+            self.w()
+            return
+        rows = []
+        for (R, L, lc, re, a), d in sorted(both.items()):
+            ff, mg = d[False], d[True]
+            common = sorted(set(ff.r) & set(mg.r))
+            for rr in common:
+                pf = [p for p in ff.points if p.key.r == rr][0].est("lift_force_scaled")
+                pm = [p for p in mg.points if p.key.r == rr][0].est("lift_force_scaled")
+                vf = [p for p in ff.points if p.key.r == rr][0].est("axial_velocity")
+                vm = [p for p in mg.points if p.key.r == rr][0].est("axial_velocity")
+                diff = pm.mean - pf.mean
+                de = math.hypot(pm.error, pf.error)
+                rows.append([f"{re:g}", f"{a:g}", f"{rr:g}", pf.fmt(), pm.fmt(),
+                             f"{diff:+.3g} ± {de:.2g} ({abs(diff) / de:.1f} σ)", vf.fmt(4), vm.fmt(4)])
+        self.table(["Re", "a/R", "r/R", "f/(ρν²) force-free", "f/(ρν²) with M g", "difference",
+                    "v̄_z force-free", "v̄_z with M g"], rows)
+        for (R, L, lc, re, a), d in sorted(both.items()):
+            txt = []
+            for mg in (False, True):
+                c = d[mg]
+                f, e, _ = c.lift()
+                zc = zero_crossing(c.r, f, e)
+                txt.append(f"{c.key.force()}: " + (f"r_eq/R = {zc[0]:.3f} ± {zc[1]:.3f} (an annulus)" if zc
+                                                    else "no off-axis zero (no annulus)"))
+            match = [d[mg].key.force() for mg in (False, True) if zero_crossing(d[mg].r, *d[mg].lift()[:2])]
+            self.w(f"- Re = {re:g}, a/R = {a:g}: " + "; ".join(txt) + ". The paper's Figs. 5–9 show an annulus "
+                   "and an off-axis r_eq; " + (f"they match the curve {' and '.join(match)}." if match else
+                                               "neither curve has one yet."))
+        self.w()
+
+    def fig10(self):
+        self.w("## Fig. 10: the exponent m of f_lift ∝ (a/R)^m near the axis; the Re² collapse")
+        self.w()
+        from .stats import fit_power_law
+
+        rows, fits = [], []
+        groups: Dict[Tuple, List[Tuple[float, Est]]] = {}
+        for c in self.curves:
+            for p in c.points:
+                if 0 < p.key.r <= 0.2 + 1e-9:
+                    groups.setdefault((c.key.R, c.key.lc, c.key.re, c.key.mg, p.key.r), []).append(
+                        (c.key.a, p.est("lift_force_scaled"), p.cpu_hours))
+        for k, items in sorted(groups.items()):
+            items = [(a, e, h) for a, e, h in items if e.mean > 0 and e.error > 0]
+            if len({a for a, _, _ in items}) < 2:
+                continue
+            a = np.array([x[0] for x in items])
+            y = np.array([x[1].mean for x in items])
+            ye = np.array([x[1].error for x in items])
+            fit = fit_power_law(y, a, y_err=ye, absolute_sigma=True)
+            fits.append((k, fit))
+            cpu = sum(x[2] for x in items)
+            rows.append([f"{k[2]:g}", "with M g" if k[3] else "force-free", f"{k[4]:g}", len(items),
+                         f"{fit.exponents[0]:.2f} ± {fit.exponents_err[0]:.2f}", f"{PAPER['m']}",
+                         f"{(fit.exponents[0] - PAPER['m']) / fit.exponents_err[0]:+.1f} σ", f"{cpu:.2f}"])
+            self.cost_rows.append((f"Fig. 10 m at r/R = {k[4]:g}", cpu))
+        if rows:
+            self.table(["Re", "force", "r/R", "sizes", "m (fit, σ from σ_mean)", "paper m", "difference",
+                        "CPU h"], rows)
+        else:
+            self.w("No r/R ≤ 0.2 with a positive lift at two sphere sizes or more yet: **cannot tell**. "
+                   "It needs the held sphere at r/R = 0.1–0.2 for a/R = 0.3, 0.4, 0.5 at one Re "
+                   "(paper: m = 3.13 from r/R ≤ 0.2; finite elements 3.28, Asmolov's asymptotics 4).")
+            self.w()
+        m = fits[0][1].exponents[0] if fits else PAPER["m"]
+        have = [c for c in self.curves]
+        if len({c.key.re for c in have}) >= 2 or len({c.key.a for c in have}) >= 2:
+            plt = self.plt()
+            fig, ax = plt.subplots(figsize=(6, 4))
+            for c in have:
+                f, e, _ = c.lift()
+                s = c.key.re**2 * c.key.a**m
+                ax.errorbar(c.r, f / s, e / s, fmt="o-" if c.key.mg else "s--", ms=3, lw=1, capsize=2,
+                            label=c.label())
+            ax.axhline(0, color="k", lw=0.6)
+            ax.set_xlabel("r / R")
+            ax.set_ylabel(f"f_lift / (ρν² Re² (a/R)^{m:.2f})")
+            ax.set_title(f"Scaling collapse with m = {m:.2f} ({'fitted' if fits else 'paper'})", fontsize=9)
+            ax.legend(fontsize=7)
+            fig.tight_layout()
+            self.save(fig, "fig10_collapse", "Lift scaled by Re² (a/R)^m")
+            self.w("**Verdict (Re² collapse):** read off the figure where two Re at the same a/R exist; "
+                   "the table above gives m.")
+        else:
+            self.w("**Verdict (Re² collapse): cannot tell** — it needs one a/R at two Re (the campaign's "
+                   "Re = 10 sweeps).")
+        self.w()
+
+    def fig11(self):
+        self.w("## Fig. 11: axial velocity v̄_z/u(r) and the lag exponent")
+        self.w()
+        rows, lag = [], {}
+        plt = self.plt()
+        fig, ax = plt.subplots(figsize=(6, 4))
+        drawn = False
+        for c in self.curves:
+            fl = self.flow_for(c.key)
+            if fl is None:
+                continue
+            R = c.key.R
+            ratio, err = [], []
+            for p in c.points:
+                v = p.est("axial_velocity")
+                u = float(fl.u(p.key.r * R))
+                ratio.append(v.mean / u)
+                err.append(v.error / u)
+                if p.key.r == 0:
+                    l = 1 - v.mean / fl.u_max.mean
+                    le = math.hypot(v.error / fl.u_max.mean, v.mean * fl.u_max.error / fl.u_max.mean**2)
+                    lag[(c.key.re, c.key.mg, c.key.a)] = (l, le, p.cpu_hours + fl.point.cpu_hours)
+                    rows.append([c.label(), f"{v.mean:.4f} ± {v.error:.4f}",
+                                 f"{fl.u_max.mean:.4f} ± {fl.u_max.error:.4f}", f"{l:.4f} ± {le:.4f}"])
+            ax.errorbar(c.r, ratio, err, fmt="o-" if c.key.mg else "s--", ms=3, lw=1, capsize=2, label=c.label())
+            drawn = True
+            self.cost_rows.append((f"Fig. 11 {c.label()}", c.cpu_hours + fl.point.cpu_hours))
+        if drawn:
+            ax.axhline(1, color="k", lw=0.6)
+            ax.set_xlabel("r / R")
+            ax.set_ylabel("v̄_z / u(r)   (u: Poiseuille run, ± σ_mean)")
+            ax.set_title("Axial velocity of the held sphere over the measured flow", fontsize=9)
+            ax.legend(fontsize=7)
+            fig.tight_layout()
+            self.save(fig, "fig11_axial", "Axial velocity over the local flow")
+        else:
+            plt.close(fig)
+            self.w("No held sphere with a Poiseuille run of the same channel and Re yet: **cannot tell**.")
+            self.w()
+            return
+        if rows:
+            self.table(["curve", "v̄_z(0)", "u_max (Poiseuille fit)", "lag 1 − v̄_z(0)/u_max"], rows)
+        from .stats import fit_power_law
+
+        done = False
+        for (re, mg) in sorted({(k[0], k[1]) for k in lag}):
+            items = sorted((k[2], v) for k, v in lag.items() if k[0] == re and k[1] == mg and v[0] > 0)
+            if len(items) >= 2:
+                a = np.array([x[0] for x in items])
+                y = np.array([x[1][0] for x in items])
+                ye = np.array([x[1][1] for x in items])
+                fit = fit_power_law(y, a, y_err=ye, absolute_sigma=True)
+                ex, exe = fit.exponents[0], fit.exponents_err[0]
+                self.w(f"- Re = {re:g}, {'with M g' if mg else 'force-free'}: 1 − v̄_z(0)/u_max ∝ (a/R)^"
+                       f"{ex:.2f} ± {exe:.2f} from {len(items)} sizes; paper 1.68: "
+                       f"{'agrees' if abs(ex - 1.68) < 2 * exe else 'disagrees'} ({(ex - 1.68) / exe:+.1f} σ).")
+                done = True
+        if not done:
+            self.w("**Lag exponent: cannot tell** — it needs the held sphere on the axis at two sizes or more "
+                   "(paper: 1 − v̄_z(0)/u_max ∝ (a/R)^1.68).")
+        self.w()
+        self.w("Paper: v̄_z/u(r) < 1 everywhere, flat near the axis, falling towards the wall, more for larger "
+               "spheres.")
+        self.w()
+
+    def fig12(self):
+        from . import boltzmann as bz
+
+        self.w("## Figs. 12 and 7: Boltzmann P(r) from the lift force; r_max and b")
+        self.w()
+        usable = []
+        for c in self.curves:
+            f, e, _ = c.lift()
+            if c.r[0] != 0 or len(c.r) < 3 or not np.all(np.isfinite(e)):
+                continue
+            usable.append(c)
+        if not usable:
+            self.w("No lift curve that starts at the axis with three points or more yet: **cannot tell**.")
+            self.w()
+            return
+        plt = self.plt()
+        fig, ax = plt.subplots(figsize=(6, 4))
+        rows = []
+        for c in usable:
+            R, a = c.key.R, c.key.a * c.key.R
+            scale = np.array([float(p.rows[0]["density"]) * float(p.rows[0]["nu"]) ** 2 for p in c.points])
+            f, e, _ = c.lift()
+            table = bz.LiftForceTable(c.r * R, f * scale, e * scale)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                unc = bz.boltzmann_uncertainty(table, 1.0, bz.accessible_radius(R, a), method="linear",
+                                               n_samples=BOLTZMANN_SAMPLES, rng=BOLTZMANN_SEED)
+            self.boltzmann[c.key.curve()] = unc
+            rr = unc.r_eval
+            W = unc.pdf * R**2
+            line, = ax.plot(rr / R, W, "-" if c.key.mg else "--", lw=1.2, label=f"Boltzmann, {c.label()}")
+            ax.fill_between(rr / R, (unc.pdf - unc.pdf_error) * R**2, (unc.pdf + unc.pdf_error) * R**2,
+                            color=line.get_color(), alpha=0.2, lw=0)
+            rows.append([c.label(), c.key.size(), f"{unc.r_max / R:.3f} ± {unc.r_max_error / R:.3f}",
+                         f"{unc.fwhm / R:.3f} ± {unc.fwhm_error / R:.3f}" if math.isfinite(unc.fwhm) else "—",
+                         f"{c.cpu_hours:.2f}"])
+            self.cost_rows.append((f"Fig. 12 Boltzmann {c.label()}", c.cpu_hours))
+        # the free runs next to them
+        comp_rows = []
+        for p in self.free:
+            R, a = p.key.R, p.key.a * p.key.R
+            r = np.concatenate([p.series(i)["r"] for i in range(p.n)])
+            from . import kde
+
+            P = kde.radial_kde(r[r > 0], r_outer=R - a)
+            ax.plot(P.r / R, P.P * R**2, ":", lw=1.5, label=f"free runs, Re = {p.key.re:g}, a/R = {p.key.a:g}, "
+                    f"{p.key.force()} ({p.n} runs)")
+            rm, b = p.est("r_max", 1.0 / R), p.est("b", 1.0 / R)
+            match = [c for c in usable if c.key.curve()[1:] == p.key.curve()[1:]]
+            dist = "no lift curve of the same point"
+            if match:
+                unc = self.boltzmann[match[0].key.curve()]
+                from .stats import autocorrelation_time
+
+                taus = [autocorrelation_time(p.series(i)["r"]).tau for i in range(p.n)]
+                block = max(1, int(math.ceil(2 * max(taus))))
+                cmp = bz.compare_with_samples(unc.distribution, r[r > 0], block_size=block, rng=BOLTZMANN_SEED)
+                dist = (f"L1 = {cmp.l1:.3f} ± {cmp.l1_error:.3f}; from noise alone "
+                        f"{cmp.l1_null_mean:.3f} ± {cmp.l1_null_std:.3f}: "
+                        + ("agree" if cmp.l1 <= cmp.l1_null_mean + 3 * cmp.l1_null_std + 2 * cmp.l1_error
+                           else "disagree"))
+            comp_rows.append([f"Re = {p.key.re:g}, a/R = {p.key.a:g}, {p.key.force()}", p.n,
+                              f"{rm.mean:.3f} (σ eq. 11 {_g(rm.spread, 2)})", f"{b.mean:.3f} (σ eq. 11 {_g(b.spread, 2)})",
+                              dist, f"{p.cpu_hours:.2f}"])
+            self.cost_rows.append((f"Fig. 12 free Re = {p.key.re:g} a/R = {p.key.a:g} {p.key.force()}", p.cpu_hours))
+        ax.set_xlabel("r / R")
+        ax.set_ylabel("P(r) R²  (per unit cross-section area)")
+        ax.set_title("Boltzmann P(r) of the lift force (band: ± σ from σ_mean of the lift)", fontsize=9)
+        ax.legend(fontsize=7)
+        ax.set_xlim(0, 1)
+        fig.tight_layout()
+        self.save(fig, "fig12_boltzmann", "Boltzmann P(r) and free runs")
+        self.table(["lift curve", "size", "r_max/R (Boltzmann)", "b/R (Boltzmann FWHM)", "CPU h"], rows)
+        if comp_rows:
+            self.table(["free point", "runs", "r_max/R (KDE)", "b/R (KDE)", "distance to Boltzmann", "CPU h"],
+                       comp_rows)
+        else:
+            self.w("No free runs yet: the Boltzmann-versus-free comparison (paper Fig. 12) **cannot tell**.")
+            self.w()
+        self.w("Paper: the Boltzmann P(r) of the interpolated lift force reproduces the simulated P(r) "
+               "(Fig. 12); b/R = 0.314 (a/R)^−1.75 Re^−0.92 at R = 25 (the printed 7.84 read as b in "
+               "lattice units, see above). The exponents of b need several a/R and Re from the Boltzmann "
+               "route: " + ("see the table above." if len(rows) >= 3 else "**cannot tell yet** (fewer than "
+                                                                     "three lift curves)."))
+        self.w()
+
+    def error_time(self):
+        from .report import error_vs_time
+
+        self.w("## Error against run time")
+        self.w()
+        rows = []
+        plt = self.plt()
+        fig, ax = plt.subplots(figsize=(6, 4))
+        drawn = False
+        for c in self.curves:
+            for p in c.points:
+                if p.n < 1 or p.key.r not in (0.0, 0.3):
+                    continue
+                series = [p.series(i)["lift_force"] for i in range(p.n)]
+                cpu_per_step = np.mean([float(r["cpu_seconds"]) / float(r["steps"]) for r in p.rows])
+                scale = float(p.rows[0]["density"]) * float(p.rows[0]["nu"]) ** 2
+                try:
+                    sw = error_vs_time([s / scale for s in series], int(p.rows[0]["sample_every"]), cpu_per_step)
+                except Exception:  # noqa: BLE001 - too short for the analysis: left out, said below
+                    continue
+                lab = f"{c.label()}, r/R = {p.key.r:g}"
+                pts = ax.errorbar(sw.seconds / 3600, sw.errors, sw.errors_err, fmt="o", ms=3, label=lab)
+                t = np.geomspace(sw.seconds.min(), sw.seconds.max() * 16, 50)
+                ax.plot(t / 3600, sw.prefactor / np.sqrt(t), "-", lw=0.8, color=pts[0].get_color(),
+                        label=f"fit σ = {sw.prefactor / 60:.3g} (t/min)^−½")
+                drawn = True
+                for target in (0.1, 0.05):
+                    rows.append([lab, f"{sw.errors[0]:.3f}", f"{sw.exponent:.2f} ± {sw.exponent_err:.2f}",
+                                 f"{target}", f"{sw.time_to(target) / 3600:.2f}"])
+        if drawn:
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.set_xlabel("CPU hours of one run's sampling")
+            ax.set_ylabel("error of f_lift/(ρν²) (blocking)")
+            ax.set_title("Error of the lift force against CPU time (one run)", fontsize=9)
+            ax.legend(fontsize=6)
+            fig.tight_layout()
+            self.save(fig, "error_vs_time", "Error against CPU time")
+            self.table(["observable", "error of one run now", "free exponent (−0.5 expected)", "target",
+                        "CPU h of one run to reach it"], rows)
+        else:
+            plt.close(fig)
+            self.w("No lift series long enough yet.")
+            self.w()
+
+    def costs(self):
+        self.w("## What each figure cost")
+        self.w()
+        self.table(["figure / curve", "CPU h"], [[n, f"{h:.2f}"] for n, h in self.cost_rows])
+
+    def build(self) -> str:
+        self.header()
+        self.units()
+        self.sizes()
+        self.fig02()
+        self.fig09()
+        self.force_convention()
+        self.fig10()
+        self.fig11()
+        self.fig12()
+        self.error_time()
+        self.costs()
+        return "\n".join(self.lines).rstrip() + "\n"
+
+
+def make_reproduction(inputs: Sequence[str], out: str = "docs") -> str:
+    """Write ``out/reproduction.md`` and ``out/reproduction/*.png`` from the results under `inputs`.
+
+    The figure folder is emptied first, so that it holds only what this report drew.
+    Returns the path of the markdown file.
+    """
+    from .errors import ParameterError
+
+    points = load_points(inputs)
+    if not points:
+        raise ParameterError(f"invalid input {', '.join(map(str, inputs))}: no campaign results (runs.csv) "
+                             "found; run `mpcflow reproduce CAMPAIGN` first")
+    fig_dir = os.path.join(out, FIG_DIR)
+    if os.path.isdir(fig_dir):
+        shutil.rmtree(fig_dir)
+    rep = _Report(points, out)
+    text = rep.build()
+    os.makedirs(out, exist_ok=True)
+    path = os.path.join(out, REPORT)
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(text)
+    return path
