@@ -135,6 +135,11 @@ def test_shipped_reduced_campaign_loads_and_plans(tmp_path):
     names = {s.spec.name for s in states}
     assert {"poiseuille-re20", "lift-re20-a0.3-mg", "lift-re20-a0.3"} <= names
     assert load_campaign(c.source).to_toml() == c.to_toml()
+    # sweeps of one priority share out their points in turn: the two a/R = 0.3 curves side by side
+    order = [(s.spec.name, s.label) for s in states]
+    assert order[0][0] == "poiseuille-re20"
+    assert order[1:5] == [("lift-re20-a0.3-mg", "r_over_R=0.3"), ("lift-re20-a0.3", "r_over_R=0.3"),
+                          ("lift-re20-a0.3-mg", "r_over_R=0.5"), ("lift-re20-a0.3", "r_over_R=0.5")]
 
 
 @pytest.mark.parametrize("signame,code", [("SIGTERM", 143), ("SIGINT", 130)])

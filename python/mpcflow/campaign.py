@@ -25,6 +25,8 @@ Campaign file format::
     scene = "reduced12-constrained"       # a shipped scene or a TOML path (relative to the file)
     figures = ["fig09", "fig10"]          # what the sweep is for (free text list)
     runs = 6
+    priority = 0                          # lower first; sweeps of one priority share out their
+                                          # points in turn (first points, second points, ...)
     [sweep.set]                           # fixed overrides of the base scene (TOML paths)
     "flow.reynolds" = 20.0
     [sweep.grid]                          # the points: Cartesian product, last key fastest
@@ -92,7 +94,7 @@ SERIES_DIR = "series"
 CAMPAIGN_COPY = "campaign.toml"
 EXIT_STOPPED = 3
 _NAME = re.compile(r"^[A-Za-z0-9._-]+$")
-SWEEP_KEYS = ("name", "scene", "figures", "runs", "min_runs", "set", "grid", "target")
+SWEEP_KEYS = ("name", "scene", "figures", "runs", "min_runs", "priority", "set", "grid", "target")
 TARGET_KEYS = ("quantity", "error", "relative")
 #: scene keys copied into every runs.csv row as ``scene.<key>``
 SCENE_COLUMNS = ("fluid.lc", "fluid.n", "fluid.dt", "fluid.rule", "channel.radius", "channel.length",
@@ -141,6 +143,7 @@ class SweepSpec:
     figures: Tuple[str, ...]
     scene_ref: str
     fixed: Dict[str, Any]
+    priority: int = 0
 
     def sweep(self, out: str):
         """The :class:`mpcflow.sweep.Sweep` of this spec, run into ``out/<name>``."""
@@ -172,7 +175,7 @@ class Campaign:
             out.append("")
             out.append("[[sweep]]")
             body = {"name": s.name, "scene": s.scene_ref, "figures": list(s.figures), "runs": s.runs,
-                    "min_runs": s.min_runs}
+                    "min_runs": s.min_runs, "priority": s.priority}
             out.append(dict_to_toml(body).strip())
             for title, table in (("set", s.fixed), ("grid", s.grid)):
                 if table:
@@ -251,6 +254,9 @@ def _campaign_from_dict(data: Dict[str, Any], source: Optional[str]) -> Campaign
         min_runs = _count(f"{where} min_runs", raw.pop("min_runs", min(d_min, runs)), 1)
         if min_runs > runs:
             _fail(f"{where} min_runs", min_runs, f"an integer in [1, runs = {runs}]")
+        priority = raw.pop("priority", 0)
+        if isinstance(priority, bool) or not isinstance(priority, int):
+            _fail(f"{where} priority", priority, "an integer (lower runs first)")
         figures = raw.pop("figures", [])
         if not isinstance(figures, list) or not all(isinstance(f, str) for f in figures):
             _fail(f"{where} figures", figures, "a list of strings")
@@ -273,7 +279,7 @@ def _campaign_from_dict(data: Dict[str, Any], source: Optional[str]) -> Campaign
                                  f"{', '.join(SWEEP_KEYS)}")
         spec = SweepSpec(name=sname, scene=scene, grid={k: list(v) for k, v in grid.items()}, runs=runs,
                          min_runs=min_runs, target=target, figures=tuple(figures), scene_ref=ref,
-                         fixed=dict(fixed))
+                         fixed=dict(fixed), priority=priority)
         try:
             spec.sweep("campaign")            # validates every point's scene
         except ParameterError as e:
@@ -513,7 +519,16 @@ def plan(campaign: Campaign, out: str, results: str, only: Optional[Sequence[str
                 if row is not None and row.get("scene_sha") == scene_sha(t.scene):
                     done[t.run] = row
             states.append(PointState(spec, label, sorted(tasks, key=lambda t: t.run), done))
-    return states
+    # the order in which points get runs: by priority, then point by point across the sweeps of one
+    # priority (their first points, then their second points, ...), then in the file's order
+    order = {spec.name: i for i, spec in enumerate(campaign.sweeps)}
+    index: Dict[str, int] = {}
+    keyed = []
+    for st in states:
+        i = index.get(st.spec.name, 0)
+        index[st.spec.name] = i + 1
+        keyed.append(((st.spec.priority, i, order[st.spec.name]), st))
+    return [st for _, st in sorted(keyed, key=lambda x: x[0])]
 
 
 # ----------------------------------------------------------------------------------------------
