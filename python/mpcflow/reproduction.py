@@ -401,57 +401,76 @@ class _Report:
         self.w("## Fig. 2: Poiseuille flow, wall slip, realised Re and Ma")
         self.w()
         if not self.flows:
-            self.w("No Poiseuille runs in the results yet: cannot tell. The campaign's `poiseuille-*` sweeps "
-                   "give them.")
+            self.w("No Poiseuille runs in the results yet: **cannot tell**. The campaign's `poiseuille-*` "
+                   "sweeps give them.")
             self.w()
             return
         plt = self.plt()
-        fig, ax = plt.subplots(figsize=(6, 4))
-        rows = []
+        fig, (ax, axr) = plt.subplots(2, 1, figsize=(6, 5), sharex=True, gridspec_kw={"height_ratios": [3, 1]})
+        rows, verdicts = [], []
         for key, fl in sorted(self.flows.items()):
             p = fl.point
             R = p.key.R
             prof = [p.series(i) for i in range(p.n)]
-            r_mid = 0.5 * (prof[0]["r_inner"] + prof[0]["r_outer"])
+            # each bin at its root-mean-square radius, where the fit u = A - B <r^2> evaluates it
+            r_rms = np.sqrt(0.5 * (prof[0]["r_inner"] ** 2 + prof[0]["r_outer"] ** 2))
             u = np.mean([s["velocity"] for s in prof], axis=0)
             ue = np.sqrt(np.sum([s["velocity_error"] ** 2 for s in prof], axis=0)) / len(prof)
-            line = ax.errorbar(r_mid / R, u / fl.u_max.mean, ue / fl.u_max.mean, fmt="o", ms=3,
-                               label=f"Re = {p.key.re:g}, {p.key.size()} ({p.n} runs)")
+            um = fl.u_max.mean
+            lab = f"Re = {p.key.re:g}, {p.key.size()} ({p.n} runs)"
+            line = ax.errorbar(r_rms / R, u / um, ue / um, fmt="o", ms=3, label=lab + ": bins ± σ_mean")
             rr = np.linspace(0, R, 100)
-            ax.plot(rr / R, fl.u(rr) / fl.u_max.mean, "-", color=line[0].get_color(), lw=1)
+            ax.plot(rr / R, fl.u(rr) / um, "-", color=line[0].get_color(), lw=1,
+                    label=f"fit A − B r²: slip {100 * fl.slip.mean:.2f} % of u_max")
+            axr.errorbar(r_rms / R, (u - fl.u(r_rms)) / ue, 1.0 + 0 * u, fmt="o", ms=3, color=line[0].get_color())
             design_mach = float(p.rows[0].get("mach", math.nan))
+            slip_len = 0.5 * R * fl.slip.mean / p.key.lc
+            slip_len_err = 0.5 * R * fl.slip.error / p.key.lc
             rows.append([f"{p.key.re:g}", p.key.size(), f"{100 * fl.slip.mean:.2f} ± {100 * fl.slip.error:.2f} %",
+                         f"{slip_len:.3f} ± {slip_len_err:.3f}",
                          f"{fl.reynolds_realised:.2f} ± {fl.reynolds_realised_error:.2f}",
-                         f"{fl.mach:.3f}", f"{design_mach:.3f}", f"{fl.nu:.4f} ± {fl.nu_error:.4f}",
+                         f"{fl.mach:.3f} (design {design_mach:.3f})", f"{fl.nu:.4f} ± {fl.nu_error:.4f}",
                          f"{float(p.rows[0].get('nu_formula', math.nan)):.4f}",
                          f"{np.mean([r['fit.reduced_chi2'] for r in p.rows]):.2f}", f"{p.cpu_hours:.2f}"])
-            self.cost_rows.append((f"Fig. 2 Re = {p.key.re:g}", p.cpu_hours))
-        ax.set_xlabel("r / R")
+            self.cost_rows.append((f"Fig. 2 Re = {p.key.re:g}, {p.key.size()}", p.cpu_hours))
+            pct, err = 100 * fl.slip.mean, 100 * fl.slip.error
+            if p.key.R == 25 and p.key.lc == 1.25:
+                ok = 0.5 - 2 * err <= pct <= 1.5 + 2 * err
+                verdicts.append(f"at the paper's size (Re = {p.key.re:g}) the slip is {pct:.2f} ± {err:.2f} %: "
+                                + ("agrees with the paper's ≈ 1 % (read as 0.5–1.5 %)" if ok else
+                                   "disagrees with the paper's ≈ 1 % (read as 0.5–1.5 %)"))
+            else:
+                # the slip length b_s = R u_s / (2 u_max) in cells carries the slip to another R and lc
+                pred = 100 * 2 * slip_len * 1.25 / 25.0
+                pred_err = 100 * 2 * slip_len_err * 1.25 / 25.0
+                verdicts.append(f"at {p.key.size()} (Re = {p.key.re:g}) the slip is {pct:.2f} ± {err:.2f} %, a slip "
+                                f"length of {slip_len:.3f} ± {slip_len_err:.3f} cells; the same slip length in the "
+                                f"paper's channel (R = 25, lc = 1.25) gives {pred:.2f} ± {pred_err:.2f} %: "
+                                + ("consistent with the paper's ≈ 1 %" if 0.5 <= pred <= 1.5 else
+                                   "not the paper's ≈ 1 %")
+                                + " (the paper-size anchor run measures it directly)")
         ax.set_ylabel("u_z(r) / u_max (fit)")
-        ax.set_title("Poiseuille profile: bins ± σ_mean, parabola fit", fontsize=10)
-        ax.legend(fontsize=8, loc="lower left")
+        ax.set_title("Poiseuille profile of the campaign's channels", fontsize=10)
+        ax.legend(fontsize=7, loc="lower left")
         ax.set_xlim(0, 1.02)
         ax.set_ylim(0, 1.08)
+        axr.axhline(0, color="k", lw=0.6)
+        axr.set_xlabel("r / R  (bins at their rms radius)")
+        axr.set_ylabel("(u − fit) / σ")
         fig.tight_layout()
         self.save(fig, "fig02_poiseuille", "Poiseuille profile")
-        self.table(["Re (nominal)", "size", "slip u(R)/u_max (σ_mean)", "Re realised = 2R u_max/ν",
-                    "Ma = u_max/c_s", "Ma (design)", "ν measured (calibration)", "ν formula",
+        self.table(["Re (nominal)", "size", "slip u(R)/u_max (σ_mean)", "slip length / lc",
+                    "Re realised = 2R u_max/ν", "Ma = u_max/c_s", "ν measured (calibration)", "ν formula",
                     "χ²/dof of the parabola", "CPU h"], rows)
-        slips = [fl.slip for fl in self.flows.values()]
         self.w("Paper: slip " + PAPER["slip"] + "; Table 1 (R = 25, formula ν): Re = 10, 20, 30 at "
                "lc = 1.25 give Ma = 0.10, 0.19, 0.29, Sc = 8.3, ν = 0.62; Re = 40 at lc = 1 gives Ma = 0.26, "
                "Sc = 5.6, ν = 0.42. At R = 12, lc = 1 the same Re needs about twice the flow speed "
-               "(Ma ∝ Re ν / R), hence the larger Ma here.")
+               "(Ma ∝ Re ν / R), hence the larger Ma here. The realised Re is above the nominal one by the "
+               "slip (u_max includes it); with the formula ν, as in the paper, it would be a further "
+               "(ν_formula/ν)² − 1 higher.")
         self.w()
-        verdicts = []
-        for s, fl in zip(slips, self.flows.values()):
-            pct, err = 100 * s.mean, 100 * s.error
-            if abs(pct) <= 1.0 + 2 * err:
-                v = "agrees (within the paper's ≈ 1 %)"
-            else:
-                v = f"disagrees: {pct:.2f} % is {(abs(pct) - 1) / err:.1f} σ above 1 %"
-            verdicts.append(f"Re = {fl.point.key.re:g}: {v}")
-        self.w("**Verdict (slip):** " + "; ".join(verdicts) + ".")
+        for v in verdicts:
+            self.w(f"- **Verdict (slip):** {v}.")
         self.w()
 
     def fig09(self):
