@@ -36,6 +36,10 @@ Campaign file format::
     error = 0.1                           # absolute target of the error of the mean
     relative = 0.1                        # and/or relative to |mean|: reached if error <= either
 
+Order: points are taken by priority (sweeps of one priority in turn, point by point); every point
+gets its first ``min_runs`` runs before any point gets an extra run towards its target (coverage
+before precision).
+
 Stopping rule (the report's ``--target-error`` applied while running): a point is finished when it
 has ``runs`` complete runs, or at least ``min_runs`` and the error of the mean of the target
 quantity is at most the target. The error of the mean used here pools the runs' own blocking errors,
@@ -60,6 +64,7 @@ Results folder (``--results``), one set per campaign::
 
 ``runs.csv`` columns: ``sweep``, ``label``, ``run``, ``kind``, ``scene_sha`` (first 16 hex digits of
 SHA-256 of the run's scene TOML), ``seed``, ``mpcflow_version``, the point's keys (``point.<path>``),
+``recorded`` (1, 2, …: the order in which the runs were recorded), ``finished_utc``,
 ``steps`` (engine steps, warm-up included), ``warmup``, ``samples``, ``sample_every``,
 ``cpu_seconds``, ``wall_seconds``, ``calibration_seconds``, ``particles``, the flow (``nu``,
 ``nu_error``, ``nu_source``, ``body_force``, ``u_max_design``, ``reynolds``, ``mach``,
@@ -714,10 +719,12 @@ def run_campaign(campaign, out: Optional[str] = None, results: Optional[str] = N
             f"{workers * threads} cores" + (" (sweeps without a finished run not counted)" if unknown else ""))
 
     def ready(running):
+        # coverage before precision: every point's first min_runs runs (in plan order) come before
+        # any point's extra runs towards its target
         todo = []
-        for st in states:
-            todo.extend(st.next_runs(running))
-        return todo
+        for i, st in enumerate(states):
+            todo.extend((t.run >= st.spec.min_runs, i, t.run, t) for t in st.next_runs(running))
+        return [t for *_, t in sorted(todo, key=lambda x: x[:3])]
 
     def record(task, result):
         nonlocal cpu_spent, rows
@@ -726,6 +733,8 @@ def run_campaign(campaign, out: Optional[str] = None, results: Optional[str] = N
         st, _ = task_state[task.path]
         data = load_run(task.path)
         row = run_record(st.spec, task, data)
+        row["recorded"] = 1 + max((int(r.get("recorded", 0) or 0) for r in rows), default=0)
+        row["finished_utc"] = data.attrs.get("updated_utc", "")
         cols, table = _series_of(data)
         write_series(series_path(results, st.spec.name, task.label, task.run), cols, table)
         rows = [r for r in rows if (r["sweep"], r["label"], int(r["run"])) !=
@@ -773,7 +782,7 @@ def run_campaign(campaign, out: Optional[str] = None, results: Optional[str] = N
                 for task in ready({t.path for t in running.values()}):
                     if len(running) >= capacity:
                         break
-                    left = None if deadline is None else max(deadline - time.perf_counter(), 1.0)
+                    left = None if deadline is None else max(deadline - time.perf_counter(), 0.01)
                     fut = submit(task.scene.to_toml(), task.path, threads, left)
                     running[fut] = task
                     say(f"{task_state[task.path][0].spec.name} {task.label} run {task.run}: started")
