@@ -839,13 +839,56 @@ def run_campaign(campaign, out: Optional[str] = None, results: Optional[str] = N
 # the command line
 
 
+def measured_rates(results_dirs: Sequence[str]) -> Dict[str, float]:
+    """CPU seconds per particle-step by kind, the median over the recorded runs of the given results
+    folders (what a new campaign's cost is predicted from)."""
+    per: Dict[str, List[float]] = {}
+    for d in results_dirs:
+        for r in read_runs(d):
+            try:
+                per.setdefault(r["kind"], []).append(float(r["cpu_seconds"]) / (float(r["steps"]) * float(r["particles"])))
+            except (KeyError, TypeError, ValueError, ZeroDivisionError):
+                continue
+    return {k: float(np.median(v)) for k, v in per.items() if v}
+
+
+def predicted_cpu_seconds(scene: Scene, rates: Dict[str, float]) -> float:
+    """CPU seconds of one run of `scene` at the measured rate of its kind (NaN without one)."""
+    # a kind not measured yet takes the slowest measured rate (a sphere adds little to the fluid's)
+    rate = rates.get(scene.kind) or (max(rates.values()) if rates else math.nan)
+    steps = scene.warmup_steps(None if scene.flow is None or not isinstance(scene.flow.viscosity, str)
+                               or scene.flow.viscosity != "calibrate" else _nu_guess(scene)) + scene.run.steps
+    return rate * steps * scene.particle_estimate()
+
+
+def _nu_guess(scene: Scene) -> float:
+    # a calibrated nu is a few per cent below the formula (SPEC §2); the warm-up only needs its size
+    return 0.96 * scene.params().kinematic_viscosity(scene.fluid.rule)
+
+
 def describe_plan(campaign: Campaign, out: str, results: str, only=None) -> str:
+    """What is done and open per point, and the CPU hours still needed at the measured rates (from
+    the runs of this results folder and of its sibling folders)."""
+    parent = os.path.dirname(os.path.abspath(results))
+    siblings = [os.path.join(parent, d) for d in sorted(os.listdir(parent))] if os.path.isdir(parent) else []
+    rates = measured_rates([d for d in siblings if os.path.isfile(os.path.join(d, RUNS_CSV))] or [results])
     lines = [f"campaign {campaign.name}: {campaign.description}".rstrip(": ")]
+    left_min = left_max = spent = 0.0
     for st in plan(campaign, out, results, only):
         mean, err = st.error_of_mean()
         tgt = f"; {st.spec.target.quantity} = {mean:.4g} +- {err:.2g}" if st.done and st.spec.target else ""
-        lines.append(f"  {st.spec.name:28s} {st.label:40s} {len(st.done)}/{st.spec.runs} runs "
-                     f"{'finished' if st.finished else 'open'}{tgt}")
+        one = predicted_cpu_seconds(st.tasks[0].scene, rates) / 3600.0
+        spent += sum(float(r.get("cpu_seconds", 0.0)) for r in st.done.values()) / 3600.0
+        if not st.finished:
+            left_min += max(st.spec.min_runs - len(st.done), 0) * one
+            left_max += (st.spec.runs - len(st.done)) * one
+        lines.append(f"  {st.spec.name:28s} {st.label:24s} {len(st.done)}/{st.spec.runs} runs "
+                     f"{'finished' if st.finished else 'open':8s} {one:7.2f} CPU-h a run{tgt}")
+    rate_txt = ", ".join(f"{k} {v * 1e9:.1f} ns" for k, v in sorted(rates.items())) or "none recorded yet"
+    lines.append(f"spent {spent:.1f} CPU-h; left: {left_min:.1f} CPU-h if every open point stops at its "
+                 f"min_runs, {left_max:.1f} if none reaches its target (CPU seconds per particle-step "
+                 f"measured in the recorded runs: {rate_txt}); wall hours = CPU hours / cores, here or "
+                 "over a --dask cluster")
     return "\n".join(lines)
 
 
