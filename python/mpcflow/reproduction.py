@@ -826,6 +826,69 @@ class _Report:
             self.w("No lift series long enough yet.")
             self.w()
 
+    def same_point_pairs(self, differ: str):
+        """Pairs of held-sphere points that differ only in `differ` ("L" or "size": R and lc)."""
+        held = [p for p in self.points if p.key.kind == "constrained"]
+        out = []
+        for i, p in enumerate(held):
+            for q in held[i + 1:]:
+                a, b = p.key, q.key
+                same = (a.re, a.a, a.r, a.mg) == (b.re, b.a, b.r, b.mg)
+                if not same:
+                    continue
+                if differ == "L" and (a.R, a.lc) == (b.R, b.lc) and a.L / a.R != b.L / b.R:
+                    out.append((p, q) if a.L < b.L else (q, p))
+                if differ == "size" and (a.R, a.lc) != (b.R, b.lc):
+                    out.append((p, q) if a.R < b.R else (q, p))
+        return out
+
+    def length_check(self):
+        self.w("## Channel length: L = 4 R against 10 R")
+        self.w()
+        pairs = self.same_point_pairs("L")
+        if not pairs:
+            self.w("No point run at two channel lengths yet: **cannot tell** whether L = 4 R (the reduced "
+                   "campaign's, 2.5 times cheaper than the paper's 10 R) changes the lift. The campaign's "
+                   "`length-check` sweep runs the largest sphere at L = 10 R.")
+            self.w()
+            return
+        rows = []
+        for short, long_ in pairs:
+            fs, fl = short.est("lift_force_scaled"), long_.est("lift_force_scaled")
+            d, de = fl.mean - fs.mean, math.hypot(fl.error, fs.error)
+            rows.append([f"Re = {short.key.re:g}, a/R = {short.key.a:g}, r/R = {short.key.r:g}, {short.key.force()}",
+                         f"{short.key.L / short.key.R:g} R: {fs.fmt()}", f"{long_.key.L / long_.key.R:g} R: {fl.fmt()}",
+                         f"{d:+.3g} ± {de:.2g} ({abs(d) / de:.1f} σ)",
+                         "harmless (within 2 σ)" if abs(d) < 2 * de else "NOT harmless",
+                         f"{short.cpu_hours + long_.cpu_hours:.2f}"])
+            self.cost_rows.append((f"length check a/R = {short.key.a:g}", short.cpu_hours + long_.cpu_hours))
+        self.table(["point", "f/(ρν²) short", "f/(ρν²) long", "long − short", "verdict", "CPU h"], rows)
+
+    def resolution(self):
+        self.w("## Resolution bias: the reduced size against the paper's")
+        self.w()
+        pairs = self.same_point_pairs("size")
+        if not pairs:
+            self.w("No held-sphere point at both sizes yet: the reduced campaign's resolution bias **cannot be "
+                   "told** (SPEC §8 expects the lift 10–20 % low at a = 2.4–3.6 lc). The `anchors` campaign "
+                   "runs a/R = 0.3 at R = 25, lc = 1.25 at three radii around r_eq.")
+            self.w()
+            return
+        rows = []
+        for small, big in pairs:
+            fs, fb = small.est("lift_force_scaled"), big.est("lift_force_scaled")
+            ratio = fs.mean / fb.mean if fb.mean else math.nan
+            rerr = abs(ratio) * math.hypot(fs.error / fs.mean if fs.mean else math.inf, fb.error / fb.mean) \
+                if fb.mean and fs.mean else math.nan
+            rows.append([f"Re = {small.key.re:g}, a/R = {small.key.a:g}, r/R = {small.key.r:g}, {small.key.force()}",
+                         f"{small.key.size()}: {fs.fmt()}", f"{big.key.size()}: {fb.fmt()}",
+                         f"{fs.mean - fb.mean:+.3g} ± {math.hypot(fs.error, fb.error):.2g}",
+                         f"{ratio:.2f} ± {rerr:.2f}", f"{small.cpu_hours + big.cpu_hours:.2f}"])
+            self.cost_rows.append((f"resolution a/R = {small.key.a:g} r/R = {small.key.r:g}",
+                                   small.cpu_hours + big.cpu_hours))
+        self.table(["point", "f/(ρν²) reduced", "f/(ρν²) paper size", "reduced − paper size",
+                    "ratio reduced / paper size", "CPU h"], rows)
+
     def costs(self):
         self.w("## What each figure cost")
         self.w()
@@ -841,6 +904,8 @@ class _Report:
         self.fig10()
         self.fig11()
         self.fig12()
+        self.length_check()
+        self.resolution()
         self.error_time()
         self.costs()
         return "\n".join(self.lines).rstrip() + "\n"
