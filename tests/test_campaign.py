@@ -174,3 +174,18 @@ def test_a_signal_stops_the_campaign_cleanly_and_the_next_call_resumes(tmp_path,
     assert os.path.exists(ckpt)
     rep = run_campaign(camp, out, res, workers=1, log=None, only=["tight"])
     assert len(rep.ran) == 2 and not rep.stopped
+
+
+def test_campaign_on_a_dask_cluster_records_the_same_numbers_as_the_local_pool(tmp_path):
+    distributed = pytest.importorskip("dask.distributed", reason="dask[distributed] is not installed "
+                                      "(pip install \"mpcflow[dask]\")")
+    camp = _campaign(tmp_path)
+    run_campaign(camp, str(tmp_path / "o1"), str(tmp_path / "r1"), workers=1, log=None, only=["loose"])
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        rep = run_campaign(camp, str(tmp_path / "o2"), str(tmp_path / "r2"), dask=client, threads=1,
+                           log=None, only=["loose"])
+    assert rep.failed == {} and len(rep.ran) == 4
+    key = lambda rows: sorted((r["label"], r["run"], r["seed"], r["lift_force"], r["axial_velocity"])  # noqa: E731
+                              for r in rows)
+    assert key(read_runs(str(tmp_path / "r2"))) == key(read_runs(str(tmp_path / "r1")))
