@@ -52,3 +52,75 @@ def test_the_committed_reproduction_report_is_what_the_committed_results_give(tm
     assert figs == sorted(os.listdir(os.path.join(DOCS, rp.FIG_DIR)))
     for name in figs:
         assert f"({rp.FIG_DIR}/{name})" in committed
+
+
+def _synthetic_results(root, m=3.13, lag=1.68, noise=1e-3):
+    """A results folder written by hand: a Poiseuille flow, held-sphere curves for three sizes with
+    f/(ρν²) = Re² (a/R)^m r (0.5 - r) 40, v̄_z(0) = u_max (1 - 0.5 (a/R)^lag), a free point."""
+    from mpcflow.campaign import series_path, write_runs, write_series
+
+    res = os.path.join(root, "synthetic")
+    rng = np.random.default_rng(5)
+    R, re, nu, rho = 10.0, 20.0, 0.41, 10.0
+    umax, slip = 0.3, 0.01
+    base = {"scene.channel.radius": R, "scene.channel.length": 4 * R, "scene.fluid.lc": 1.0,
+            "scene.flow.reynolds": re, "nu": nu, "nu_error": 0.002, "nu_formula": 0.4226, "density": rho,
+            "mach": 0.23, "cpu_seconds": 1800.0, "calibration_seconds": 0.0, "steps": 10000,
+            "sample_every": 100, "particles": 12566}
+    rows = []
+    for run in range(2):
+        row = dict(base, sweep="flow", label="base", run=run, kind="poiseuille", seed=run)
+        row.update({"fit.max_velocity": umax, "fit.max_velocity_error": 1e-3, "fit.slip_fraction": slip,
+                    "fit.slip_fraction_error": 1e-3, "fit.intercept": umax,
+                    "fit.curvature": umax * (1 - slip) / R**2, "fit.reduced_chi2": 1.0})
+        rows.append(row)
+        edges = np.linspace(0, R, 11)
+        rms = np.sqrt(0.5 * (edges[:-1] ** 2 + edges[1:] ** 2))
+        u = umax - umax * (1 - slip) / R**2 * rms**2
+        write_series(series_path(res, "flow", "base", run),
+                     ["r_inner", "r_outer", "velocity", "velocity_error", "temperature", "temperature_error",
+                      "density", "density_error"],
+                     np.column_stack([edges[:-1], edges[1:], u, 0 * u + 1e-3, 0 * u + 1, 0 * u + 1e-3,
+                                      0 * u + rho, 0 * u + 0.01]))
+    for a in (0.2, 0.3, 0.4):
+        for r in (0.0, 0.1, 0.2, 0.4, 0.55):
+            f = re**2 * a**m * r * (0.5 - r) * 40
+            for run in range(2):
+                sign = 1 if run == 0 else -1
+                label = f"r_over_R={r:g}"
+                row = dict(base, sweep=f"lift-a{a:g}", label=label, run=run, kind="constrained", seed=run)
+                row.update({"scene.colloid.a_over_R": a, "scene.colloid.r_over_R": r,
+                            "scene.colloid.neutral_buoyancy": True,
+                            "lift_force_scaled": f + sign * noise, "lift_force_scaled_error": 2 * noise,
+                            "axial_velocity": umax * (1 - 0.5 * a**lag) * (1 - r * r) + sign * 1e-6,
+                            "axial_velocity_error": 1e-5})
+                rows.append(row)
+                lift = (f + rng.normal(0, 0.2, 100)) * rho * nu**2
+                write_series(series_path(res, f"lift-a{a:g}", label, run), ["step", "lift_force", "axial_velocity"],
+                             np.column_stack([np.arange(1, 101) * 100, lift, np.full(100, 0.2)]))
+    for run in range(2):
+        row = dict(base, sweep="free", label="base", run=run, kind="free", seed=run)
+        row.update({"scene.colloid.a_over_R": 0.3, "scene.colloid.r_over_R": 0.4,
+                    "scene.colloid.neutral_buoyancy": True, "r_max": 4.8, "b": 1.2, "mean_r": 4.7})
+        rows.append(row)
+        r = np.clip(rng.normal(4.8, 0.5, 600), 0.05, 6.9)
+        write_series(series_path(res, "free", "base", run), ["step", "r", "phi", "v_z"],
+                     np.column_stack([np.arange(1, 601) * 500, r, 0 * r, 0 * r + 0.2]))
+    write_runs(res, rows)
+    return res
+
+
+def test_the_report_recovers_the_equilibrium_and_the_exponents_of_synthetic_results(tmp_path):
+    pytest.importorskip("matplotlib")
+    res = _synthetic_results(str(tmp_path))
+    text = open(rp.make_reproduction([res], str(tmp_path / "docs")), encoding="utf-8").read()
+    # r_eq: linear interpolation between r/R = 0.4 (f ∝ 0.04) and 0.55 (f ∝ -0.0275)
+    r_eq = 0.4 + 0.04 * 0.15 / (0.04 + 0.0275)
+    assert f"r_eq/R = {r_eq:.3f}" in text
+    assert "| 20 | with M g | 0.1 | 3 | 3.13 ± 0.00 |" in text        # m from three sizes at r/R = 0.1
+    assert "(a/R)^1.68 ± 0.09 from 3 sizes" in text                 # the lag exponent (u_max error)
+    assert "slip u(R)/u_max" in text and "1.00 ± 0.07 %" in text
+    for fig in ("fig02_poiseuille", "fig09_lift", "fig10_collapse", "fig11_axial", "fig12_boltzmann",
+                "error_vs_time"):
+        assert os.path.isfile(tmp_path / "docs" / rp.FIG_DIR / f"{fig}.png"), fig
+    assert "distance to Boltzmann" in text

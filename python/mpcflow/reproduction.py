@@ -293,6 +293,37 @@ def curves(points: List[Point]) -> List[Curve]:
     return sorted(out, key=lambda c: (c.key.R, c.key.lc, c.key.L, c.key.re, c.key.mg, c.key.a))
 
 
+def _error_against_time(p: Point, col: str, scale: float):
+    """(CPU seconds, error, A, free exponent, its error) of a point's error on growing parts of its
+    data — the first k of its N runs, each cut to its first n samples — or None when too short."""
+    from .stats import blocking_analysis, fit_power_law
+
+    runs = [p.series(i)[col] * scale for i in range(p.n)]
+    S = min(r.size for r in runs)
+    if S < 64:
+        return None
+    cpu_run = np.mean([float(r["cpu_seconds"]) for r in p.rows])
+    ns = np.unique(np.geomspace(32, S, 4).astype(int))
+    t, err, err_e = [], [], []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        blocked = {n: [blocking_analysis(r[:n]) for r in runs] for n in ns}
+        for k in range(1, len(runs) + 1):
+            for n in ns:
+                b = blocked[n][:k]
+                e = math.sqrt(sum(x.error**2 for x in b)) / k
+                t.append(k * n / S * cpu_run)
+                err.append(e)
+                rel = float(np.mean([x.error_err / x.error for x in b if x.error > 0]))
+                err_e.append(e * rel / math.sqrt(k))
+    order = np.argsort(t)
+    t, err, err_e = np.array(t)[order], np.array(err)[order], np.array(err_e)[order]
+    fix = fit_power_law(err, t, y_err=err_e, absolute_sigma=False, fixed_exponents={0: -0.5})
+    free = fit_power_law(err, t, y_err=err_e, absolute_sigma=False) if len(t) >= 3 else None
+    return (t, err, float(fix.prefactor), float(free.exponents[0]) if free else math.nan,
+            float(free.exponents_err[0]) if free else math.nan)
+
+
 # ----------------------------------------------------------------------------------------------
 # the report
 
@@ -749,7 +780,7 @@ class _Report:
                 unc = self.boltzmann[match[0].key.curve()]
                 from .stats import autocorrelation_time
 
-                taus = [autocorrelation_time(p.series(i)["r"]).tau for i in range(p.n)]
+                taus = [autocorrelation_time(p.series(i)["r"]).tau_int for i in range(p.n)]
                 block = max(1, int(math.ceil(2 * max(taus))))
                 cmp = bz.compare_with_samples(unc.distribution, r[r > 0], block_size=block, rng=BOLTZMANN_SEED)
                 dist = (f"L1 = {cmp.l1:.3f} ± {cmp.l1_error:.3f}; from noise alone "
@@ -782,49 +813,52 @@ class _Report:
         self.w()
 
     def error_time(self):
-        from .report import error_vs_time
-
         self.w("## Error against run time")
         self.w()
-        rows = []
-        plt = self.plt()
-        fig, ax = plt.subplots(figsize=(6, 4))
-        drawn = False
+        self.w("For a point with N runs of S samples, the first n samples of each of its first k runs give the "
+               "error of the mean (Σ εᵢ(n)²)^½/k (blocking) at the CPU time k·(n/S)·(CPU seconds of a run), for "
+               "k = 1 … N and four n from 32 to S (the parts overlap, so the points are correlated). The fit "
+               "σ = A t^−½ predicts the CPU time a target error needs; the free exponent checks that the point "
+               "is in the t^−½ regime (−0.5 within its error).")
+        self.w()
+        series = []
         for c in self.curves:
             for p in c.points:
-                if p.n < 1 or p.key.r not in (0.0, 0.3):
-                    continue
-                series = [p.series(i)["lift_force"] for i in range(p.n)]
-                cpu_per_step = np.mean([float(r["cpu_seconds"]) / float(r["steps"]) for r in p.rows])
-                scale = float(p.rows[0]["density"]) * float(p.rows[0]["nu"]) ** 2
-                try:
-                    sw = error_vs_time([s / scale for s in series], int(p.rows[0]["sample_every"]), cpu_per_step)
-                except Exception:  # noqa: BLE001 - too short for the analysis: left out, said below
-                    continue
-                lab = f"{c.label()}, r/R = {p.key.r:g}"
-                pts = ax.errorbar(sw.seconds / 3600, sw.errors, sw.errors_err, fmt="o", ms=3, label=lab)
-                t = np.geomspace(sw.seconds.min(), sw.seconds.max() * 16, 50)
-                ax.plot(t / 3600, sw.prefactor / np.sqrt(t), "-", lw=0.8, color=pts[0].get_color(),
-                        label=f"fit σ = {sw.prefactor / 60:.3g} (t/min)^−½")
-                drawn = True
-                for target in (0.1, 0.05):
-                    rows.append([lab, f"{sw.errors[0]:.3f}", f"{sw.exponent:.2f} ± {sw.exponent_err:.2f}",
-                                 f"{target}", f"{sw.time_to(target) / 3600:.2f}"])
-        if drawn:
-            ax.set_xscale("log")
-            ax.set_yscale("log")
-            ax.set_xlabel("CPU hours of one run's sampling")
-            ax.set_ylabel("error of f_lift/(ρν²) (blocking)")
-            ax.set_title("Error of the lift force against CPU time (one run)", fontsize=9)
-            ax.legend(fontsize=6)
-            fig.tight_layout()
-            self.save(fig, "error_vs_time", "Error against CPU time")
-            self.table(["observable", "error of one run now", "free exponent (−0.5 expected)", "target",
-                        "CPU h of one run to reach it"], rows)
-        else:
+                if p.key.r in (0.0, 0.3):
+                    series.append((f"{c.label()}, r/R = {p.key.r:g}: f/(ρν²)", p, "lift_force",
+                                   1.0 / (float(p.rows[0]["density"]) * float(p.rows[0]["nu"]) ** 2)))
+        for p in self.free:
+            series.append((f"free Re = {p.key.re:g}, a/R = {p.key.a:g}, {p.key.force()}: ⟨r⟩/R", p, "r", 1.0 / p.key.R))
+        rows = []
+        plt = self.plt()
+        fig, ax = plt.subplots(figsize=(6.4, 4.2))
+        for label, p, col, scale in series:
+            sw = _error_against_time(p, col, scale)
+            if sw is None:
+                continue
+            t, err, A, expo, expo_err = sw
+            pts = ax.plot(t / 3600, err, "o", ms=4, label=label)
+            tt = np.geomspace(t.min(), t.max() * 8, 40)
+            ax.plot(tt / 3600, A / np.sqrt(tt), "-", lw=0.8, color=pts[0].get_color(),
+                    label=f"  σ = {A * 60:.3g} (t / min)^−½; free exponent {expo:.2f} ± {expo_err:.2f}")
+            for target in (0.1, 0.05) if col == "lift_force" else (0.01, 0.005):
+                rows.append([label, f"{err[-1]:.3g} after {t[-1] / 3600:.2f} CPU h",
+                             f"{expo:.2f} ± {expo_err:.2f}", f"{target:g}", f"{(A / target) ** 2 / 3600:.2f}"])
+        if not rows:
             plt.close(fig)
-            self.w("No lift series long enough yet.")
+            self.w("No series long enough yet (32 samples a run at least).")
             self.w()
+            return
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("CPU hours spent on the point")
+        ax.set_ylabel("error of the mean (blocking, pooled over runs)")
+        ax.set_title("Error of the main observables against CPU time", fontsize=9)
+        ax.legend(fontsize=6)
+        fig.tight_layout()
+        self.save(fig, "error_vs_time", "Error against CPU time")
+        self.table(["observable", "error now", "free exponent (−0.5 expected)", "target error",
+                    "CPU h to reach it (fit)"], rows)
 
     def same_point_pairs(self, differ: str):
         """Pairs of held-sphere points that differ only in `differ` ("L" or "size": R and lc)."""
