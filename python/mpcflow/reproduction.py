@@ -807,9 +807,49 @@ class _Report:
             self.w()
         self.w("Paper: the Boltzmann P(r) of the interpolated lift force reproduces the simulated P(r) "
                "(Fig. 12); b/R = 0.314 (a/R)^−1.75 Re^−0.92 at R = 25 (the printed 7.84 read as b in "
-               "lattice units, see above). The exponents of b need several a/R and Re from the Boltzmann "
-               "route: " + ("see the table above." if len(rows) >= 3 else "**cannot tell yet** (fewer than "
-                                                                     "three lift curves)."))
+               "lattice units, see above).")
+        self.w()
+        self.width_exponents(usable)
+
+    def width_exponents(self, usable: List["Curve"]):
+        """Fig. 7 from the Boltzmann route: b/R = A (a/R)^α Re^β per force convention and size."""
+        from .stats import fit_power_law
+
+        groups: Dict[Tuple, List[Tuple[float, float, float, float]]] = {}
+        for c in usable:
+            unc = self.boltzmann[c.key.curve()]
+            if math.isfinite(unc.fwhm) and math.isfinite(unc.fwhm_error) and unc.fwhm_error > 0:
+                groups.setdefault((c.key.R, c.key.lc, c.key.mg), []).append(
+                    (c.key.a, c.key.re, unc.fwhm / c.key.R, unc.fwhm_error / c.key.R))
+        said = False
+        for (R, lc, mg), items in sorted(groups.items()):
+            a = np.array([x[0] for x in items])
+            re = np.array([x[1] for x in items])
+            b = np.array([x[2] for x in items])
+            be = np.array([x[3] for x in items])
+            n_a, n_re = len(set(a)), len(set(re))
+            force = "with M g" if mg else "force-free"
+            if n_a >= 2 and n_re >= 2 and len(items) >= 3:
+                fit = fit_power_law(b, a, re, y_err=be, absolute_sigma=True)
+                (al, be_), (ale, bee) = fit.exponents, fit.exponents_err
+                self.w(f"- **Width exponents** (Boltzmann route, R = {R:g}, {force}, {len(items)} curves): "
+                       f"b/R ∝ (a/R)^{al:.2f} ± {ale:.2f} Re^{be_:.2f} ± {bee:.2f}; paper −1.75 and −0.92: "
+                       f"{(al + 1.75) / ale:+.1f} σ and {(be_ + 0.92) / bee:+.1f} σ.")
+                said = True
+            elif n_a >= 2:
+                for r0 in sorted(set(re)):
+                    m = re == r0
+                    if len(set(a[m])) < 2:
+                        continue
+                    fit = fit_power_law(b[m], a[m], y_err=be[m], absolute_sigma=True)
+                    al, ale = fit.exponents[0], fit.exponents_err[0]
+                    self.w(f"- **Width exponent in a/R** (Boltzmann route, R = {R:g}, Re = {r0:g}, {force}, "
+                           f"{int(m.sum())} sizes): b/R ∝ (a/R)^{al:.2f} ± {ale:.2f}; paper −1.75: "
+                           f"{(al + 1.75) / ale:+.1f} σ. The Re exponent needs one size at two Re.")
+                    said = True
+        if not said:
+            self.w("- **Width exponents: cannot tell yet** — they need lift curves with a finite Boltzmann width "
+                   "at two sphere sizes or more (and two Re for the Re exponent).")
         self.w()
 
     def error_time(self):
