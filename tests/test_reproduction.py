@@ -89,15 +89,17 @@ def _synthetic_results(root, m=3.13, lag=1.68, noise=1e-3):
                 sign = 1 if run == 0 else -1
                 label = f"r_over_R={r:g}"
                 row = dict(base, sweep=f"lift-a{a:g}", label=label, run=run, kind="constrained", seed=run)
+                v = umax * (1 - 0.5 * a**lag) * (1 - r * r) + sign * 1e-6
                 row.update({"scene.colloid.a_over_R": a, "scene.colloid.r_over_R": r,
                             "scene.colloid.neutral_buoyancy": True,
                             "lift_force_scaled": f + sign * noise, "lift_force_scaled_error": 2 * noise,
-                            "axial_velocity": umax * (1 - 0.5 * a**lag) * (1 - r * r) + sign * 1e-6,
-                            "axial_velocity_error": 1e-5})
+                            "axial_velocity": v, "axial_velocity_error": 1e-5, "local_flow_velocity": umax})
                 rows.append(row)
-                lift = (f + rng.normal(0, 0.2, 100)) * rho * nu**2
+                # the series behind the row: white block means whose error of the mean is about the row's
+                lift = (f + rng.normal(0, 20 * noise, 100)) * rho * nu**2
+                vz = v + rng.normal(0, 1e-4, 100)
                 write_series(series_path(res, f"lift-a{a:g}", label, run), ["step", "lift_force", "axial_velocity"],
-                             np.column_stack([np.arange(1, 101) * 100, lift, np.full(100, 0.2)]))
+                             np.column_stack([np.arange(1, 101) * 100, lift, vz]))
     for run in range(2):
         row = dict(base, sweep="free", label="base", run=run, kind="free", seed=run)
         row.update({"scene.colloid.a_over_R": 0.3, "scene.colloid.r_over_R": 0.4,

@@ -42,7 +42,8 @@ before precision).
 
 Stopping rule (the report's ``--target-error`` applied while running): a point is finished when it
 has ``runs`` complete runs, or at least ``min_runs`` and the error of the mean of the target
-quantity is at most the target. The error of the mean used here pools the runs' own blocking errors,
+quantity is at most the target. The error of the mean used here pools the runs' own blocking errors
+(:func:`run_error`: for a held sphere's lift and axial velocity, from the run's series),
 ε = (Σ εᵢ²)^½ / N (it uses every sample, where the spread over two runs has one degree of freedom);
 with three runs or more the larger of ε and the spread's σ/√N is used, so that runs that disagree
 beyond their own errors keep the point open.
@@ -418,6 +419,49 @@ def read_series(path: str) -> Dict[str, np.ndarray]:
     return {c: data[:, i] for i, c in enumerate(cols)}
 
 
+#: results whose error the analysis takes from the run's committed series, not from the run file:
+#: a held sphere's samples are block means over sample_every = 1000 steps, uncorrelated (lag-1
+#: autocorrelation -0.02 and -0.05 in the first runs); the Lee criterion of the run file then picks
+#: 12 blocks of 8 out of 100 and its error is itself 20 % uncertain, where Jonsson's criterion keeps
+#: all 100 blocks when they are uncorrelated (7 %), and blocks them when they are not
+SERIES_ERRORS = {"lift_force_scaled": "lift_force", "lift_force": "lift_force",
+                 "axial_velocity": "axial_velocity", "axial_velocity_ratio": "axial_velocity"}
+
+
+def run_error(results: str, row: Dict[str, Any], quantity: str) -> float:
+    """The error of one run's `quantity` used by the stopping rule and the report: for the held
+    sphere's lift and axial velocity the Jonsson blocking error of the run's series
+    (:data:`SERIES_ERRORS`), else the run's own ``<quantity>_error``."""
+    col = SERIES_ERRORS.get(quantity)
+    if col is None or row.get("kind") != "constrained":
+        return float(row.get(quantity + "_error", math.nan))
+    path = series_path(results, row["sweep"], row["label"], int(row["run"]))
+    if not os.path.isfile(path):
+        return float(row.get(quantity + "_error", math.nan))
+    err = _series_error(path, col)
+    if quantity == "lift_force_scaled":
+        err /= float(row["density"]) * float(row["nu"]) ** 2
+    elif quantity == "axial_velocity_ratio":
+        err /= abs(float(row["local_flow_velocity"]))
+    return err
+
+
+_SERIES_ERROR_CACHE: Dict[Tuple[str, str, float], float] = {}
+
+
+def _series_error(path: str, col: str) -> float:
+    import warnings
+
+    from .stats import blocking_analysis
+
+    key = (path, col, os.path.getmtime(path))
+    if key not in _SERIES_ERROR_CACHE:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            _SERIES_ERROR_CACHE[key] = float(blocking_analysis(read_series(path)[col], criterion="jonsson").error)
+    return _SERIES_ERROR_CACHE[key]
+
+
 def run_record(spec: SweepSpec, task, data) -> Dict[str, Any]:
     """The ``runs.csv`` row of one complete run."""
     from .sweep import run_values
@@ -462,6 +506,7 @@ class PointState:
     label: str
     tasks: list                     # the sweep's tasks of this point, by run index
     done: Dict[int, Dict[str, Any]]  # run index -> runs.csv row
+    results: str = ""               # the results folder (for the runs' series)
     failed: bool = False            # a run failed in this call: no more runs of this point
 
     def error_of_mean(self) -> Tuple[float, float]:
@@ -470,7 +515,7 @@ class PointState:
         if t is None or not self.done:
             return math.nan, math.nan
         vals = np.array([float(r.get(t.quantity, math.nan)) for r in self.done.values()])
-        errs = np.array([float(r.get(t.quantity + "_error", math.nan)) for r in self.done.values()])
+        errs = np.array([run_error(self.results, r, t.quantity) for r in self.done.values()])
         n = vals.size
         mean = float(vals.mean())
         pooled = float(math.sqrt(np.sum(errs**2)) / n) if np.all(np.isfinite(errs)) else math.nan
@@ -523,7 +568,7 @@ def plan(campaign: Campaign, out: str, results: str, only: Optional[Sequence[str
                 row = by_key.get((spec.name, label, t.run))
                 if row is not None and row.get("scene_sha") == scene_sha(t.scene):
                     done[t.run] = row
-            states.append(PointState(spec, label, sorted(tasks, key=lambda t: t.run), done))
+            states.append(PointState(spec, label, sorted(tasks, key=lambda t: t.run), done, results))
     # the order in which points get runs: by priority, then point by point across the sweeps of one
     # priority (their first points, then their second points, ...), then in the file's order
     order = {spec.name: i for i, spec in enumerate(campaign.sweeps)}

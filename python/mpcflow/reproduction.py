@@ -15,7 +15,8 @@ sphere or not), whatever sweep or campaign they came from. For a quantity x of a
 
 * the mean x̄ = (1/N) Σ x̂ᵢ;
 * the **error of the mean** σ_x̄ = (Σ εᵢ²)^½ / N from the runs' own blocking errors εᵢ (every
-  sample enters; the kind is written "σ_mean (blocking)");
+  sample enters; the kind is written "σ_mean"); for a held sphere's lift and axial velocity εᵢ is
+  the Jonsson blocking error of the run's committed series (:func:`mpcflow.campaign.run_error`);
 * the paper's **eq. (11) spread** σ = [Σ (x̂ᵢ − x̄)² / (N − 1)]^½, the spread of single runs
   (written "σ eq. 11", N ≥ 2), and the χ² of the runs about their mean against their own errors,
   which says whether the blocking errors are honest.
@@ -51,7 +52,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from .campaign import RUNS_CSV, read_runs, read_series, series_path
+from .campaign import RUNS_CSV, read_runs, read_series, run_error, series_path
 
 #: the paper's numbers that a reproduction is compared with (text, Table 1 and figure captions)
 PAPER = {
@@ -159,7 +160,7 @@ class Point:
 
     def est(self, name: str, scale: float = 1.0) -> Est:
         vals = np.array([float(r.get(name, math.nan)) for r in self.rows]) * scale
-        errs = np.array([float(r.get(name + "_error", math.nan)) for r in self.rows]) * abs(scale)
+        errs = np.array([run_error(self.results_dir[i], r, name) for i, r in enumerate(self.rows)]) * abs(scale)
         ok = np.isfinite(vals)
         vals, errs = vals[ok], errs[ok]
         n = vals.size
@@ -387,7 +388,8 @@ class _Report:
         self.w(f"Behind this report: {n_runs} runs at {len(self.points)} points, {cpu:.1f} CPU hours.")
         self.w()
         self.w("Error kinds used throughout: **σ_mean** is the error of the mean of a point, from the "
-               "runs' own blocking errors pooled, (Σ εᵢ²)^½/N; **σ eq. 11** is the paper's eq. (11), the "
+               "runs' own blocking errors pooled, (Σ εᵢ²)^½/N (for the held sphere: blocking with Jonsson's "
+               "criterion of each run's series of 1000-step block means); **σ eq. 11** is the paper's eq. (11), the "
                "spread of single runs about their mean (σ, not σ/√N); it is what the paper's error bars "
                "show. χ²/(N−1) of the runs about their mean, near 1, says the blocking errors are honest.")
         self.w()
