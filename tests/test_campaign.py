@@ -189,3 +189,12 @@ def test_campaign_on_a_dask_cluster_records_the_same_numbers_as_the_local_pool(t
     key = lambda rows: sorted((r["label"], r["run"], r["seed"], r["lift_force"], r["axial_velocity"])  # noqa: E731
                               for r in rows)
     assert key(read_runs(str(tmp_path / "r2"))) == key(read_runs(str(tmp_path / "r1")))
+
+
+def test_with_a_time_limit_a_run_predicted_not_to_fit_is_not_started(tmp_path):
+    camp = _campaign(tmp_path, steps=4000, runs=2)
+    out, res = str(tmp_path / "scratch"), str(tmp_path / "results")
+    run_campaign(camp, out, res, workers=1, log=None, only=["loose"])     # measures the rate
+    rep = run_campaign(camp, out, res, workers=1, log=None, only=["tight"], max_seconds=0.02)
+    assert rep.ran == [] and rep.stopped
+    assert not os.path.exists(os.path.join(out, "tight", "runs", "base__run000.h5"))

@@ -51,8 +51,9 @@ beyond their own errors keep the point open.
 What is done is read from ``--results`` (``runs.csv``), not from the scratch folder: a run whose row
 is there (same sweep, point, run index and scene hash) is skipped, so a fresh clone with committed
 results continues where the campaign stopped. An interrupted run resumes from its checkpoint in
-``--out`` if that is still there, and starts afresh otherwise. ``--max-hours`` stops cleanly: the
-running runs checkpoint and stop, nothing new starts, and the exit code is 3 (as ``--max-seconds``
+``--out`` if that is still there, and starts afresh otherwise. ``--max-hours`` stops cleanly: a fresh run
+starts only if it is predicted to finish in the time left (at this campaign's measured rate, with
+10 % margin), the running runs checkpoint and stop at the limit, and the exit code is 3 (as ``--max-seconds``
 of ``mpcflow run``). SIGINT (Ctrl-C) and SIGTERM end the running runs (they lose at most their
 ``run.checkpoint_every_seconds``) and exit with 130 / 143; the next call resumes them.
 
@@ -763,6 +764,21 @@ def run_campaign(campaign, out: Optional[str] = None, results: Optional[str] = N
             f"left; {cpu_spent / 3600:.2f} CPU-h recorded; at most {_hours(eta)} h left on "
             f"{workers * threads} cores" + (" (sweeps without a finished run not counted)" if unknown else ""))
 
+    rates = measured_rates([results])
+
+    def fits_in(task, seconds_left):
+        """With a time limit, a fresh run starts only if it is predicted to finish within it (at the
+        rate this campaign's runs measured, 10 % margin): a run cut short by the limit is lost
+        whenever its scratch folder does not survive until the next call. A run with a checkpoint
+        always continues."""
+        if os.path.isdir(task.path + ".checkpoint"):
+            return True
+        wall = predicted_cpu_seconds(task.scene, rates) / max(threads, 1)
+        if not math.isfinite(wall) or 1.1 * wall <= seconds_left:
+            return True
+        skipped_for_time.add(task.path)
+        return False
+
     def ready(running):
         # coverage before precision: every point's first min_runs runs (in plan order) come before
         # any point's extra runs towards its target
@@ -798,6 +814,7 @@ def run_campaign(campaign, out: Optional[str] = None, results: Optional[str] = N
             f"{row['cpu_seconds'] / 3600:.2f} CPU-h){extra}")
 
     ran, failed, stopped, interrupted = [], {}, False, None
+    skipped_for_time: set = set()
     progress(set())
     client = own_client = None
     if dask is not None:
@@ -828,10 +845,15 @@ def run_campaign(campaign, out: Optional[str] = None, results: Optional[str] = N
                     if len(running) >= capacity:
                         break
                     left = None if deadline is None else max(deadline - time.perf_counter(), 0.01)
+                    if left is not None and not fits_in(task, left):
+                        continue
                     fut = submit(task.scene.to_toml(), task.path, threads, left)
                     running[fut] = task
                     say(f"{task_state[task.path][0].spec.name} {task.label} run {task.run}: started")
             if not running:
+                if skipped_for_time:
+                    stopped = True
+                    say(f"{len(skipped_for_time)} runs not started: predicted to take longer than the time left")
                 break
             if client is not None:
                 from dask.distributed import wait
