@@ -78,8 +78,18 @@ def test_paper_grid_is_complete_and_follows_table_1():
 
 def test_scene_files_are_package_data_inside_the_package():
     assert os.path.dirname(SCENE_DIR) == os.path.dirname(mpcflow.scene.__file__)
-    assert sorted(f for f in os.listdir(SCENE_DIR) if f.endswith(".toml")) == [
-        "quick-box.toml", "quick-constrained.toml", "quick-free.toml", "quick-poiseuille.toml"]
+    source = os.path.join(os.path.dirname(__file__), os.pardir, "python", "mpcflow", "scenes")
+    files = sorted(f for f in os.listdir(SCENE_DIR) if f.endswith(".toml"))
+    assert files == sorted(f for f in os.listdir(source) if f.endswith(".toml"))
+    assert {"tour.toml", "quick-box.toml", "quick-poiseuille.toml", "quick-constrained.toml",
+            "quick-free.toml"} <= set(files)
+    for f in files:
+        s = shipped_scene(f[:-5])
+        assert s.name == f[:-5]
+        if s.kind != "box":
+            # a shipped scene file runs without --allow-outside-bounds
+            d = s.design(viscosity=s.params().kinematic_viscosity(s.fluid.rule))
+            assert d.bounds_violation() == "" and not s.run.allow_outside_bounds, f
 
 
 def test_overrides_are_validated():
@@ -126,7 +136,7 @@ BAD = {
     "out of range: seed": (_with("run.seed", -1), ["run.seed = -1", "[0, 2^64)"]),
     "out of range: zero time step": (_with("fluid.dt", 0.0), ["fluid.dt = 0.0", "(0, 10]"]),
     "out of range: sampling beyond the run": (_with("run.sample_every", 5000), ["run.sample_every = 5000",
-                                                                               "[1, 2000]"]),
+                                                                               "run.sample_every <= 125"]),
     "out of range: too few samples": (_with("run.sample_every", 1000), ["run.steps = 2000", "at least 16"]),
     "out of range: length not whole cells": (_with("channel.length", 10.5), ["channel.length = 10.5",
                                                                             "multiple of the cell size"]),
@@ -176,7 +186,8 @@ def test_cli_reports_bad_scene_with_exit_code_2(tmp_path, capsys):
     assert cli.main(["run", "no-such-scene"]) == 2
     assert "no shipped scene named 'no-such-scene'" in capsys.readouterr().err
     assert cli.main(["run", "quick-box", "--re", "3"]) == 2
-    assert "--re applies to the built-in scenes" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "a 'box' scene does not use [flow]" in err and "(given as --re 3)" in err
 
 
 def test_cli_lists_and_exports_scenes(tmp_path, capsys):

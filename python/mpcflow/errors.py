@@ -22,3 +22,7 @@ class NumericalError(MpcflowError, ArithmeticError):
 
 class InternalError(MpcflowError, RuntimeError):
     """A bug in the engine (a Rust panic caught at the boundary); please report it."""
+
+
+class OutsideBoundsWarning(UserWarning):
+    """A run allowed outside the method's bounds (Ma, Sc) by ``run.allow_outside_bounds``."""

@@ -397,6 +397,23 @@ class ChannelDesign:
 
         return Params(lc=self.lc, n=self.n, dt=self.dt, m=self.m, kbt=self.kbt)
 
+    def bounds_violation(self) -> str:
+        """Why these parameters are outside the method's bounds, with what would be valid; "" when
+        they are inside (Ma < ma_max: compressibility; Sc > sc_min: a liquid's momentum transport)."""
+        why = []
+        if not self.mach_ok:
+            # Ma = Re ν / (2 R c_s): it holds below Re* or above R*
+            re_max = self.ma_max * 2.0 * self.radius * self.sound_speed / self.viscosity
+            r_min = self.reynolds * self.viscosity / (2.0 * self.sound_speed * self.ma_max)
+            why.append(f"Ma = {self.mach:.3g} is not below {self.ma_max:g} (Ma = Re nu / (2 R c_s) with "
+                       f"nu = {self.viscosity:.4g}): valid for Re < {re_max:.3g} at R = {self.radius:g}, "
+                       f"or R > {r_min:.3g} at Re = {self.reynolds:g}")
+        if not self.schmidt_ok:
+            why.append(f"Sc = {self.schmidt:.3g} is not above {self.sc_min:g} (a gas-like fluid: lower "
+                       f"the mean free path lambda = {self.mean_free_path:.3g}, i.e. fluid.dt = {self.dt:g}, "
+                       f"relative to fluid.lc = {self.lc:g})")
+        return "; ".join(why)
+
     def summary(self) -> str:
         """One line in the layout of the paper's Table 1, plus g and u_max."""
         err = f" +- {self.viscosity_error:.2g}" if self.viscosity_error > 0 else ""

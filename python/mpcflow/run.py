@@ -34,7 +34,8 @@ Root attributes::
     scene_name, kind           the scene's name and kind
     scene_toml                 the complete resolved scene as TOML (Scene.from_toml reads it)
     seed                       run.seed
-    status                     "running" | "stopped" (clean stop, resumable) | "complete"
+    status                     "running" | "stopped" (clean stop at a limit, resumable) |
+                               "interrupted" (SIGINT/SIGTERM, resumable) | "complete"
     warmup_steps               warm-up steps actually used
     sample_every               steps per sample
     planned_samples            run.steps // run.sample_every
@@ -48,6 +49,8 @@ Root attributes::
     started_utc, updated_utc   ISO 8601 times
     resumes                    how many times the run was resumed
     checkpoint_step, checkpoint_samples   the last checkpoint (-1 if none yet)
+    outside_bounds             "" or why the parameters are outside the method's bounds (a run
+                               allowed with run.allow_outside_bounds; ChannelDesign.bounds_violation)
     initial_z                  free only: the colloid's z at the start of sampling
 
 ``/scene`` attributes: every resolved scene key by TOML path (``"fluid.lc"``, ``"run.seed"``, …;
@@ -98,7 +101,8 @@ external axial force on the sphere), start_r.
 * constrained: lift_force, lift_force_error, lift_force_scaled, lift_force_scaled_error
   (f / (ρ ν²)), axial_velocity, axial_velocity_error, lift_converged, axial_converged (blocking
   plateau found), angular_velocity (3, mean over blocks), local_flow_velocity u(r).
-* free: mean_r, min_r, max_r, mean_velocity (3).
+* free: mean_r, mean_r_error (blocking), mean_r_converged (blocking plateau found), min_r, max_r,
+  mean_velocity (3).
 
 Robustness
 ----------
@@ -136,7 +140,7 @@ from typing import Any, Callable, Dict, List, Optional, Tuple, Union
 
 import numpy as np
 
-from .errors import ParameterError, StateError
+from .errors import OutsideBoundsWarning, ParameterError, StateError
 from .fluid import atomic_write_bytes
 from .scene import Scene, load_scene
 
@@ -145,7 +149,7 @@ FORMAT_VERSION = 1
 CHECKPOINT_SUFFIX = ".checkpoint"
 #: scene keys a resumed run may change (length, cadence and output), all others must match
 RESUMABLE_CHANGES = ("name", "description", "run.steps", "run.checkpoint_every_steps",
-                     "run.checkpoint_every_seconds", "output.path", "output.chunk_samples",
+                     "run.checkpoint_every_seconds", "run.allow_outside_bounds", "output.path", "output.chunk_samples",
                      "output.flush_every_seconds")
 #: the seed of the viscosity calibration (fixed: all runs of a sweep get the same ν and g)
 CALIBRATION_SEED = 1
@@ -406,7 +410,15 @@ class _FreeObserver(_Observer):
 
     def results(self, samples):
         r = samples["r"]
-        return {}, {"mean_r": float(r.mean()), "min_r": float(r.min()), "max_r": float(r.max()),
+        # the samples are correlated (tau_int of r is many samples): blocking error, with a flag
+        # for a missing plateau (then the error is a lower bound)
+        if r.size >= 16 and np.ptp(r) > 0:
+            b = _blocked(r)
+            err, converged = float(b.error), bool(b.converged)
+        else:
+            err, converged = math.nan, False
+        return {}, {"mean_r": float(r.mean()), "mean_r_error": err, "mean_r_converged": converged,
+                    "min_r": float(r.min()), "max_r": float(r.max()),
                     "mean_velocity": samples["velocity"].mean(axis=0)}, {}
 
 
@@ -656,12 +668,15 @@ class RunSummary:
     Attributes:
         path: the HDF5 file.
         scene: the scene run (with any ``steps`` override).
-        status: "complete" or "stopped" (stopped cleanly after a checkpoint; resume to continue).
+        status: "complete", "stopped" (stopped cleanly after a checkpoint by `stop_after_steps` or
+            `max_seconds`; resume to continue) or "interrupted" (likewise, by SIGINT/SIGTERM with
+            `handle_signals`).
         samples: samples in the file; planned_samples: samples of the complete run.
         steps_done: engine steps behind them (warm-up included).
         resumed_from_step: the checkpoint step this segment started from (None for a fresh run).
         wall_seconds, cpu_seconds: time of the kept work (all segments).
         results: the ``/results`` attributes (empty unless complete).
+        signal: the signal that interrupted the run, or None.
     """
 
     path: str
@@ -674,6 +689,7 @@ class RunSummary:
     wall_seconds: float
     cpu_seconds: float
     results: Dict[str, Any]
+    signal: Optional[int] = None
 
 
 def _resolve_viscosity(scene, threads, progress):
@@ -705,6 +721,69 @@ def _resolve_viscosity(scene, threads, progress):
     return float(nu), 0.0, "measured", None, 0.0
 
 
+def check_bounds(scene: Scene, design) -> str:
+    """"" when the design is inside the method's bounds (Ma, Sc); otherwise a ParameterError, or,
+    when the scene sets ``run.allow_outside_bounds``, one OutsideBoundsWarning and the reason
+    (recorded in the file as ``outside_bounds``)."""
+    if design is None:
+        return ""
+    why = design.bounds_violation()
+    if not why:
+        return ""
+    if not scene.run.allow_outside_bounds:
+        raise ParameterError(f"scene {scene.name} is outside the method's bounds: {why}. To run it anyway, "
+                             "set run.allow_outside_bounds = true (command line: --allow-outside-bounds)")
+    warnings.warn(f"scene {scene.name} runs outside the method's bounds (run.allow_outside_bounds): {why}",
+                  OutsideBoundsWarning, stacklevel=3)
+    return why
+
+
+def _precheck_bounds(scene: Scene) -> None:
+    """Refuse a "calibrate" scene before the calibration when the formula ν already puts it clearly
+    outside the bounds (the measured ν differs from the formula by a few per cent)."""
+    if scene.kind == "box" or scene.flow.viscosity != "calibrate" or scene.run.allow_outside_bounds:
+        return
+    d = scene.design(viscosity=scene.params().kinematic_viscosity(scene.fluid.rule))
+    if d.mach > 1.15 * d.ma_max or d.schmidt < d.sc_min / 1.15:
+        check_bounds(scene, d)
+
+
+class _Interrupt:
+    """SIGINT/SIGTERM handlers for a run in the main thread: the first signal asks the run to stop
+    at the next sample boundary with a checkpoint (status "interrupted"); a second one quits at once."""
+
+    def __init__(self, enabled: bool, note):
+        self.enabled = enabled
+        self.note = note
+        self.signum: Optional[int] = None
+        self.old: Dict[int, Any] = {}
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        if self.enabled and threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self.old[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum, frame):
+        if self.signum is not None:
+            self.__exit__(None, None, None)
+            raise KeyboardInterrupt
+        self.signum = signum
+        self.note("signal received: stopping at the next sample boundary with a checkpoint "
+                  "(a second signal quits at once and loses the work since the last checkpoint)")
+
+    def __exit__(self, *exc):
+        import signal
+
+        for sig, handler in self.old.items():
+            signal.signal(sig, handler)
+        self.old = {}
+        return False
+
+
 def _comparable(scene: Scene) -> Dict[str, Any]:
     return {k: v for k, v in scene.flat().items() if k not in RESUMABLE_CHANGES}
 
@@ -722,6 +801,7 @@ class _Runner:
         self.progress = progress
         self.every = scene.run.sample_every
         self.planned = scene.run.samples
+        self.interrupt = _Interrupt(False, progress.note)
 
     # -- set-up --------------------------------------------------------------------------------
 
@@ -729,14 +809,13 @@ class _Runner:
         scene = self.scene
         self.resumed_from = None
         self.meta = {"resumes": 0, "started_utc": _utc_now(), "wall_base": 0.0, "cpu_base": 0.0}
+        _precheck_bounds(scene)
         nu, nu_err, source, cal, cal_seconds = _resolve_viscosity(scene, self.threads, self.progress)
         self.design = None if scene.kind == "box" else scene.design(
             viscosity=nu, viscosity_error=nu_err, viscosity_source=source, calibration=cal)
-        if self.design is not None and not self.design.admissible:
-            warnings.warn(f"scene {scene.name}: parameters outside the paper's bounds: Ma = "
-                          f"{self.design.mach:.3f} (bound < {self.design.ma_max:g}), Sc = "
-                          f"{self.design.schmidt:.2f} (bound > {self.design.sc_min:g})")
-        self.meta.update(viscosity=None if self.design is None else self.design.viscosity,
+        self.outside_bounds = check_bounds(scene, self.design)
+        self.meta.update(outside_bounds=self.outside_bounds,
+                         viscosity=None if self.design is None else self.design.viscosity,
                          viscosity_error=0.0 if self.design is None else self.design.viscosity_error,
                          viscosity_source=source, calibration_wall_seconds=cal_seconds)
         self.warmup = scene.warmup_steps(None if self.design is None else self.design.viscosity)
@@ -842,6 +921,7 @@ class _Runner:
             "calibration_wall_seconds": self.meta.get("calibration_wall_seconds", 0.0),
             "checkpoint_step": self.meta.get("checkpoint_step", -1),
             "checkpoint_samples": self.meta.get("checkpoint_samples", -1),
+            "outside_bounds": self.meta.get("outside_bounds", ""),
         }
         if hasattr(self, "t0"):
             attrs["wall_seconds"], attrs["cpu_seconds"] = self._times()
@@ -893,6 +973,8 @@ class _Runner:
             time.perf_counter() - self.last_ckpt_time >= r.checkpoint_every_seconds
 
     def _stop_due(self):
+        if self.interrupt.signum is not None:
+            return True
         if self.stop_after_steps is not None and self.fluid.steps_done >= self.stop_after_steps:
             return True
         return self.max_seconds is not None and time.perf_counter() - self.t0 >= self.max_seconds
@@ -945,9 +1027,10 @@ class _Runner:
         return self._finish()
 
     def _stop(self):
-        self._checkpoint("stopped")
-        self.bar.close("stopped")
-        return self._summary("stopped", {})
+        status = "stopped" if self.interrupt.signum is None else "interrupted"
+        self._checkpoint(status)
+        self.bar.close(status)
+        return self._summary(status, {})
 
     def _finish(self):
         count = len(self.rows["step"])
@@ -972,7 +1055,7 @@ class _Runner:
         return RunSummary(path=self.out, scene=self.scene, status=status, samples=len(self.rows["step"]),
                           planned_samples=self.planned, steps_done=self.fluid.steps_done,
                           resumed_from_step=self.resumed_from, wall_seconds=wall, cpu_seconds=cpu,
-                          results=results)
+                          results=results, signal=self.interrupt.signum)
 
 
 def _jsonable(d):
@@ -994,7 +1077,8 @@ class _StreamProgress:
 def run_scene(scene: Union[Scene, str, os.PathLike, dict], out: Optional[str] = None, *, resume: bool = False,
               force: bool = False, steps: Optional[int] = None, threads: Optional[int] = None,
               progress: Union[bool, Any] = True, stop_after_steps: Optional[int] = None,
-              max_seconds: Optional[float] = None, keep_checkpoint: bool = True) -> RunSummary:
+              max_seconds: Optional[float] = None, keep_checkpoint: bool = True,
+              handle_signals: bool = False) -> RunSummary:
     """Run a scene to its HDF5 file (module docstring), or resume it.
 
     Args:
@@ -1012,6 +1096,9 @@ def run_scene(scene: Union[Scene, str, os.PathLike, dict], out: Optional[str] = 
             many steps (warm-up included); resume later.
         max_seconds: stop cleanly after this much wall time in this call (a batch-queue limit).
         keep_checkpoint: keep the final checkpoint of a complete run (allows extending it).
+        handle_signals: in the main thread, let SIGINT and SIGTERM stop the run as `max_seconds`
+            does (checkpoint, status "interrupted"; a second signal quits at once). The command
+            line sets it.
 
     Returns:
         RunSummary
@@ -1046,6 +1133,7 @@ def run_scene(scene: Union[Scene, str, os.PathLike, dict], out: Optional[str] = 
         if planned_steps != scene.run.steps:
             scene = scene.with_overrides({"run.steps": planned_steps})
     runner = _Runner(scene, out, threads, prog, stop_after_steps, max_seconds, keep_checkpoint)
+    runner.interrupt.enabled = handle_signals
     if resume and has_ckpt:
         done = _complete_run(out)
         if done is not None and done.get("planned_samples") == scene.run.samples \
@@ -1069,8 +1157,11 @@ def run_scene(scene: Union[Scene, str, os.PathLike, dict], out: Optional[str] = 
         elif os.path.exists(out) and not force:
             raise StateError(f"output file {out} exists: resume it (resume=True / --resume) or overwrite it "
                              "(force=True / --force)")
-        runner.fresh()
-    return runner.loop()
+        with runner.interrupt:
+            runner.fresh()
+            return runner.loop()
+    with runner.interrupt:
+        return runner.loop()
 
 
 def _checkpoint_scene(out) -> Scene:
@@ -1190,7 +1281,11 @@ def summarize(data: RunData) -> str:
                      f"{r['local_flow_velocity']:.5f})")
     else:
         R = data.scene.channel.radius
-        lines.append(f"  <r>/R = {r['mean_r'] / R:.4f}, r/R in [{r['min_r'] / R:.3f}, {r['max_r'] / R:.3f}]")
+        err = r.get("mean_r_error", math.nan) / R
+        how = "blocking error" if r.get("mean_r_converged") else \
+            "blocking error, no plateau: a lower bound, run longer"
+        lines.append(f"  <r>/R = {r['mean_r'] / R:.4f} +- {err:.4f} ({how}), r/R in "
+                     f"[{r['min_r'] / R:.3f}, {r['max_r'] / R:.3f}]")
     if r.get("drift_checked"):
         hint = "" if r["stationary"] else \
             "  (NOT stationary: drop the start with mpcflow report --discard, or run longer)"

@@ -193,6 +193,9 @@ class RunSpec:
     sample_every: int = 10
     checkpoint_every_steps: int = 0
     checkpoint_every_seconds: float = 600.0
+    #: run even if Ma or Sc is outside the method's bounds (ChannelDesign.bounds_violation); off by
+    #: default: such a run is refused
+    allow_outside_bounds: bool = False
 
     @property
     def samples(self) -> int:
@@ -298,7 +301,7 @@ SECTION_KEYS = {
     "flow": ("reynolds", "viscosity"),
     "colloid": ("a_over_R", "r_over_R", "mode", "neutral_buoyancy", "axial_force"),
     "run": ("seed", "steps", "warmup", "sample_every", "checkpoint_every_steps",
-            "checkpoint_every_seconds"),
+            "checkpoint_every_seconds", "allow_outside_bounds"),
     "output": ("path", "chunk_samples", "flush_every_seconds", "profile_bins"),
 }
 TOP_KEYS = ("name", "kind", "description")
@@ -436,11 +439,13 @@ class Scene:
 
         t = sections.get("run", {})
         steps = _integer("run.steps", t.pop("steps", DEFAULT_STEPS[kind]), 1, MAX_STEPS)
-        every = _integer("run.sample_every", t.pop("sample_every", DEFAULT_SAMPLE_EVERY[kind]), 1, steps)
+        every = _integer("run.sample_every", t.pop("sample_every", DEFAULT_SAMPLE_EVERY[kind]), 1, MAX_STEPS)
         need = MIN_SAMPLES[kind]
         if steps // every < need:
             _fail("run.steps", steps, f"at least {need} samples of run.sample_every = {every} steps, i.e. "
-                  f"run.steps >= {need * every} (a {kind} run estimates its errors from the samples)")
+                  f"run.steps >= {need * every}" + (f" or run.sample_every <= {steps // need}" if steps >= need
+                                                   else "") +
+                  f" (a {kind} run estimates its errors from the samples)")
         warmup = t.pop("warmup", "auto")
         if isinstance(warmup, str):
             warmup = _choice("run.warmup", warmup, ("auto",))
@@ -452,7 +457,8 @@ class Scene:
             checkpoint_every_steps=_integer("run.checkpoint_every_steps",
                                             t.pop("checkpoint_every_steps", 0), 0, MAX_STEPS),
             checkpoint_every_seconds=_number("run.checkpoint_every_seconds",
-                                             t.pop("checkpoint_every_seconds", 600.0), 0.0, 1e7))
+                                             t.pop("checkpoint_every_seconds", 600.0), 0.0, 1e7),
+            allow_outside_bounds=_boolean("run.allow_outside_bounds", t.pop("allow_outside_bounds", False)))
         _no_leftovers("run", t, SECTION_KEYS["run"])
 
         t = sections.get("output", {})
@@ -506,7 +512,9 @@ class Scene:
             table = {}
             for f in dataclasses.fields(spec):
                 value = getattr(spec, f.name)
-                if value is None:
+                if value is None or (section == "run" and f.name == "allow_outside_bounds" and not value):
+                    # (left out at its default, so that the text, and the hash of every scene
+                    # written before the key existed, stay as they were)
                     continue
                 table[f.name] = list(value) if isinstance(value, tuple) else value
             d[section] = table
@@ -527,29 +535,54 @@ class Scene:
                 out[key] = value
         return out
 
-    def with_overrides(self, overrides: Dict[str, Any]) -> "Scene":
+    def with_overrides(self, overrides: Dict[str, Any], origins: Optional[Dict[str, str]] = None) -> "Scene":
         """A new validated scene with keys replaced by TOML path, e.g.
         ``{"run.seed": 3, "colloid.r_over_R": 0.2, "name": "lift-r0.2"}``.
 
         A changed ``channel.radius`` keeps the resolved length (set ``channel.length`` too), and a
         Poiseuille scene keeps its resolved ``output.profile_bins``.
+
+        Args:
+            origins: key → where the user gave the value (e.g. ``"--set colloid.a_over_R=2"``); an
+                error about that key names it instead of the scene's file.
         """
+        origins = origins or {}
+
+        def unknown(path, text):
+            where = f" (given as {origins[path]})" if path in origins else ""
+            raise ParameterError(f"unknown scene key {path}{where}: {text}")
+
         d = self.to_dict()
         for path, value in overrides.items():
             parts = path.split(".")
             if len(parts) == 1:
                 if path not in TOP_KEYS:
-                    raise ParameterError(f"unknown scene key {path}: the top-level keys are "
-                                         f"{', '.join(TOP_KEYS)}")
+                    unknown(path, f"the top-level keys are {', '.join(TOP_KEYS)}")
                 d[path] = value
             elif len(parts) == 2 and parts[0] in SECTION_KEYS:
                 if parts[1] not in SECTION_KEYS[parts[0]]:
-                    raise ParameterError(f"unknown scene key {path}: the keys of [{parts[0]}] are "
-                                         f"{', '.join(SECTION_KEYS[parts[0]])}")
+                    unknown(path, f"the keys of [{parts[0]}] are {', '.join(SECTION_KEYS[parts[0]])}")
                 d.setdefault(parts[0], {})[parts[1]] = value
             else:
-                raise ParameterError(f"unknown scene key {path}: use section.key, e.g. run.seed")
-        return Scene.from_dict(d, source=self.source)
+                unknown(path, "use section.key, e.g. run.seed")
+        try:
+            return Scene._build(d, self.source)
+        except ParameterError as e:
+            text = str(e)
+            # the error names the key it is about first (`invalid scene key colloid.a_over_R = 2`)
+            # the keys the message names, first named first
+            def where(k):
+                sec = k.split(".")[0]
+                hits = [text.find(w) for w in (f"{k} ", f"{k}:", f"scene key {sec}:") if w in text]
+                return min(hits) if hits else -1
+
+            named = sorted((where(k), k) for k in overrides if where(k) >= 0)
+            given = [origins[k] for _, k in named if k in origins]
+            if given:
+                raise ParameterError(f"{text} (given as {', '.join(given)})") from None
+            if self.source and self.source not in text:
+                raise ParameterError(f"{text} in {self.source}") from None
+            raise
 
     # -- derived quantities --------------------------------------------------------------------
 
