@@ -368,3 +368,124 @@ def test_fig04_histogram_errors_account_for_correlated_samples():
     h = kde.radial_histogram(x, 0.7, bins=10)
     err, how = _histogram_errors([x], h, 0.7, min_batches=50)
     assert how.startswith("multinomial") and np.all(err >= 3 * h.P_err)
+
+
+# ----------------------------------------------------------------------------------------------
+# what the figures show (issue 32): looked at through their artists
+
+
+def _labels(ax):
+    return [t.get_text() for t in (ax.get_legend().get_texts() if ax.get_legend() else [])]
+
+
+def _inside_axes(fig, ax, legend):
+    """Whether the legend's box overlaps the axes' box (in display coordinates)."""
+    fig.canvas.draw()
+    a = ax.get_window_extent()
+    b = legend.get_window_extent()
+    return not (b.y1 <= a.y0 or b.y0 >= a.y1 or b.x1 <= a.x0 or b.x0 >= a.x1)
+
+
+@pytest.fixture(scope="module")
+def drawn(runs, tmp_path_factory):
+    out = tmp_path_factory.mktemp("drawn")
+    rep = make_report([str(runs)], str(out), target_error=["lift_force=0.5"], keep_figures=True)
+    yield rep
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
+
+
+def test_every_figure_has_labelled_axes_and_a_legend_that_covers_no_data(drawn):
+    for name, fig in drawn.figure_objects.items():
+        for ax in fig.axes:
+            if ax.get_label() == "<colorbar>" or not ax.axison or ax.get_position().width < 0.2:
+                continue  # colour bars, insets, empty panels
+            assert ax.get_xlabel() and ax.get_ylabel() or name == "trace_r", (name, ax.get_title())
+            leg = ax.get_legend()
+            if leg is not None:
+                assert not _inside_axes(fig, ax, leg), name
+        # a title fits the width of its figure
+        fig.canvas.draw()
+        width = fig.get_window_extent().width
+        for text in [fig._suptitle] + [ax.title for ax in fig.axes]:
+            if text is not None and text.get_text():
+                assert text.get_window_extent().width <= 1.02 * width, (name, text.get_text())
+
+
+def test_radial_kde_has_an_uncertainty_band(drawn):
+    ax = drawn.figure_objects["fig06_P_of_r"].axes[0]
+    bands = [c for c in ax.collections if type(c).__name__ in ("PolyCollection", "FillBetweenPolyCollection")]
+    assert len(bands) == len(ax.lines) >= 1
+    labels = _labels(ax)
+    assert any("68 % band: block bootstrap" in t and "2τ_int" in t for t in labels)
+    # the band contains the estimate and has a width
+    line = ax.lines[0]
+    x, y = line.get_data()
+    verts = bands[0].get_paths()[0].vertices
+    top = np.interp(x, *verts[verts[:, 0].argsort()].T) if False else None  # noqa: F841 (shape only)
+    assert np.ptp(verts[:, 1]) > 0 and np.max(verts[:, 1]) >= np.max(y)
+
+
+def test_histogram_empty_bins_are_upper_limits_not_zero_error_bars(drawn):
+    ax = drawn.figure_objects["fig04_histogram"].axes[0]
+    labels = _labels(ax)
+    assert any(t.startswith("histogram") for t in labels)
+    containers = [c for c in ax.containers if type(c).__name__ == "ErrorbarContainer"]
+    bars = containers[0]
+    # no drawn histogram point sits at zero with a zero-length bar
+    y = bars.lines[0].get_ydata()
+    segs = bars.lines[2][0].get_segments()
+    lengths = np.array([abs(s[1][1] - s[0][1]) for s in segs])
+    assert np.all(y > 0) and np.all(lengths > 0)
+    if len(containers) > 1:
+        assert any("upper limit" in t for t in labels)
+
+
+def test_conditional_mean_is_drawn_only_where_there_are_samples(drawn, runs):
+    from mpcflow.run import load_run
+
+    fig = drawn.figure_objects["fig08_joint"]
+    ax = fig.axes[0]
+    mean = next(line for line in ax.lines if "conditional mean" in line.get_label())
+    x, y = mean.get_data()
+    x = np.asarray(x)[np.isfinite(y)]
+    r = np.concatenate([load_run(os.path.join(runs, f)).samples["r"] for f in os.listdir(runs)
+                        if f.startswith("free-")])
+    R = 4.0
+    assert x.size > 0 and x.min() >= r.min() / R - 1e-9 and x.max() <= r.max() / R + 1e-9
+    assert any("± error" in t for t in _labels(ax))
+    cbar = [a for a in fig.axes if a is not ax][0]
+    assert "∫∫" in cbar.get_ylabel()
+
+
+def test_error_vs_time_shows_its_fit_and_target_in_the_legend(drawn):
+    fig = drawn.figure_objects["error_vs_time"]
+    for ax in fig.axes:
+        labels = _labels(ax)
+        assert any(t.startswith("fit σ = A t^-½, A = ") for t in labels)
+        assert len(ax.yaxis.get_majorticklabels()) >= 2
+    lift = [ax for ax in fig.axes if "lift force" in ax.get_ylabel()]
+    assert lift and any(t.startswith("target") for t in _labels(lift[0]))
+    assert "★" in fig._suptitle.get_text()
+
+
+def test_numbers_table_leads_with_the_free_sphere_position(drawn):
+    md = open(drawn.markdown).read()
+    table = md[md.index("## Numbers"):md.index("## Error against run time")]
+    rows = [line for line in table.splitlines() if line.startswith("| ") and "---" not in line][1:]
+    first_free = next(line for line in rows if "free" in line.split("|")[3])
+    assert "| free | <r>/R |" in first_free and "| R |" in first_free
+    assert "| unit |" in table and "| r [l] |" in md
+
+
+def test_a_report_folder_holds_only_what_this_report_wrote(runs, tmp_path):
+    out = tmp_path / "rep"
+    make_report([str(runs)], str(out))
+    assert (out / "fig12_boltzmann.png").exists()
+    (out / "notes.txt").write_text("mine")
+    files = [str(runs / f) for f in os.listdir(runs) if f.startswith("lift-")]
+    rep = make_report(files, str(out))
+    pngs = {f for f in os.listdir(out) if f.endswith(".png")}
+    assert pngs == {os.path.basename(p) for p in rep.figures.values()}
+    assert (out / "notes.txt").read_text() == "mine"

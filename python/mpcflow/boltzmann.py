@@ -92,6 +92,8 @@ from typing import Optional, Sequence, Tuple, Union
 import numpy as np
 from scipy import interpolate, optimize
 
+from .stats import moving_block_indices
+
 __all__ = [
     "INTERPOLATION_METHODS",
     "LiftForceTable",
@@ -1237,12 +1239,6 @@ class DistributionComparison:
     n_effective: float
 
 
-def _block_bootstrap_indices(n: int, block_size: int, generator: np.random.Generator) -> np.ndarray:
-    n_blocks = -(-n // block_size)
-    starts = generator.integers(0, n - block_size + 1, n_blocks)
-    return (starts[:, None] + np.arange(block_size)[None, :]).ravel()[:n]
-
-
 def compare_with_samples(
     distribution: BoltzmannDistribution,
     radii,
@@ -1296,7 +1292,7 @@ def compare_with_samples(
     boot_l1 = np.empty(int(n_bootstrap))
     boot_overlap = np.empty(int(n_bootstrap))
     for b in range(int(n_bootstrap)):
-        replicate = samples[_block_bootstrap_indices(samples.size, block_size, generator)]
+        replicate = samples[moving_block_indices(samples.size, block_size, generator)]
         q = sample_probabilities(replicate)
         p = model
         if propagate_force_errors:

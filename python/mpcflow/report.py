@@ -101,6 +101,7 @@ import json
 import math
 import os
 import sys
+import textwrap
 import warnings
 from typing import Any, Dict, List, Optional
 
@@ -113,6 +114,18 @@ MIN_PREFIX = 32
 #: the observables of the error-against-time analysis per kind: name → how to get the series
 OBSERVABLES = {"box": ("temperature",), "poiseuille": ("flux",), "constrained": ("lift_force", "axial_velocity"),
                "free": ("r",)}
+#: their units (MPCD: m = kBT = lc = 1) and how the error-against-time figure names them
+OBSERVABLE_UNITS = {"temperature": "kBT", "flux": "l/t", "lift_force": "m l/t²", "axial_velocity": "l/t",
+                    "r": "l"}
+OBSERVABLE_NAMES = {"temperature": "temperature", "flux": "mean axial velocity", "lift_force": "lift force",
+                    "axial_velocity": "axial velocity v_z", "r": "the mean radial position r"}
+#: units of the numbers of the table, by quantity (the rest are dimensionless)
+_UNITS = {"u_max": "l/t", "nu_eff": "l²/t", "temperature": "kBT", "<r>/R": "R", "r_max/R": "R", "b/R": "R",
+          "KDE bandwidth h/R": "R", "r_eq/R (f_lift = 0)": "R", "Boltzmann r_max/R": "R"}
+
+
+def _unit_of(quantity: str) -> str:
+    return _UNITS.get(quantity, "1")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -295,6 +308,8 @@ class Report:
     csv: str
     notes: List[str] = dataclasses.field(default_factory=list)
     runs: List[Dict[str, Any]] = dataclasses.field(default_factory=list)
+    #: name → the open matplotlib figure (only with ``keep_figures=True``)
+    figure_objects: Dict[str, Any] = dataclasses.field(default_factory=dict)
 
 
 def _pyplot():
@@ -326,17 +341,25 @@ class _Builder:
         self.fits: List[Dict[str, Any]] = []
         self.prefix_rows: List[Dict[str, Any]] = []
         self.plt = _pyplot()
+        import matplotlib.ticker
+
+        self.ticker = matplotlib.ticker
         self.est = {id(p): point_estimates(p) for p in points}
+        self.keep_figures = False
+        self.figure_objects: Dict[str, Any] = {}
 
     def of_kind(self, kind):
         return [p for p in self.points if p.kind == kind]
 
-    def row(self, figure, quantity, point, value, error, spread=math.nan, error_kind="", n_runs=1, cpu=0.0):
+    def row(self, figure, quantity, point, value, error, spread=math.nan, error_kind="", n_runs=1, cpu=0.0,
+            unit=None):
+        if unit is None:
+            unit = _unit_of(quantity)
         self.rows.append({"figure": figure, "quantity": quantity, "point": point, "value": float(value),
                           "error": float(error), "spread": float(spread), "error_kind": error_kind,
-                          "n_runs": int(n_runs), "cpu_seconds": float(cpu)})
+                          "unit": unit, "n_runs": int(n_runs), "cpu_seconds": float(cpu)})
 
-    def est_row(self, figure, quantity, p: Point, name, scale=1.0):
+    def est_row(self, figure, quantity, p: Point, name, scale=1.0, unit=None):
         e = self.est[id(p)].get(name)
         if e is None:
             return None
@@ -350,13 +373,16 @@ class _Builder:
             kind = (f"{kind.split(' (')[0]} ({e.n} of {len(p.runs)} runs have a value; "
                     f"undefined in the others)") if e.n > 0 else f"undefined in all {len(p.runs)} runs"
         self.row(figure, quantity, p.label, e.mean * scale, abs(e.error * scale), abs(e.spread * scale), kind,
-                 e.n, p.cpu_seconds)
+                 e.n, p.cpu_seconds, unit)
         return e
 
     def save(self, fig, name, what, pts):
         path = os.path.join(self.out, f"{name}.png")
         fig.savefig(path, dpi=110, bbox_inches="tight")
-        self.plt.close(fig)
+        if self.keep_figures:
+            self.figure_objects[name] = fig
+        else:
+            self.plt.close(fig)
         self.figures[name] = path
         self.figure_cpu[name] = float(sum(p.cpu_seconds for p in pts))
         self.figure_what[name] = what
@@ -382,6 +408,14 @@ class _Builder:
         if s.colloid is not None:
             t += f", a/R={s.colloid.a_over_R:g}"
         return t
+
+    def headline(self):
+        """The main number of each run kind that no figure reports: a free sphere's <r>/R, a box's
+        temperature (the lift and the Poiseuille fit come with their figures)."""
+        for p in self.of_kind("free"):
+            self.est_row("free", "<r>/R", p, "mean_r_over_R")
+        for p in self.of_kind("box"):
+            self.est_row("box", "temperature", p, "temperature")
 
     # -- figures -------------------------------------------------------------------------------
 
@@ -427,7 +461,7 @@ class _Builder:
         ax.set_ylabel("u_z(r) / u_max")
         ax.set_xlim(0, 1.02)
         ax.set_ylim(bottom=0)
-        ax.legend(frameon=False, fontsize="small", loc="lower left")
+        _legend_below(ax)
         ax.set_title("Fig. 2: Poiseuille profile and parabola fit", fontsize="small")
         if slips:
             ins = ax.inset_axes([0.62, 0.6, 0.35, 0.33])
@@ -462,8 +496,8 @@ class _Builder:
         plt = self.plt
         ncol = min(len(pts), 4)
         nrow = -(-len(pts) // ncol)
-        fig, axes = plt.subplots(nrow, ncol, figsize=(3.2 * ncol + 0.6, 2.4 * nrow + 0.6), squeeze=False,
-                                 sharex=True, sharey=True)
+        fig, axes = plt.subplots(nrow, ncol, figsize=(3.2 * ncol + 0.6, 2.4 * nrow + 0.9), squeeze=False,
+                                 sharex=True, sharey=True, layout="constrained")
         for ax in axes.ravel()[len(pts):]:
             ax.set_axis_off()
         for ax, p in zip(axes.ravel(), pts):
@@ -484,13 +518,17 @@ class _Builder:
                     ax.axvline(d.attrs["analysis_start_step"], color=line.get_color(), lw=0.5, ls=":")
             ax.set_ylim(0, 1)
             ax.tick_params(labelsize="x-small")
+            ax.xaxis.set_major_locator(self.ticker.MaxNLocator(4))
+            ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0), useMathText=True)
         for ax in axes[-1]:
             ax.set_xlabel("engine step (0 = release)", fontsize="small")
         for ax in axes[:, 0]:
             ax.set_ylabel("r / R", fontsize="small")
         what = f"grey: discarded, {self.discard.describe()}" if self.discard.mode != "none" else \
             "all samples after the warm-up used (mpcflow report --discard to drop an initial drift)"
-        fig.suptitle(f"Radial position of the free sphere, one line per run; {what}", fontsize="small")
+        width = int(14 * fig.get_figwidth())  # characters of small text that fit the figure
+        fig.suptitle(textwrap.fill(f"Radial position of the free sphere, one line per run; {what}", width),
+                     fontsize="small")
         self.save(fig, "trace_r", "r(t) of every free run, the discarded start in grey", pts)
 
     def _most_sampled_free(self):
@@ -516,14 +554,27 @@ class _Builder:
         series = [np.clip(np.asarray(d.samples["r"], float), None, ro) for d in p.runs]
         series = [x[x > 0] for x in series]
         err, how = _histogram_errors(series, h, ro)
-        ax.errorbar(h.centres / R, h.P * R**2, yerr=err * R**2, fmt="s", ms=3, color="grey",
-                    label=f"histogram ({bins} bins; error: {how})")
+        block = _block_length(p, r.size)
+        n_eff = r.size / block
+        area = math.pi * (h.edges[1:] ** 2 - h.edges[:-1] ** 2)
+        full = h.counts > 0
+        ax.errorbar(h.centres[full] / R, h.P[full] * R**2, yerr=err[full] * R**2, fmt="s", ms=3, color="grey",
+                    label=f"histogram, {bins} bins (error: {how})")
         P = kde.radial_kde(r, ro)
         ax.plot(P.r / R, P.P * R**2, "-", label=f"weighted KDE, h/R = {P.bandwidth / R:.3g}")
+        top = 1.25 * float(np.max(np.r_[h.P[full] + err[full], P.P]) * R**2)
+        if (~full).any():
+            # an empty bin has no spread to measure: its 68 % upper limit, -ln(0.32) = 1.14 expected
+            # counts among N_eff = N / (2 tau_int) independent samples (arrows; clipped at the top)
+            upper = np.minimum(1.14 / (n_eff * area[~full]) * R**2, 0.9 * top)
+            ax.errorbar(h.centres[~full] / R, upper, yerr=0.06 * top, uplims=True, fmt="none", ecolor="0.4",
+                        color="0.4", lw=0.8, label=f"empty bin: 68 % upper limit for N_eff = {n_eff:.0f} "
+                                                  "independent samples (arrows; clipped at the top)")
         ax.set_xlabel("r / R")
         ax.set_ylabel("P(r) R²")
         ax.set_xlim(0, 1)
-        ax.legend(frameon=False, fontsize="small")
+        ax.set_ylim(0, top)
+        _legend_below(ax)
         ax.set_title(f"Fig. 4: histogram vs KDE ({self.tag(p)}, {r.size} samples)", fontsize="small")
         self.row("fig04", "KDE bandwidth h/R", p.label, P.bandwidth / R, math.nan, math.nan,
                  "Sheather-Jones (weighted)", len(p.runs), p.cpu_seconds)
@@ -543,14 +594,20 @@ class _Builder:
                 continue
             P = kde.radial_kde(r, self.r_outer(p))
             R = self.R(p)
-            ax.plot(P.r / R, P.P * R**2, "-", label=self.tag(p))
+            lo, hi, block, blocks = self._kde_band(p, P)
+            line = ax.plot(P.r / R, P.P * R**2, "-", label=f"{self.tag(p)}: KDE of {r.size} samples, "
+                                                           f"h/R = {P.bandwidth / R:.3g}")[0]
+            few = " (fewer than 8 blocks: too narrow)" if blocks < 8 else ""
+            ax.fill_between(P.r / R, lo * R**2, hi * R**2, color=line.get_color(), alpha=0.25, lw=0,
+                            label=f"68 % band: block bootstrap, {blocks} blocks of 2τ_int = {block} samples{few}")
             for q, name in (("r_max/R", "r_max_over_R"), ("b/R", "b_over_R")):
                 self.est_row("fig06/07", q, p, name)
         ax.set_xlabel("r / R")
         ax.set_ylabel("P(r) R²")
         ax.set_xlim(0, 1)
-        ax.legend(frameon=False, fontsize="small")
-        ax.set_title("Figs. 5-6: radial distribution P(r)", fontsize="small")
+        ax.set_ylim(bottom=0)
+        _legend_below(ax)
+        ax.set_title("Figs. 5-6: radial distribution P(r) of the free sphere", fontsize="small")
         self.save(fig, "fig06_P_of_r", "P(r) of every free point", pts)
         if len(pts) < 2:
             self.notes.append(f"fig07 (r_max and b against a/R and Re) needs at least 2 free points (scenes that "
@@ -587,7 +644,11 @@ class _Builder:
                     ar, re_ = (xs, np.full_like(xs, gv)) if xi == 1 else (np.full_like(xs, gv), xs)
                     axes[1, col].plot(xs, fit.predict(ar, re_), "--", lw=0.8, color="grey")
             axes[1, col].set_xlabel(xl)
-            axes[0, col].legend(frameon=False, fontsize="x-small")
+            # the legend of each column under its lower panel, covering no data
+            handles, labels = axes[0, col].get_legend_handles_labels()
+            if handles:
+                axes[1, col].legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.2), frameon=False,
+                                    fontsize="x-small")
         no_err = int(np.sum(~np.all(np.isfinite(d[:, [3, 5]]), axis=1)))
         if no_err:
             self.notes.append(f"fig07: {no_err} of {d.shape[0]} points have no error bar on r_max or b: the error "
@@ -600,6 +661,31 @@ class _Builder:
                      fontsize="small")
         self._fit_rmax(d, pts)
         self.save(fig, "fig07_peak", "r_max and b against a/R and Re", pts)
+
+    def _kde_band(self, p, P, n_boot: int = 100):
+        """Pointwise 16-84 % band of the KDE `P` of point `p`: moving-block bootstrap of each run's
+        correlated r series (blocks of 2 tau_int, :func:`_block_length`), bandwidth kept fixed.
+        Returns (lower, upper, block length, number of independent blocks)."""
+        from . import kde
+        from .stats import moving_block_indices
+
+        ro = self.r_outer(p)
+        series = [np.clip(np.asarray(d.samples["r"], float), None, ro) for d in p.runs]
+        series = [x[x > 0] for x in series if np.any(x > 0)]
+        total = sum(x.size for x in series)
+        block = _block_length(p, total)
+        rng = np.random.default_rng(0)
+        reps = []
+        for _ in range(n_boot):
+            rs = np.concatenate([x[moving_block_indices(x.size, min(block, x.size), rng)] for x in series])
+            if np.ptp(rs) == 0:
+                continue
+            Q = kde.radial_kde(rs, ro, bandwidth=P.bandwidth)
+            reps.append(np.interp(P.r, Q.r, Q.P))
+        if not reps:
+            return P.P, P.P, block, 0
+        lo, hi = np.percentile(np.asarray(reps), [16, 84], axis=0)
+        return lo, hi, block, total // block
 
     def _fit_b(self, d, pts):
         from .stats import fit_power_law
@@ -693,15 +779,26 @@ class _Builder:
         cm = kde.conditional_mean_kde(r, vz, ro, n_r=128)
         plt = self.plt
         fig, ax = plt.subplots(figsize=(5.2, 3.8))
-        im = ax.pcolormesh(J.r / R, J.v / umax, (J.P * R**2).T, shading="auto", cmap="viridis")
-        fig.colorbar(im, ax=ax, label="P(r, v_z) R² (per unit v_z)")
-        ax.plot(cm.r / R, cm.mean / umax, "w-", lw=1.2, label="conditional mean v̄_z(r)")
+        im = ax.pcolormesh(J.r / R, J.v / umax, (J.P * R**2 * umax).T, shading="auto", cmap="viridis")
+        fig.colorbar(im, ax=ax, label="P(r, v_z) R² u_max  (∫∫ P 2πr dr dv_z = 1)")
+        # the conditional mean only where there are samples: inside the sampled range of r and where
+        # the kernel holds at least 10 samples; its error (delta method for independent samples)
+        # times sqrt(2 tau_int) of v_z, as the samples are correlated
+        from .stats import autocorrelation_time
+
+        tau = max(autocorrelation_time(vz).tau_int, 0.5) if vz.size >= 16 else 0.5
+        inflate = math.sqrt(2.0 * tau)
+        where = (cm.r >= r.min()) & (cm.r <= r.max()) & (cm.n_local >= 10) & np.isfinite(cm.mean)
+        m, e = np.where(where, cm.mean, np.nan), np.where(where, cm.err * inflate, np.nan)
+        ax.fill_between(cm.r / R, (m - e) / umax, (m + e) / umax, color="white", alpha=0.35, lw=0,
+                        label=f"± error (delta method × √(2τ_int) = ×{inflate:.1f})")
+        ax.plot(cm.r / R, m / umax, "w-", lw=1.2, label="conditional mean v̄_z(r), where sampled")
         rr = np.linspace(0, ro, 100)
-        ax.plot(rr / R, 1 - (rr / R) ** 2, "r--", lw=1, label="u(r) = u_max (1 − r²/R²)")
+        ax.plot(rr / R, 1 - (rr / R) ** 2, "r--", lw=1, label="flow u(r) = u_max (1 − r²/R²) (design)")
         ax.set_xlabel("r / R")
         ax.set_ylabel("v_z / u_max")
-        ax.legend(frameon=False, fontsize="x-small", loc="lower left", labelcolor="white")
-        ax.set_title(f"Fig. 8: joint P(r, v_z) ({self.tag(p)})", fontsize="small")
+        _legend_below(ax, frameon=True, facecolor="0.3", edgecolor="0.3", labelcolor="white")
+        ax.set_title(f"Fig. 8: joint P(r, v_z) ({self.tag(p)}, {r.size} samples)", fontsize="small")
         self.save(fig, "fig08_joint", "joint P(r, v_z) and its conditional mean", [p])
 
     def _lift_curves(self):
@@ -762,7 +859,7 @@ class _Builder:
             ax.axhline(0 if name != "fig11" else 1, color="grey", lw=0.5)
             ax.set_xlabel("r / R")
             ax.set_ylabel(yl)
-            ax.legend(frameon=False, fontsize="small")
+            _legend_below(ax)
             ax.set_title(title, fontsize="small")
             self.save(fig, fname, what, pts)
 
@@ -814,6 +911,7 @@ class _Builder:
             return
         fig = boltzmann.plot_boltzmann_comparison(dists, sims, labels=labels, length_unit=self.R(used[0]), bins=20)
         fig.axes[0].set_title("Fig. 12: Boltzmann (solid) vs simulation (dashed)", fontsize="small")
+        _legend_below(fig.axes[0])
         self.save(fig, "fig12_boltzmann", "Boltzmann P(r) from the lift force vs simulated P(r)", used)
 
     # -- error against time -------------------------------------------------------------------
@@ -859,36 +957,50 @@ class _Builder:
         if not curves:
             return
         names = sorted({c[1] for c in curves})
-        fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.6), squeeze=False)
+        fig, axes = plt.subplots(1, len(names), figsize=(4.6 * len(names), 3.8), squeeze=False)
+        any_target = False
         for ax, name in zip(axes[0], names):
             for p, n, sw, fit in curves:
                 if n != name:
                     continue
-                lab = p.label if fit["note"] == "ok" else f"{p.label} (not yet ∝ t^-1/2: unreliable)"
-                line = ax.errorbar(sw.seconds, sw.errors, yerr=sw.errors_err, fmt="o", ms=3, label=lab)
-                tt = np.geomspace(sw.seconds.min(), max(sw.seconds.max(), fit["wall_seconds_to_target"]
-                                                        if math.isfinite(fit["wall_seconds_to_target"]) else 0), 50)
-                ax.plot(tt, sw.prefactor / np.sqrt(tt), "-", lw=1, color=line[0].get_color())
+                # r is shown in units of R; the other observables in MPCD units
+                scale = 1.0 / self.R(p) if name == "r" else 1.0
+                ok = fit["note"] == "ok"
+                line = ax.errorbar(sw.seconds, sw.errors * scale, yerr=sw.errors_err * scale, fmt="o", ms=3,
+                                   label=f"{p.label}: blocking error of prefixes")
+                color = line[0].get_color()
+                t_end = fit["wall_seconds_to_target"] if math.isfinite(fit["wall_seconds_to_target"]) else 0
+                tt = np.geomspace(sw.seconds.min(), max(sw.seconds.max(), t_end), 50)
+                expo = (f"free exponent {sw.exponent:+.2f} ± {sw.exponent_err:.2f}"
+                        if math.isfinite(sw.exponent) else "exponent not checked")
+                ax.plot(tt, sw.prefactor * scale / np.sqrt(tt), "-" if ok else "--", lw=1, color=color,
+                        label=f"fit σ = A t^-½, A = {sw.prefactor * scale:.3g} s^½ ({expo}"
+                              + ("" if ok else ": not yet ∝ t^-½, unreliable") + ")")
                 if math.isfinite(fit["target"]):
-                    ax.plot([fit["wall_seconds_to_target"]], [fit["target"]], "*", ms=8, color=line[0].get_color())
+                    any_target = True
+                    ax.plot([fit["wall_seconds_to_target"]], [fit["target"] * scale], "*", ms=9, color=color,
+                            label=f"target {fit['target'] * scale:.3g} after {fit['wall_seconds_to_target']:.3g} s")
             ax.set_xscale("log")
             ax.set_yscale("log")
-            # no labels on the minor ticks of a log axis spanning less than a decade (they overlap)
-            from matplotlib.ticker import NullFormatter
-
-            ax.xaxis.set_minor_formatter(NullFormatter())
-            ax.set_xlabel("sampled wall time [s]")
-            ax.set_ylabel(f"standard error of {name}")
-            ax.legend(frameon=False, fontsize="x-small")
-        fig.suptitle("Error against run time: blocking on prefixes, fit σ = A t^(-1/2) (★: target)",
-                     fontsize="small")
+            for axis in (ax.xaxis, ax.yaxis):
+                # labels at 1, 2, 5 × 10^k, so that an axis spanning less than a decade has some
+                axis.set_major_locator(self.ticker.LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+                axis.set_major_formatter(self.ticker.FuncFormatter(lambda v, _: f"{v:.3g}"))
+                axis.set_minor_formatter(self.ticker.NullFormatter())
+            unit = "R" if name == "r" else OBSERVABLE_UNITS.get(name, "")
+            ax.set_xlabel("sampled wall time of one run [s]")
+            ax.set_ylabel(f"standard error of {OBSERVABLE_NAMES.get(name, name)} [{unit}]")
+            _legend_below(ax, fontsize="x-small")
+        fig.suptitle("Error against run time: blocking errors of prefixes and σ = A t^(-1/2)"
+                     + (" (★: the target)" if any_target else ""), fontsize="small")
         self.save(fig, "error_vs_time", "standard error against sampled time, sigma ~ t^-1/2", self.points)
 
     # -- writing -------------------------------------------------------------------------------
 
     def write_tables(self):
         path = os.path.join(self.out, "table.csv")
-        cols = ["figure", "quantity", "point", "value", "error", "spread", "error_kind", "n_runs", "cpu_seconds"]
+        cols = ["figure", "quantity", "point", "value", "error", "unit", "spread", "error_kind", "n_runs",
+                "cpu_seconds"]
         _write_csv(path, cols, self.rows)
         _write_csv(os.path.join(self.out, "error_vs_time.csv"),
                    ["point", "observable", "samples", "steps", "wall_seconds", "cpu_seconds", "error"],
@@ -919,18 +1031,21 @@ class _Builder:
         for name, fpath in self.figures.items():
             lines.append(f"| [{name}]({os.path.basename(fpath)}) | {self.figure_what[name]} | "
                          f"{self.figure_cpu[name]:.1f} |")
-        lines += ["", "## Numbers", "", "| figure | quantity | point | value | error | error kind | runs | CPU s |",
-                  "|---|---|---|---|---|---|---|---|"]
+        lines += ["", "## Numbers", "", "Units: R = channel radius; MPCD units m = kBT = lc = 1 (l, t) otherwise.", "",
+                  "| figure | quantity | point | value | error | unit | error kind | runs | CPU s |",
+                  "|---|---|---|---|---|---|---|---|---|"]
         for r in self.rows:
             lines.append(f"| {r['figure']} | {r['quantity']} | {r['point']} | {_g(r['value'])} | {_g(r['error'])} | "
-                         f"{r['error_kind']} | {r['n_runs']} | {r['cpu_seconds']:.1f} |")
+                         f"{r['unit']} | {r['error_kind']} | {r['n_runs']} | {r['cpu_seconds']:.1f} |")
         lines += ["", "## Error against run time", "",
                   "σ(t) = A t^(−1/2) fitted to blocking errors of prefixes (t = sampled wall time of one run); "
                   "free exponent as a check; time to target t* = (A/σ*)² (plus the warm-up).", "",
-                  "| point | observable | mean | error now | A [s^½] | exponent | target | steps | wall s | CPU s | note |",
+                  "| point | observable [unit] | mean | error now | A [unit s^½] | exponent | target | steps | wall s | "
+                  "CPU s | note |",
                   "|---|---|---|---|---|---|---|---|---|---|---|"]
         for f in self.fits:
-            lines.append(f"| {f['point']} | {f['observable']} | {_g(f['mean'])} | {_g(f['error_now'])} | "
+            lines.append(f"| {f['point']} | {f['observable']} [{OBSERVABLE_UNITS.get(f['observable'], '')}] | "
+                         f"{_g(f['mean'])} | {_g(f['error_now'])} | "
                          f"{_g(f['A_wall'])} ± {_g(f['A_wall_error'])} | {_g(f['exponent'])} ± {_g(f['exponent_error'])} | "
                          f"{_g(f['target'])} | {_g(f['steps_to_target'])} | {_g(f['wall_seconds_to_target'])} | "
                          f"{_g(f['cpu_seconds_to_target'])} | {f['note']} |")
@@ -948,6 +1063,14 @@ class _Builder:
         with open(md, "w", encoding="utf-8") as fh:
             fh.write("\n".join(lines) + "\n")
         return md, path
+
+
+def _legend_below(ax, fontsize="x-small", **kw):
+    """The legend under the axes, so that it covers no data."""
+    handles, labels = ax.get_legend_handles_labels()
+    if handles:
+        kw.setdefault("frameon", False)
+        ax.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.16), fontsize=fontsize, **kw)
 
 
 def _block_length(point, n_pooled: int) -> int:
@@ -1047,7 +1170,43 @@ def _expand_inputs(inputs) -> List[str]:
     return sorted(set(os.path.abspath(f) for f in files))
 
 
-def make_report(inputs, out, target_error=None, discard=None) -> Report:
+#: the list of files the last report wrote into its folder (removed before the next report there)
+REPORT_MANIFEST = ".mpcflow-report.json"
+_TABLES = ("report.md", "table.csv", "error_vs_time.csv", "error_fits.csv", "runs.csv")
+
+
+def _clear_previous_report(out: str) -> List[str]:
+    """Remove what an earlier report wrote into `out` (its manifest; for a folder written before
+    manifests, the PNGs and tables beside a report.md of mpcflow report); other files stay."""
+    path = os.path.join(out, REPORT_MANIFEST)
+    names: List[str] = []
+    if os.path.isfile(path):
+        try:
+            with open(path, encoding="utf-8") as fh:
+                names = list(json.load(fh).get("files", []))
+        except (OSError, ValueError):
+            names = []
+    else:
+        md = os.path.join(out, "report.md")
+        try:
+            with open(md, encoding="utf-8") as fh:
+                ours = fh.readline().startswith("# mpcflow report")
+        except OSError:
+            ours = False
+        if ours:
+            names = [f for f in os.listdir(out) if f.endswith(".png") or f in _TABLES]
+    removed = []
+    for name in names:
+        if os.path.basename(name) != name:
+            continue  # only plain names inside the folder
+        target = os.path.join(out, name)
+        if os.path.isfile(target):
+            os.unlink(target)
+            removed.append(name)
+    return removed
+
+
+def make_report(inputs, out, target_error=None, discard=None, keep_figures=False) -> Report:
     """Write the figures and tables of the module docstring to folder `out`.
 
     Args:
@@ -1058,6 +1217,11 @@ def make_report(inputs, out, target_error=None, discard=None) -> Report:
             None or 0 (nothing), an integer number of engine steps from the start of the run
             (warm-up included), ``"X%"`` of each run's samples, or ``"auto"``
             (:class:`mpcflow.run.Discard`).
+        keep_figures: keep the matplotlib figures open in ``Report.figure_objects`` (for tests
+            that look at what was drawn); otherwise they are closed once saved.
+
+    The folder then holds only what this report wrote: the files of an earlier report there (listed
+    in its ``.mpcflow-report.json``) are removed first; other files are left alone.
 
     Raises:
         ParameterError: bad inputs or targets (named), before any figure is drawn.
@@ -1079,17 +1243,23 @@ def make_report(inputs, out, target_error=None, discard=None) -> Report:
             raise ParameterError(f"invalid option --target-error {t.name}=...: no observable {t.name!r} in these "
                                  f"runs; they have {', '.join(sorted(observables))}")
     os.makedirs(out, exist_ok=True)
+    _clear_previous_report(out)
     originals = {d.path: d for p in points for d in p.runs}
     for p in points:
         p.runs = [discard_initial(d, disc) for d in p.runs]
     b = _Builder(points, out, targets, disc, originals)
+    b.keep_figures = keep_figures
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        for step in (b.fig02, b.trace, b.fig04, b.fig06_07, b.fig08, b.fig09_11, b.fig12, b.error_time):
+        for step in (b.headline, b.fig02, b.trace, b.fig04, b.fig06_07, b.fig08, b.fig09_11, b.fig12,
+                     b.error_time):
             step()
     md, csv_path = b.write_tables()
+    written = [os.path.basename(f) for f in b.figures.values()] + list(_TABLES)
+    with open(os.path.join(out, REPORT_MANIFEST), "w", encoding="utf-8") as fh:
+        json.dump({"format": "mpcflow.report", "files": written}, fh, indent=1)
     return Report(out=out, figures=b.figures, figure_cpu=b.figure_cpu, rows=b.rows, fits=b.fits, markdown=md,
-                  csv=csv_path, notes=b.notes, runs=b.run_rows())
+                  csv=csv_path, notes=b.notes, runs=b.run_rows(), figure_objects=b.figure_objects)
 
 
 def main(argv=None) -> int:

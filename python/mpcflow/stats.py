@@ -86,6 +86,7 @@ __all__ = [
     "blocking_analysis",
     "AutocorrelationTime",
     "autocorrelation_time",
+    "moving_block_indices",
     "PowerLawFit",
     "fit_power_law",
     "Equilibration",
@@ -319,6 +320,15 @@ class AutocorrelationTime:
     window: int
     error_of_mean: float
     acf: np.ndarray = field(repr=False)
+
+
+def moving_block_indices(n: int, block_size: int, generator: np.random.Generator) -> np.ndarray:
+    """Indices of one moving-block bootstrap replicate of a correlated series of length n: ceil(n/L)
+    blocks of L = `block_size` consecutive samples with uniformly drawn starts in [0, n − L],
+    concatenated and cut to n (Künsch 1989; L ≈ 2 τ_int keeps the correlation within blocks)."""
+    n_blocks = -(-n // block_size)
+    starts = generator.integers(0, n - block_size + 1, n_blocks)
+    return (starts[:, None] + np.arange(block_size)[None, :]).ravel()[:n]
 
 
 def autocorrelation_time(series, c: float = 5.0) -> AutocorrelationTime:

@@ -543,6 +543,16 @@ def _free_derived(data) -> Dict[str, float]:
             pass
     out["r_max_over_R"] = out["r_max"] / R
     out["b_over_R"] = out["b"] / R
+    # <r>/R of the analysed samples with its blocking error (the samples are correlated)
+    out["mean_r_over_R"], out["mean_r_over_R_error"] = math.nan, math.nan
+    if r.size:
+        out["mean_r_over_R"] = float(r.mean()) / R
+    if r.size >= 16 and np.ptp(r) > 0:
+        from .stats import blocking_analysis
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            out["mean_r_over_R_error"] = float(blocking_analysis(r).error) / R
     return out
 
 
