@@ -38,22 +38,24 @@ fig04_histogram    P(r) R² of the most-sampled free point: histogram and the we
                    means over blocks of 2 τ_int of each run (the samples are correlated;
                    multinomial errors would be too small), or the multinomial error × √(2τ_int)
                    with fewer than 8 blocks
-fig06_P_of_r       P(r) R² (KDE of the pooled runs) of every free point                      free
+fig06_P_of_r       P(r) R² (KDE of the pooled runs) of every free point, with a 68 % band    free
+                   from a moving-block bootstrap of each run (blocks of 2 τ_int)
 fig07_peak         r_max/R and b/R (FWHM) against a/R and against Re, ± error over runs;     2 free pts
                    with ≥ 3 points (≥ 4 without errors) spanning 2 values of a/R and 2 of
                    Re, the fit b/R = A (a/R)^α Re^β (weighted by the points' errors, scaled
                    by √(χ²/dof) when > 1; dashed), and r_max/R = c0 + c1 a/R per Re; when a
                    fit is impossible a note says why
 fig08_joint        joint P(r, v_z) (:func:`mpcflow.kde.joint_radial_velocity_kde`) of the     free
-                   most-sampled free point, its conditional mean v̄_z(r) and u(r)
+                   most-sampled free point, its conditional mean v̄_z(r) ± error where
+                   sampled (≥ 10 samples under the kernel, inside the sampled range) and u(r)
 fig09_lift         f_lift/(ρν²) against r/R, one curve per (Re, a/R), ± error; the zero      constrained
                    crossing r_eq (linear interpolation) goes to the table
 fig10_lift_re2     f_lift/(ρν² Re²) against r/R: the Re² scaling                              constrained
 fig11_axial        v̄_z/u(r) of the held sphere against r/R, u(r) = u_max (1 − r²/R²)         constrained
 fig12_boltzmann    Boltzmann P(r) from the lift-force table (kBT = 1, f(0) = 0 added when    constrained
                    the axis is not in the table; :mod:`mpcflow.boltzmann`) against the        + free
-                   simulated P(r) of the free point with the same Re, a/R and channel;
-                   the table's L1 distance is bootstrapped in blocks of 2 τ_int of r with the
+                   simulated P(r) (KDE) of the free point with the same Re, a/R and channel,
+                   each with its band (lift errors propagated; block bootstrap); the table's L1 distance is bootstrapped in blocks of 2 τ_int of r with the
                    lift-force errors propagated, next to the distance from noise alone
 error_vs_time      standard error of each observable against the sampled wall time and      any run
                    the σ ∝ t^(−1/2) fit (below)
@@ -61,8 +63,9 @@ error_vs_time      standard error of each observable against the sampled wall ti
 
 Tables
 ------
-``table.csv`` and ``report.md``: one row per number: ``figure, quantity, point, value, error,
-spread, error_kind, n_runs, cpu_seconds`` (cpu_seconds = the CPU time of the runs behind the number,
+``table.csv`` and ``report.md``: one row per number: ``figure, quantity, point, value, error, unit,
+spread, error_kind, n_runs, cpu_seconds`` (the headline numbers first: a free sphere's ⟨r⟩/R, a
+box's temperature) (cpu_seconds = the CPU time of the runs behind the number,
 summed over them). ``report.md`` also lists every figure with the CPU time of its inputs, notes (figures or fits that
 could not be made and why; runs that fail the drift check) and one row per run (also ``runs.csv``:
 point, file, seed, samples, discarded_samples, analysis_start_step, steps_done, observable, drift_z,
@@ -901,17 +904,41 @@ class _Builder:
             self.row("fig12", "L1 distance Boltzmann vs simulated", tag, cmp_.l1, cmp_.l1_error, math.nan,
                      f"block bootstrap ({block} samples = 2 tau_int, lift-force errors propagated); sampling "
                      f"noise alone: {cmp_.l1_null_mean:.3f} +- {cmp_.l1_null_std:.3f}", len(fp.runs), cpu)
-            self.row("fig12", "Boltzmann r_max/R", tag, dist.r_max / R, math.nan, math.nan,
-                     f"from the lift force at {len(cps)} positions (kBT = 1)", sum(len(p.runs) for p in cps), cpu)
-            dists.append(dist)
+            unc = boltzmann.boltzmann_uncertainty(boltzmann.LiftForceTable(rk, fk, sk), kBT=1.0, r_wall=ro,
+                                                  n_samples=100, rng=0)
+            self.row("fig12", "Boltzmann r_max/R", tag, dist.r_max / R, unc.r_max_error / R, math.nan,
+                     f"from the lift force at {len(cps)} positions (kBT = 1); error: the lift-force errors "
+                     f"propagated (100 perturbed tables)", sum(len(p.runs) for p in cps), cpu)
+            dists.append((dist, unc, fp))
             sims.append(r)
             labels.append(tag)
             used += [fp] + cps
         if not dists:
             return
-        fig = boltzmann.plot_boltzmann_comparison(dists, sims, labels=labels, length_unit=self.R(used[0]), bins=20)
-        fig.axes[0].set_title("Fig. 12: Boltzmann (solid) vs simulation (dashed)", fontsize="small")
-        _legend_below(fig.axes[0])
+        from . import kde
+
+        fig, ax = self.plt.subplots(figsize=(5.2, 3.8))
+        for k, ((dist, unc, fp), r, tag) in enumerate(zip(dists, sims, labels)):
+            R = self.R(fp)
+            line = ax.plot(unc.r_eval / R, unc.pdf * R**2, "-",
+                           label=f"{tag}: Boltzmann from the lift (band: lift errors propagated)")[0]
+            c = line.get_color()
+            ax.fill_between(unc.r_eval / R, (unc.pdf - unc.pdf_error) * R**2, (unc.pdf + unc.pdf_error) * R**2,
+                            color=c, alpha=0.2, lw=0)
+            nodes = dist.lift.table.r
+            ax.plot(nodes / R, dist.pdf(nodes) * R**2, "o", color=c, ms=4, label="radii of the held-sphere runs" if k == 0 else None)
+            P = kde.radial_kde(r, self.r_outer(fp))
+            lo, hi, block, blocks = self._kde_band(fp, P)
+            ax.plot(P.r / R, P.P * R**2, "--", color=c,
+                    label=f"{tag}: free sphere, KDE of {r.size} samples (band: block bootstrap, {blocks} blocks)")
+            ax.fill_between(P.r / R, lo * R**2, hi * R**2, color=c, alpha=0.12, lw=0, hatch="///")
+        ax.set_xlabel("r / R")
+        ax.set_ylabel("P(r) R²")
+        ax.set_xlim(0, 1)
+        ax.set_ylim(bottom=0)
+        ax.set_title("Fig. 12: Boltzmann P(r) of the lift (solid) vs the free sphere (dashed)",
+                     fontsize="small")
+        _legend_below(ax)
         self.save(fig, "fig12_boltzmann", "Boltzmann P(r) from the lift force vs simulated P(r)", used)
 
     # -- error against time -------------------------------------------------------------------
