@@ -30,6 +30,8 @@ steps = {steps}
 warmup = 0
 sample_every = 20
 checkpoint_every_seconds = 0.0
+# n = 5 keeps the runs short; it puts Sc below 5, which these mechanics tests may ignore
+allow_outside_bounds = true
 """
 
 
