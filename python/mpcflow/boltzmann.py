@@ -321,7 +321,10 @@ def _force_ppoly(r: np.ndarray, f: np.ndarray, r_wall: float, method: str) -> in
         breaks = r
     else:
         if method == "pchip":
-            spline = interpolate.PchipInterpolator(r, f, extrapolate=True)
+            # scipy's harmonic mean of the secants overflows for secants near 1e-308 and then sets
+            # that slope to 0, the right limit: the overflow itself is no error
+            with np.errstate(over="ignore", divide="ignore"):
+                spline = interpolate.PchipInterpolator(r, f, extrapolate=True)
         else:
             bc = "not-a-knot" if r.size >= 4 else "natural"
             spline = interpolate.CubicSpline(r, f, bc_type=bc, extrapolate=True)

@@ -464,7 +464,14 @@ def evaluate_parameters(reynolds: float, radius: float, lc: float, dt: float, n:
     rule = _rule(rule)
     ma_max, sc_min = _bounds(ma_max, sc_min)
     tc = transport_coefficients(n, rule, kbt, m)
-    nu_formula = float(tc.viscosity(lc, dt))
+    with np.errstate(over="ignore"):
+        nu_formula = float(tc.viscosity(lc, dt))
+        diff = float(tc.self_diffusion(dt))
+    if not (math.isfinite(nu_formula) and math.isfinite(diff)):
+        raise ParameterError(
+            f"invalid parameters lc = {lc!r}, dt = {dt!r}: the kinetic-theory viscosity and diffusion "
+            "constant (paper eqs. 4-5) overflow; MPCD needs a mean free path dt (kBT/m)^1/2 of the order "
+            "of the cell size lc")
     if viscosity is None:
         nu, nu_err = nu_formula, _positive("viscosity_error", viscosity_error, allow_zero=True)
         source = viscosity_source or "formula"
@@ -472,7 +479,6 @@ def evaluate_parameters(reynolds: float, radius: float, lc: float, dt: float, n:
         nu = _positive("viscosity", viscosity)
         nu_err = _positive("viscosity_error", viscosity_error, allow_zero=True)
         source = viscosity_source or "measured"
-    diff = float(tc.self_diffusion(dt))
     sc = nu / diff
     cs = sound_speed(tc.kbt, tc.m)
     u_max = re * nu / (2.0 * radius)
