@@ -423,7 +423,6 @@ def test_radial_kde_has_an_uncertainty_band(drawn):
     line = ax.lines[0]
     x, y = line.get_data()
     verts = bands[0].get_paths()[0].vertices
-    top = np.interp(x, *verts[verts[:, 0].argsort()].T) if False else None  # noqa: F841 (shape only)
     assert np.ptp(verts[:, 1]) > 0 and np.max(verts[:, 1]) >= np.max(y)
 
 

@@ -451,15 +451,12 @@ _SERIES_ERROR_CACHE: Dict[Tuple[str, str, float], float] = {}
 
 
 def _series_error(path: str, col: str) -> float:
-    import warnings
-
     from .stats import blocking_analysis
 
     key = (path, col, os.path.getmtime(path))
     if key not in _SERIES_ERROR_CACHE:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            _SERIES_ERROR_CACHE[key] = float(blocking_analysis(read_series(path)[col], criterion="jonsson").error)
+        _SERIES_ERROR_CACHE[key] = float(blocking_analysis(read_series(path)[col], criterion="jonsson",
+                                                           warn=False).error)
     return _SERIES_ERROR_CACHE[key]
 
 

@@ -27,7 +27,6 @@ from __future__ import annotations
 import dataclasses
 import time
 import warnings
-from typing import Optional
 
 import numpy as np
 

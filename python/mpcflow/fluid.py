@@ -16,8 +16,8 @@ import numpy as np
 
 from . import _core
 from .errors import ParameterError
+from .params import check_rule
 
-RULES = ("at+a", "at-a")
 
 
 def _check_seed(seed):
@@ -116,8 +116,7 @@ class Fluid:
         """
         if not isinstance(params, _core.Params):
             raise ParameterError(f"invalid parameter params = {params!r}: an mpcflow.Params")
-        if not isinstance(rule, str) or rule.lower() not in RULES:
-            raise ParameterError(f"invalid parameter rule = {rule!r}: one of {RULES}")
+        rule = check_rule(rule)
         box = _check_vector("box", box)
         force = _check_vector("force", force)
         if kolmogorov is not None:
@@ -154,8 +153,7 @@ class Fluid:
         """
         if not isinstance(params, _core.Params):
             raise ParameterError(f"invalid parameter params = {params!r}: an mpcflow.Params")
-        if not isinstance(rule, str) or rule.lower() not in RULES:
-            raise ParameterError(f"invalid parameter rule = {rule!r}: one of {RULES}")
+        rule = check_rule(rule)
         if bounce not in ("exact", "halves"):
             raise ParameterError(f"invalid parameter bounce = {bounce!r}: one of ('exact', 'halves')")
         radius = _check_number("radius", radius)

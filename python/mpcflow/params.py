@@ -100,6 +100,7 @@ __all__ = [
     "MACH_MAX",
     "SCHMIDT_MIN",
     "RULES",
+    "check_rule",
     "sound_speed",
     "mean_free_path",
     "max_velocity_from_reynolds",
@@ -139,10 +140,15 @@ def _positive(name: str, value, allow_zero: bool = False) -> float:
     return v
 
 
-def _rule(rule) -> str:
+def check_rule(rule, name: str = "rule", what: str = "parameter") -> str:
+    """The collision rule, lower-cased: one of RULES (MPC-AT+a conserves angular momentum, MPC-AT−a
+    does not); the one check of it in the Python package (the engine's parser takes what this gives)."""
     if not isinstance(rule, str) or rule.lower() not in RULES:
-        raise ParameterError(f"invalid parameter rule = {rule!r}: one of {RULES}")
+        raise ParameterError(f"invalid {what} {name} = {rule!r}: one of {', '.join(repr(r) for r in RULES)}")
     return rule.lower()
+
+
+_rule = check_rule
 
 
 def _particles_per_cell(n) -> float:

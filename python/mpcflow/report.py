@@ -169,9 +169,7 @@ class ErrorScaling:
 def _blocking_error(x):
     from .stats import blocking_analysis
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        b = blocking_analysis(x)
+    b = blocking_analysis(x, warn=False)
     return b.error, b.error_err
 
 

@@ -136,7 +136,7 @@ import shutil
 import sys
 import time
 import warnings
-from typing import Any, Callable, Dict, List, Optional, Tuple, Union
+from typing import Any, Dict, List, Optional, Tuple, Union
 
 import numpy as np
 
@@ -210,12 +210,10 @@ class _Observer:
 
 
 def _blocked(series):
-    """Blocking mean and error of a 1-D series, quietly (a missing plateau is reported as a flag)."""
+    """Blocking mean and error of a 1-D series (a missing plateau is reported as a flag)."""
     from .stats import blocking_analysis
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return blocking_analysis(series)
+    return blocking_analysis(series, warn=False)
 
 
 class _BoxObserver(_Observer):

@@ -107,6 +107,7 @@ import sys
 from typing import Any, Dict, Optional, Tuple, Union
 
 from .errors import ParameterError
+from .params import check_rule
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -116,7 +117,6 @@ else:  # pragma: no cover - Python 3.9/3.10 (needs the 'tomli' dependency)
 KINDS = ("box", "poiseuille", "constrained", "free")
 CHANNEL_KINDS = ("poiseuille", "constrained", "free")
 COLLOID_KINDS = ("constrained", "free")
-RULES = ("at+a", "at-a")
 BOUNCES = ("exact", "halves")
 J0_FIRST_ZERO = 2.404825557695773
 
@@ -381,7 +381,7 @@ class Scene:
             lc=_number("fluid.lc", t.pop("lc", 1.0), 0.0, 100.0, lo_open=True),
             n=_number("fluid.n", t.pop("n", 10.0), 0.0, 1000.0, lo_open=True),
             dt=_number("fluid.dt", t.pop("dt", 0.1), 0.0, 10.0, lo_open=True),
-            rule=_choice("fluid.rule", t.pop("rule", "at+a"), RULES))
+            rule=check_rule(t.pop("rule", "at+a"), "fluid.rule", "scene key"))
         _no_leftovers("fluid", t, SECTION_KEYS["fluid"])
         lc = fluid.lc
 

@@ -207,7 +207,7 @@ class BlockingResult:
 
 
 def blocking_analysis(
-    series, criterion: str = "lee", confidence: float = 0.99, min_blocks: int = 8
+    series, criterion: str = "lee", confidence: float = 0.99, min_blocks: int = 8, warn: bool = True
 ) -> BlockingResult:
     """Error of the mean of a correlated stationary series by blocking (module docstring).
 
@@ -216,6 +216,8 @@ def blocking_analysis(
         criterion: plateau criterion, "lee" or "jonsson" (module docstring).
         confidence: quantile of the χ² plateau test of the "jonsson" criterion.
         min_blocks: levels with fewer blocks are not used (their variance estimate is too noisy).
+        warn: a RuntimeWarning when no level passes the plateau test; False for callers that report
+            `BlockingResult.converged` themselves.
 
     Returns:
         A `BlockingResult`.
@@ -274,12 +276,13 @@ def blocking_analysis(
     else:
         level = int(np.argmax(errs_a))
         converged = False
-        warnings.warn(
-            "blocking analysis found no plateau: the series is too short for its correlation "
-            f"time (N = {n0}); the reported error is the largest level estimate",
-            RuntimeWarning,
-            stacklevel=2,
-        )
+        if warn:
+            warnings.warn(
+                "blocking analysis found no plateau: the series is too short for its correlation "
+                f"time (N = {n0}); the reported error is the largest level estimate",
+                RuntimeWarning,
+                stacklevel=2,
+            )
     error_z = float(errs_a[level])
     error_err_z = float(errs_err[level])
     tau = n0 * error_z**2 / (2.0 * var0)

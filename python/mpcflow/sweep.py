@@ -550,9 +550,7 @@ def _free_derived(data) -> Dict[str, float]:
     if r.size >= 16 and np.ptp(r) > 0:
         from .stats import blocking_analysis
 
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            out["mean_r_over_R_error"] = float(blocking_analysis(r).error) / R
+        out["mean_r_over_R_error"] = float(blocking_analysis(r, warn=False).error) / R
     return out
 
 
