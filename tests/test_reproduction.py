@@ -32,10 +32,16 @@ def test_point_estimates_pool_the_runs_blocking_errors_and_give_the_eq11_spread(
     p = rp.Point(key=None, rows=rows, results_dir={0: "", 1: ""})
     e = p.est("x")
     assert e.mean == 1.5 and e.n == 2
-    assert e.error == pytest.approx(0.5 / 2)              # (0.3² + 0.4²)^½ / N
+    chi2 = (0.5 / 0.3) ** 2 + (0.5 / 0.4) ** 2
+    assert e.chi2 == pytest.approx(chi2)
+    # (0.3² + 0.4²)^½ / N, scaled by sqrt(chi2 / (N - 1)) as the runs scatter more than their errors
+    assert e.error == pytest.approx(0.5 / 2 * math.sqrt(chi2))
     assert e.spread == pytest.approx(math.sqrt(0.5))      # eq. 11: σ of single runs, N - 1 = 1
-    assert e.chi2 == pytest.approx((0.5 / 0.3) ** 2 + (0.5 / 0.4) ** 2)
     assert e.cpu_hours == pytest.approx(2.0)
+    # runs that agree within their errors keep the pooled error
+    rows[1]["x"], rows[1]["x_error"] = 1.1, 0.4
+    e = p.est("x")
+    assert e.chi2 < 1 and e.error == pytest.approx(0.5 / 2)
 
 
 @pytest.mark.skipif(not rp.find_results([RESULTS]), reason="no committed campaign results")
@@ -118,7 +124,7 @@ def test_the_report_recovers_the_equilibrium_and_the_exponents_of_synthetic_resu
     text = open(rp.make_reproduction([res], str(tmp_path / "docs")), encoding="utf-8").read()
     # r_eq: linear interpolation between r/R = 0.4 (f ∝ 0.04) and 0.55 (f ∝ -0.0275)
     r_eq = 0.4 + 0.04 * 0.15 / (0.04 + 0.0275)
-    assert f"r_eq/R = {r_eq:.3f}" in text
+    assert f"r_eq/R at {r_eq:.3f}" in text and f"| {r_eq:.3f} ± " in text
     assert "| 20 | with M g | 0.1 | 3 | 3.13 ± 0.00 |" in text        # m from three sizes at r/R = 0.1
     assert "(a/R)^1.68 ± 0.09 from 3 sizes" in text                 # the lag exponent (u_max error)
     assert "slip u(R)/u_max" in text and "1.00 ± 0.07 %" in text

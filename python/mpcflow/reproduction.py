@@ -64,6 +64,8 @@ PAPER = {
         (0.1, 1.25, 10, 10, 0.10, 8.3, 0.62), (0.1, 1.25, 10, 20, 0.19, 8.3, 0.62),
         (0.1, 1.25, 10, 30, 0.29, 8.3, 0.62), (0.1, 1.00, 10, 40, 0.26, 5.6, 0.42)],
 }
+#: the paper's Ma per Re (Table 1)
+PAPER_MACH = {float(row[3]): row[4] for row in PAPER["table1"]}
 FIG_DIR = "reproduction"
 REPORT = "reproduction.md"
 SOUND_SPEED = math.sqrt(5.0 / 3.0)  # (5 kBT / 3m)^½ with kBT = m = 1
@@ -170,6 +172,10 @@ class Point:
         err = float(math.sqrt(np.sum(errs**2)) / n) if np.all(np.isfinite(errs)) else math.nan
         spread = float(vals.std(ddof=1)) if n >= 2 else math.nan
         chi2 = float(np.sum(((vals - mean) / errs) ** 2)) if n >= 2 and np.all(errs > 0) else math.nan
+        if math.isfinite(chi2) and chi2 / (n - 1) > 1.0:
+            # the runs scatter more than their blocking errors say (a correlation longer than the
+            # blocks): the error of the mean is scaled by sqrt(chi2/(N-1)) (PDG practice)
+            err *= math.sqrt(chi2 / (n - 1))
         return Est(mean, err, spread, n, chi2, self.cpu_hours)
 
     def series(self, i: int) -> Dict[str, np.ndarray]:
@@ -303,12 +309,14 @@ def _error_against_time(p: Point, col: str, scale: float):
     S = min(r.size for r in runs)
     if S < 64:
         return None
+    # the held sphere's errors use Jonsson's criterion, as its tables do (campaign.run_error)
+    criterion = "jonsson" if p.key.kind == "constrained" else "lee"
     cpu_run = np.mean([float(r["cpu_seconds"]) for r in p.rows])
     ns = np.unique(np.geomspace(32, S, 4).astype(int))
     t, err, err_e = [], [], []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        blocked = {n: [blocking_analysis(r[:n]) for r in runs] for n in ns}
+        blocked = {n: [blocking_analysis(r[:n], criterion=criterion) for r in runs] for n in ns}
         for k in range(1, len(runs) + 1):
             for n in ns:
                 b = blocked[n][:k]
@@ -322,7 +330,7 @@ def _error_against_time(p: Point, col: str, scale: float):
     fix = fit_power_law(err, t, y_err=err_e, absolute_sigma=False, fixed_exponents={0: -0.5})
     free = fit_power_law(err, t, y_err=err_e, absolute_sigma=False) if len(t) >= 3 else None
     return (t, err, float(fix.prefactor), float(free.exponents[0]) if free else math.nan,
-            float(free.exponents_err[0]) if free else math.nan)
+            float(free.exponents_err[0]) if free else math.nan, err_e)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -357,7 +365,7 @@ class _Report:
     def save(self, fig, name: str, caption: str):
         os.makedirs(self.fig_dir, exist_ok=True)
         path = os.path.join(self.fig_dir, name + ".png")
-        fig.savefig(path, dpi=110, metadata={"Software": None})
+        fig.savefig(path, dpi=110, bbox_inches="tight", metadata={"Software": None})
         import matplotlib.pyplot as plt
 
         plt.close(fig)
@@ -391,7 +399,9 @@ class _Report:
                "runs' own blocking errors pooled, (Σ εᵢ²)^½/N (for the held sphere: blocking with Jonsson's "
                "criterion of each run's series of 1000-step block means); **σ eq. 11** is the paper's eq. (11), the "
                "spread of single runs about their mean (σ, not σ/√N); it is what the paper's error bars "
-               "show. χ²/(N−1) of the runs about their mean, near 1, says the blocking errors are honest.")
+               "show. χ²/(N−1) of the runs about their mean, near 1, says the blocking errors are honest; where it is "
+               "above 1, σ_mean is scaled up by √(χ²/(N−1)) (the runs scatter more than their errors say). With "
+               "N = 2 runs, χ² has one degree of freedom and says little.")
         self.w()
 
     def units(self):
@@ -400,9 +410,16 @@ class _Report:
         self.w("- **Which ν sets the flow.** Every run here sets g = 2ν²Re/R³ from the *measured* "
                "viscosity of the fluid (Kolmogorov-flow calibration, `flow.viscosity = \"calibrate\"`), "
                "not the kinetic-theory formula the paper used; the realised Re from the Poiseuille runs' "
-               "u_max is given beside the nominal one (Fig. 2). The paper's runs, with the formula ν, had "
-               "a realised Re 6–10 % above nominal.")
-        self.w("- **Lift force unit** ρν² with the same measured ν; kBT = 1 for the Boltzmann route.")
+               "u_max is given beside the nominal one (Fig. 2). With the formula ν, as in the paper, the "
+               "realised Re would be (ν_formula/ν)² − 1 above nominal: SPEC §8 estimates 6–10 % for the "
+               "paper's runs (an estimate, not the paper's statement)" + self._nu_ratio_note() + ".")
+        self.w("- **Lift force unit** ρν² with the same measured ν (the paper's unit uses the formula ν, "
+               "which makes its ρν² larger by (ν_formula/ν)², about 6 % at lc = 1 and 10 % at lc = 1.25; "
+               "magnitudes are compared after that factor); kBT = 1 for the Boltzmann route. "
+               "Positive f points away from the axis.")
+        self.w("- **Resolution.** The paper's sphere at a/R = 0.3 has a = 7.5 R/25 = 6 cells (lc = 1.25, "
+               "R = 25); here " + self._resolution_note() + ". SPEC §8 expects a lift about 10 % low at the "
+               "coarser resolution; the paper-size anchors measure the bias (section below).")
         self.w("- **Lag** v̄_z/u(r) is normalised by the flow the channel really carries (parabola fit "
                "of the Poiseuille runs of the same channel and Re, slip included).")
         self.w("- **The width fit.** The paper prints b/R = 7.84 (a/R)^−1.75 Re^−0.92, which at a/R = 0.2, "
@@ -415,6 +432,24 @@ class _Report:
                "feels M g (\"with M g\", `colloid.neutral_buoyancy = true`). Both are measured where "
                "the campaign holds both.")
         self.w()
+
+    def _nu_ratio_note(self) -> str:
+        rows = [r for p in self.points for r in p.rows if r.get("nu_formula") and r.get("nu")]
+        if not rows:
+            return ""
+        by_lc = {}
+        for r in rows:
+            lc = float(r.get("scene.fluid.lc", math.nan))
+            by_lc.setdefault(lc, (float(r["nu_formula"]), float(r["nu"])))
+        parts = [f"{100 * ((nf / nu) ** 2 - 1):.1f} % at lc = {lc:g}" for lc, (nf, nu) in sorted(by_lc.items())]
+        return "; for this campaign's measured ν: " + ", ".join(parts)
+
+    def _resolution_note(self) -> str:
+        sizes = sorted({(p.key.R, p.key.lc, p.key.a) for p in self.points if p.key.kind != "poiseuille"})
+        if not sizes:
+            return "no sphere has been run yet"
+        return ", ".join(f"a/R = {a:g} at R = {R:g}, lc = {lc:g} is a = {a * R / lc:.1f} cells"
+                         for R, lc, a in sizes)
 
     def sizes(self):
         self.w("## What was run")
@@ -452,9 +487,11 @@ class _Report:
             um = fl.u_max.mean
             lab = f"Re = {p.key.re:g}, {p.key.size()} ({p.n} runs)"
             line = ax.errorbar(r_rms / R, u / um, ue / um, fmt="o", ms=3, label=lab + ": bins ± σ_mean")
-            rr = np.linspace(0, R, 100)
+            rr = np.linspace(0, r_rms.max(), 100)
             ax.plot(rr / R, fl.u(rr) / um, "-", color=line[0].get_color(), lw=1,
-                    label=f"fit A − B r²: slip {100 * fl.slip.mean:.2f} % of u_max")
+                    label=f"fit A − B r²: slip {100 * fl.slip.mean:.2f} % of u_max (dashed: to the wall)")
+            rw = np.linspace(r_rms.max(), R, 20)
+            ax.plot(rw / R, fl.u(rw) / um, "--", color=line[0].get_color(), lw=1)
             axr.errorbar(r_rms / R, (u - fl.u(r_rms)) / ue, 1.0 + 0 * u, fmt="o", ms=3, color=line[0].get_color())
             design_mach = float(p.rows[0].get("mach", math.nan))
             slip_len = 0.5 * R * fl.slip.mean / p.key.lc
@@ -481,7 +518,10 @@ class _Report:
                                 f"paper's channel (R = 25, lc = 1.25) gives {pred:.2f} ± {pred_err:.2f} %: "
                                 + ("consistent with the paper's ≈ 1 %" if 0.5 <= pred <= 1.5 else
                                    "not the paper's ≈ 1 %")
-                                + " (the paper-size anchor run measures it directly)")
+                                + ", if the slip length is fixed in cells (the mean free path differs: "
+                                  f"λ/lc = {0.1 / p.key.lc:.2f} here, 0.08 there)"
+                                + ("" if any(k.R == 25 for k in (q.key for q in self.points)) else
+                                   "; the campaign `anchors` measures it at the paper's size"))
         ax.set_ylabel("u_z(r) / u_max (fit)")
         ax.set_title("Poiseuille profile of the campaign's channels", fontsize=10)
         ax.legend(fontsize=7, loc="lower left")
@@ -497,14 +537,25 @@ class _Report:
                     "χ²/dof of the parabola", "CPU h"], rows)
         self.w("Paper: slip " + PAPER["slip"] + "; Table 1 (R = 25, formula ν): Re = 10, 20, 30 at "
                "lc = 1.25 give Ma = 0.10, 0.19, 0.29, Sc = 8.3, ν = 0.62; Re = 40 at lc = 1 gives Ma = 0.26, "
-               "Sc = 5.6, ν = 0.42. At R = 12, lc = 1 the same Re needs about twice the flow speed "
-               "(Ma ∝ Re ν / R), hence the larger Ma here. The realised Re is above the nominal one by the "
+               "Sc = 5.6, ν = 0.42. " + self._mach_note() + " The realised Re is above the nominal one by the "
                "slip (u_max includes it); with the formula ν, as in the paper, it would be a further "
                "(ν_formula/ν)² − 1 higher.")
         self.w()
         for v in verdicts:
             self.w(f"- **Verdict (slip):** {v}.")
         self.w()
+
+    def _mach_note(self) -> str:
+        notes = []
+        for key, fl in sorted(self.flows.items()):
+            p = fl.point
+            paper = PAPER_MACH.get(p.key.re)
+            if paper is None or (p.key.R, p.key.lc) == (25.0, 1.25):
+                continue
+            notes.append(f"At {p.key.size()}, Re = {p.key.re:g}, Ma = {fl.mach:.3f} is {fl.mach / paper:.2f} times "
+                         f"the paper's {paper:g} (Ma = Re ν / (2 R c_s): smaller R, and the ν of lc = "
+                         f"{p.key.lc:g})")
+        return ("; ".join(notes) + ".") if notes else ""
 
     def fig09(self):
         self.w("## Fig. 9: lift force f_lift/(ρν²) against r/R; r_eq")
@@ -520,26 +571,29 @@ class _Report:
             f, e, ests = c.lift()
             r = c.r
             ls = "-" if c.key.mg else "--"
-            ax.errorbar(r, f, e, fmt="o" + ls, ms=4, capsize=2, lw=1,
-                        label=f"{c.label()} ({c.key.size()})")
+            bars = ax.errorbar(r, f, e, fmt="o" + ls, ms=4, capsize=2, lw=1,
+                               label=f"{c.label()} ({c.key.size()})")
             zc = zero_crossing(r, f, e)
             axis = [x for x, rr in zip(ests, r) if rr == 0]
             axis_txt = (f"{axis[0].mean:.3g} ± {axis[0].error:.2g} ({abs(axis[0].mean) / axis[0].error:.1f} σ from 0)"
                         if axis and axis[0].error > 0 else "not run")
             if zc is not None:
                 r_eq = f"{zc[0]:.3f} ± {zc[1]:.3f}"
-                ax.axvline(zc[0], color="0.6", lw=0.6, ls=":")
+                ax.axvspan(zc[0] - zc[1], zc[0] + zc[1], color=bars[0].get_color(), alpha=0.15, lw=0,
+                           label=f"r_eq ± σ, {c.label()} (linear interpolation)")
             else:
                 off = [(x.mean / x.error) for x, rr in zip(ests, r) if rr > 0 and x.error > 0]
                 best = max(off) if off else math.nan
                 r_eq = f"no off-axis zero (largest f/σ at r > 0: {best:+.1f})"
             chis = [x.chi2 / (x.n - 1) for x in ests if x.n >= 2 and math.isfinite(x.chi2)]
+            few = max(x.n for x in ests) <= 2
+            chi_txt = (f"{np.median(chis):.2f}" + (" (N = 2: one dof, uninformative)" if few else "")) if chis else "—"
             rows.append([c.label(), c.key.size(), len(r), f"{r.min():g}–{r.max():g}", axis_txt, r_eq,
-                         f"{np.median(chis):.2f}" if chis else "—", f"{c.cpu_hours:.2f}"])
+                         chi_txt, f"{c.cpu_hours:.2f}"])
             self.cost_rows.append((f"Fig. 9 {c.label()}", c.cpu_hours))
         ax.axhline(0, color="k", lw=0.6)
         ax.set_xlabel("r / R")
-        ax.set_ylabel("f_lift / (ρ ν²)   (± σ_mean)")
+        ax.set_ylabel("f_lift / (ρ ν²)   (> 0: away from the axis; ± σ_mean)")
         ax.set_title("Lift force on the held sphere (solid: with M g, dashed: force-free)", fontsize=9)
         ax.legend(fontsize=7, loc="lower left")
         fig.tight_layout()
@@ -554,8 +608,24 @@ class _Report:
             f, e, ests = c.lift()
             zc = zero_crossing(c.r, f, e)
             if zc is not None:
-                v = (f"{c.label()}: an off-axis equilibrium at r_eq/R = {zc[0]:.3f} ± {zc[1]:.3f} with outward "
-                     "lift inside it and inward lift outside: the shape of the paper's Fig. 9")
+                i = zc[2]
+                inner, outer = f[i] / e[i], -f[i + 1] / e[i + 1]
+                v = (f"{c.label()}: the lift changes sign from + to − between r/R = {c.r[i]:g} "
+                     f"({inner:+.1f} σ) and {c.r[i + 1]:g} ({-outer:+.1f} σ); linear interpolation puts r_eq/R "
+                     f"at {zc[0]:.3f} ± {zc[1]:.3f} (the error of the two points only, not of the straight line)")
+                weak = [f"the {'outward' if s == 'in' else 'inward'} lift at r/R = {x:g} is only {z:.1f} σ from zero"
+                        for s, x, z in (("in", c.r[i], inner), ("out", c.r[i + 1], outer)) if z < 2.0]
+                if weak:
+                    text = "; ".join(weak)
+                    v += (". " + text[0].upper() + text[1:] + ", so the sign change is not established: more "
+                          "runs at these radii would tell")
+                if len(c.r) < 4 or 0.0 not in c.r:
+                    need = [x for x in (0.0, 0.15, 0.4, 0.6) if x not in c.r]
+                    v += (f". The shape of the paper's Fig. 9 (zero on the axis, outward inside r_eq, steeply "
+                          f"inward near the wall) cannot be told from {len(c.r)} points; the campaign's radii "
+                          f"{', '.join(f'{x:g}' for x in need)} would tell")
+                else:
+                    v += ": with points on both sides and the axis, the shape of the paper's Fig. 9"
             else:
                 pos = [x.mean / x.error for x, rr in zip(ests, c.r) if rr > 0 and x.error > 0]
                 v = (f"{c.label()}: no sign change from + to − at r > 0 in {len(c.r)} points; largest "
@@ -591,18 +661,37 @@ class _Report:
                              f"{diff:+.3g} ± {de:.2g} ({abs(diff) / de:.1f} σ)", vf.fmt(4), vm.fmt(4)])
         self.table(["Re", "a/R", "r/R", "f/(ρν²) force-free", "f/(ρν²) with M g", "difference",
                     "v̄_z force-free", "v̄_z with M g"], rows)
+        self.w("The two conventions run with the same seeds at each radius, so their noise is partly "
+               "shared: the error of a difference, which assumes independent runs, is an upper bound.")
+        self.w()
         for (R, L, lc, re, a), d in sorted(both.items()):
+            zcs = {}
             txt = []
             for mg in (False, True):
                 c = d[mg]
                 f, e, _ = c.lift()
-                zc = zero_crossing(c.r, f, e)
-                txt.append(f"{c.key.force()}: " + (f"r_eq/R = {zc[0]:.3f} ± {zc[1]:.3f} (an annulus)" if zc
-                                                    else "no off-axis zero (no annulus)"))
-            match = [d[mg].key.force() for mg in (False, True) if zero_crossing(d[mg].r, *d[mg].lift()[:2])]
-            self.w(f"- Re = {re:g}, a/R = {a:g}: " + "; ".join(txt) + ". The paper's Figs. 5–9 show an annulus "
-                   "and an off-axis r_eq; " + (f"they match the curve {' and '.join(match)}." if match else
-                                               "neither curve has one yet."))
+                zcs[mg] = zero_crossing(c.r, f, e)
+                zc = zcs[mg]
+                txt.append(f"{c.key.force()}: " + (f"a + → − sign change at r_eq/R = {zc[0]:.3f} ± {zc[1]:.3f}"
+                                                    if zc else "no + → − sign change at r > 0"))
+            line = f"- Re = {re:g}, a/R = {a:g}: " + "; ".join(txt) + "."
+            if zcs[False] and zcs[True]:
+                dz = zcs[True][0] - zcs[False][0]
+                dze = math.hypot(zcs[True][1], zcs[False][1])
+                line += (f" The two r_eq differ by {dz:+.3f} ± {dze:.3f} ({abs(dz) / dze:.1f} σ)"
+                         + (": not resolved." if abs(dz) < 2 * dze else "."))
+            ff, mg = d[False], d[True]
+            dv = []
+            for rr in sorted(set(ff.r) & set(mg.r)):
+                vf = [p for p in ff.points if p.key.r == rr][0].est("axial_velocity")
+                vm = [p for p in mg.points if p.key.r == rr][0].est("axial_velocity")
+                dv.append(f"{100 * (vm.mean / vf.mean - 1):+.1f} % at r/R = {rr:g} "
+                          f"({abs(vm.mean - vf.mean) / math.hypot(vm.error, vf.error):.0f} σ)")
+            if dv:
+                line += " With M g the held sphere moves faster along the channel: v̄_z " + ", ".join(dv) + "."
+            line += (" Whether either convention gives the paper's annulus is a question for P(r) of the free "
+                     "sphere (Figs. 5–7 and 12), not for the held sphere's r_eq alone.")
+            self.w(line)
         self.w()
 
     def fig10(self):
@@ -667,6 +756,7 @@ class _Report:
         self.w("## Fig. 11: axial velocity v̄_z/u(r) and the lag exponent")
         self.w()
         rows, lag = [], {}
+        self.ratio_rows, self.ratio_values = [], {}
         plt = self.plt()
         fig, ax = plt.subplots(figsize=(6, 4))
         drawn = False
@@ -681,13 +771,18 @@ class _Report:
                 u = float(fl.u(p.key.r * R))
                 ratio.append(v.mean / u)
                 err.append(v.error / u)
+                self.ratio_rows.append([c.label(), c.key.size(), f"{p.key.r:g}", f"{v.mean / u:.4f} ± {v.error / u:.4f}",
+                                        f"{v.n}", f"{(v.chi2 / (v.n - 1)) if v.n > 1 else math.nan:.2f}",
+                                        f"{p.cpu_hours + fl.point.cpu_hours:.2f}"])
+                self.ratio_values.setdefault(c.label(), []).append((p.key.r, v.mean / u, v.error / u))
                 if p.key.r == 0:
                     l = 1 - v.mean / fl.u_max.mean
                     le = math.hypot(v.error / fl.u_max.mean, v.mean * fl.u_max.error / fl.u_max.mean**2)
                     lag[(c.key.re, c.key.mg, c.key.a)] = (l, le, p.cpu_hours + fl.point.cpu_hours)
                     rows.append([c.label(), f"{v.mean:.4f} ± {v.error:.4f}",
                                  f"{fl.u_max.mean:.4f} ± {fl.u_max.error:.4f}", f"{l:.4f} ± {le:.4f}"])
-            ax.errorbar(c.r, ratio, err, fmt="o-" if c.key.mg else "s--", ms=3, lw=1, capsize=2, label=c.label())
+            ax.errorbar(c.r, ratio, err, fmt="o-" if c.key.mg else "s--", ms=3, lw=1, capsize=2,
+                        label=f"{c.label()} ({c.key.size()})")
             drawn = True
             self.cost_rows.append((f"Fig. 11 {c.label()}", c.cpu_hours + fl.point.cpu_hours))
         if drawn:
@@ -703,6 +798,19 @@ class _Report:
             self.w("No held sphere with a Poiseuille run of the same channel and Re yet: **cannot tell**.")
             self.w()
             return
+        self.table(["curve", "size", "r/R", "v̄_z/u(r) (σ_mean)", "runs", "χ²/(N−1) of the runs",
+                    "CPU h (with its Poiseuille run)"], self.ratio_rows)
+        for label, vals in self.ratio_values.items():
+            vals.sort()
+            below = all(v + 2 * e < 1 for _, v, e in vals)
+            falling = len(vals) >= 2 and all(vals[i][1] - vals[i + 1][1] > 0 for i in range(len(vals) - 1))
+            self.w(f"- **Verdict:** {label}: v̄_z/u(r) = " + ", ".join(f"{v:.3f} ± {e:.3f} at r/R = {r:g}"
+                                                                         for r, v, e in vals)
+                   + (": below 1 by more than 2 σ everywhere" if below else ": not below 1 everywhere")
+                   + (" and falling towards the wall, as in the paper's Fig. 11" if falling and below else "")
+                   + (f" (from {len(vals)} radii; the flat part near the axis needs r/R = 0 and 0.15)"
+                      if 0.0 not in [r for r, _, _ in vals] else "") + ".")
+        self.w()
         if rows:
             self.table(["curve", "v̄_z(0)", "u_max (Poiseuille fit)", "lag 1 − v̄_z(0)/u_max"], rows)
         from .stats import fit_power_law
@@ -859,7 +967,8 @@ class _Report:
         self.w()
         self.w("For a point with N runs of S samples, the first n samples of each of its first k runs give the "
                "error of the mean (Σ εᵢ(n)²)^½/k (blocking) at the CPU time k·(n/S)·(CPU seconds of a run), for "
-               "k = 1 … N and four n from 32 to S (the parts overlap, so the points are correlated). The fit "
+               "k = 1 … N and four n from 32 to S (the parts overlap, so the points are correlated; the blocking "
+               "errors are those of the tables before their scaling by √(χ²/(N−1))). The fit "
                "σ = A t^−½ predicts the CPU time a target error needs; the free exponent checks that the point "
                "is in the t^−½ regime (−0.5 within its error).")
         self.w()
@@ -878,14 +987,25 @@ class _Report:
             sw = _error_against_time(p, col, scale)
             if sw is None:
                 continue
-            t, err, A, expo, expo_err = sw
-            pts = ax.plot(t / 3600, err, "o", ms=4, label=label)
-            tt = np.geomspace(t.min(), t.max() * 8, 40)
-            ax.plot(tt / 3600, A / np.sqrt(tt), "-", lw=0.8, color=pts[0].get_color(),
-                    label=f"  σ = {A * 60:.3g} (t / min)^−½; free exponent {expo:.2f} ± {expo_err:.2f}")
+            t, err, A, expo, expo_err, err_e = sw
+            pts = ax.errorbar(t / 3600, err, err_e, fmt="o", ms=4, capsize=2, label=label)
+            color = pts[0].get_color()
+            ok = math.isfinite(expo) and abs(expo + 0.5) <= max(2 * expo_err, 0.1)
+            tt = np.geomspace(t.min(), t.max(), 20)
+            # A in units of the observable × CPU h^½ (t is plotted in CPU hours)
+            ax.plot(tt / 3600, A / np.sqrt(tt), "-", lw=0.8, color=color,
+                    label=f"  σ = A t^−½, A = {A / 60:.3g} CPU h^½; free exponent {expo:.2f} ± {expo_err:.2f}"
+                          + ("" if ok else " (not −½: the prediction is unreliable)"))
+            tx = np.geomspace(t.max(), t.max() * 8, 10)
+            ax.plot(tx / 3600, A / np.sqrt(tx), ":", lw=0.8, color=color)
             for target in (0.1, 0.05) if col == "lift_force" else (0.01, 0.005):
+                pred = f"{(A / target) ** 2 / 3600:.2f}"
+                if not ok and math.isfinite(expo) and expo < 0:
+                    # the free fit's prediction beside it: err ∝ t^expo through the last point
+                    t_free = t[-1] * (target / err[-1]) ** (1.0 / expo)
+                    pred += f" (free exponent: {t_free / 3600:.2f})"
                 rows.append([label, f"{err[-1]:.3g} after {t[-1] / 3600:.2f} CPU h",
-                             f"{expo:.2f} ± {expo_err:.2f}", f"{target:g}", f"{(A / target) ** 2 / 3600:.2f}"])
+                             f"{expo:.2f} ± {expo_err:.2f}", f"{target:g}", pred])
         if not rows:
             plt.close(fig)
             self.w("No series long enough yet (32 samples a run at least).")
@@ -894,9 +1014,9 @@ class _Report:
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("CPU hours spent on the point")
-        ax.set_ylabel("error of the mean (blocking, pooled over runs)")
-        ax.set_title("Error of the main observables against CPU time", fontsize=9)
-        ax.legend(fontsize=6)
+        ax.set_ylabel("error of the mean (f in ρν², r in R)")
+        ax.set_title("Error of the main observables against CPU time (dotted: extrapolation)", fontsize=9)
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.2), frameon=False)
         fig.tight_layout()
         self.save(fig, "error_vs_time", "Error against CPU time")
         self.table(["observable", "error now", "free exponent (−0.5 expected)", "target error",
@@ -967,6 +1087,10 @@ class _Report:
 
     def costs(self):
         self.w("## What each figure cost")
+        self.w()
+        self.w(f"CPU hours of the runs behind each figure (calibration included). A run serves several "
+               f"figures (a held sphere's run gives Figs. 9–12, a Poiseuille run Figs. 2 and 11), so the rows "
+               f"add up to more than the {sum(p.cpu_hours for p in self.points):.2f} CPU h of all runs.")
         self.w()
         self.table(["figure / curve", "CPU h"], [[n, f"{h:.2f}"] for n, h in self.cost_rows])
 
