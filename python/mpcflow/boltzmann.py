@@ -92,6 +92,7 @@ from typing import Optional, Sequence, Tuple, Union
 import numpy as np
 from scipy import interpolate, optimize
 
+from .params import colloid_mass  # noqa: F401 (part of this module's API)
 from .stats import moving_block_indices
 
 __all__ = [
@@ -192,21 +193,6 @@ def accessible_radius(channel_radius: float, colloid_radius: float) -> float:
             f"a = {a!r}, R - a = {radius - a!r}"
         )
     return radius - a
-
-
-def colloid_mass(density: float, colloid_radius: float) -> float:
-    """Mass of a sphere of the fluid's density, ``M = (4/3) π a³ ρ`` (SPEC §1).
-
-    Args:
-        density: mass density ρ (> 0); in MPCD units ``n m / lc³``.
-        colloid_radius: sphere radius a (> 0).
-
-    Returns:
-        M in mass units.
-    """
-    rho = _positive("density", density)
-    a = _positive("colloid_radius", colloid_radius)
-    return 4.0 / 3.0 * math.pi * a**3 * rho
 
 
 def stokes_friction(density: float, kinematic_viscosity: float, colloid_radius: float) -> float:

@@ -82,7 +82,7 @@ def _build(reynolds, a_over_R, r_over_R, radius, length, lc, dt, n, rule, viscos
                           g=d.body_force, threads=threads)
     fluid.set_velocities(parabolic_velocities(fluid, d.max_velocity))
     a = a_over_R * radius
-    mass = 4.0 / 3.0 * np.pi * a**3 * design_params(d).density
+    mass = design.colloid_mass(design_params(d).density, a)
     force_z = (mass * d.body_force if neutral_buoyancy else 0.0) + float(axial_force)
     fluid.add_colloid(a, position=(r_over_R * radius, 0.0, 0.5 * length), mode=mode,
                       force=(0.0, 0.0, force_z))

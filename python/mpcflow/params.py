@@ -101,6 +101,7 @@ __all__ = [
     "SCHMIDT_MIN",
     "RULES",
     "check_rule",
+    "colloid_mass",
     "sound_speed",
     "mean_free_path",
     "max_velocity_from_reynolds",
@@ -149,6 +150,22 @@ def check_rule(rule, name: str = "rule", what: str = "parameter") -> str:
 
 
 _rule = check_rule
+
+
+def colloid_mass(density: float, colloid_radius: float) -> float:
+    """Mass of a sphere of the fluid's density, ``M = (4/3) π a³ ρ`` (SPEC §1): the one formula of it
+    in the package (the engine computes the same for the sphere it adds).
+
+    Args:
+        density: mass density ρ (> 0); in MPCD units ``n m / lc³``.
+        colloid_radius: sphere radius a (> 0).
+
+    Returns:
+        M in mass units.
+    """
+    rho = _positive("density", density)
+    a = _positive("colloid_radius", colloid_radius)
+    return 4.0 / 3.0 * math.pi * a**3 * rho
 
 
 def _particles_per_cell(n) -> float:

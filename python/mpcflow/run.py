@@ -141,6 +141,7 @@ from typing import Any, Dict, List, Optional, Tuple, Union
 import numpy as np
 
 from .errors import OutsideBoundsWarning, ParameterError, StateError
+from .params import colloid_mass
 from .fluid import atomic_write_bytes
 from .scene import Scene, load_scene
 
@@ -469,7 +470,7 @@ def _build_fluid(scene: Scene, design, threads):
     if scene.colloid is not None:
         col = scene.colloid
         a = col.a_over_R * ch.radius
-        mass = 4.0 / 3.0 * np.pi * a**3 * design.params().density
+        mass = colloid_mass(design.params().density, a)
         force_z = (mass * design.body_force if col.neutral_buoyancy else 0.0) + float(col.axial_force)
         fluid.add_colloid(a, position=(col.r_over_R * ch.radius, 0.0, 0.5 * ch.length), mode=col.mode,
                           force=(0.0, 0.0, force_z))
