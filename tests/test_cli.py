@@ -199,3 +199,11 @@ def test_a_signal_stops_the_run_with_a_checkpoint_and_it_resumes_bit_for_bit(sig
     assert b.complete and b.attrs["resumes"] == 1
     for k in a.samples:
         assert np.array_equal(a.samples[k], b.samples[k]), k
+
+
+def test_a_sweep_outside_the_bounds_runs_only_when_allowed(tmp_path, capsys):
+    path = write_scene(tmp_path, small_scene(steps=200, warmup=0).with_overrides({"flow.reynolds": 30.0}))
+    assert cli.main(["sweep", str(path), "--out", str(tmp_path / "refused"), "--workers", "1", "--quiet"]) == 1
+    assert "outside the method's bounds" in capsys.readouterr().err
+    assert cli.main(["sweep", str(path), "--out", str(tmp_path / "allowed"), "--workers", "1", "--quiet",
+                     "--allow-outside-bounds"]) == 0

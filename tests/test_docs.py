@@ -29,7 +29,8 @@ def test_the_type_stubs_name_what_the_engine_module_has():
 
     path = os.path.join(os.path.dirname(mpcflow.fluid.__file__), "_core.pyi")
     assert os.path.isfile(os.path.join(os.path.dirname(path), "py.typed"))
-    tree = ast.parse(open(path, encoding="utf-8").read())
+    with open(path, encoding="utf-8") as fh:
+        tree = ast.parse(fh.read())
     stubbed = {}
     for node in tree.body:
         if isinstance(node, ast.ClassDef):

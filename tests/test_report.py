@@ -19,6 +19,16 @@ from mpcflow.scene import Scene
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
+def _text(path):
+    with open(path, encoding="utf-8") as fh:
+        return fh.read()
+
+
+def _rows(path):
+    with open(path, encoding="utf-8", newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
 def _scene(kind, **extra):
     d = {"name": f"tiny-{kind}", "kind": kind, "channel": {"radius": 4.0, "length": 4.0},
          "flow": {"reynolds": 2.0}, "run": {"seed": 3, "warmup": 20}}
@@ -85,23 +95,23 @@ def test_report_figures_and_tables(runs, tmp_path):
         img = matplotlib.image.imread(path)
         assert img.ndim == 3 and img.shape[0] > 100 and img.shape[1] > 100 and np.ptp(img) > 0
         assert rep.figure_cpu[name] > 0
-    rows = list(csv.DictReader(open(out / "table.csv")))
+    rows = _rows(out / "table.csv")
     quantities = {(r["figure"], r["quantity"]) for r in rows}
     assert {("fig02", "u_max"), ("fig02", "slip u(R)/u_max"), ("fig09", "f_lift/(rho nu^2)"),
             ("fig11", "v_z/u(r)"), ("fig06/07", "r_max/R"), ("fig12", "L1 distance Boltzmann vs simulated")} \
         <= quantities
     for r in rows:
         assert float(r["cpu_seconds"]) > 0 and r["error_kind"] != "" or r["figure"] == "fig12"
-    md = open(out / "report.md").read()
+    md = _text(out / "report.md")
     assert "fig09_lift.png" in md and "| fig02 | u_max |" in md and "Error against run time" in md
-    fits = list(csv.DictReader(open(out / "error_fits.csv")))
+    fits = _rows(out / "error_fits.csv")
     lift = [f for f in fits if f["observable"] == "lift_force"]
     assert len(lift) == 3 and all(float(f["target"]) == 0.5 for f in lift)
     for f in fits:
         t = float(f["target"])
         assert t > 0 and float(f["wall_seconds_to_target"]) == pytest.approx((float(f["A_wall"]) / t) ** 2, rel=1e-4)
     assert {f["observable"] for f in fits} == {"flux", "lift_force", "axial_velocity", "r"}
-    assert len(list(csv.DictReader(open(out / "error_vs_time.csv")))) >= 2 * len(fits)
+    assert len(_rows(out / "error_vs_time.csv")) >= 2 * len(fits)
 
 
 def test_fig12_comparison_treats_the_free_samples_as_correlated(runs, tmp_path):
@@ -246,7 +256,7 @@ def test_discarded_start_does_not_reach_the_free_analysis(runs, tmp_path):
     assert cut_bad == cut_orig                               # dropped samples have no influence at all
     assert [r["discarded_samples"] for r in rep_b.runs] == [n - n_keep]
     assert "trace_r" in rep_b.figures
-    md = open(rep_b.markdown).read()
+    md = _text(rep_b.markdown)
     assert "the first 50% of each run's samples" in md and "| free | free.h5 |" in md
     # auto: the sphere parked at the wall for 40% of the run, then a stationary AR(1) wander about 0.4 R
     # (the tiny run itself still migrates outwards over its whole length, so it has no stationary part)
@@ -470,7 +480,7 @@ def test_error_vs_time_shows_its_fit_and_target_in_the_legend(drawn):
 
 
 def test_numbers_table_leads_with_the_free_sphere_position(drawn):
-    md = open(drawn.markdown).read()
+    md = _text(drawn.markdown)
     table = md[md.index("## Numbers"):md.index("## Error against run time")]
     rows = [line for line in table.splitlines() if line.startswith("| ") and "---" not in line][1:]
     first_free = next(line for line in rows if "free" in line.split("|")[3])

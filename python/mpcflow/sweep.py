@@ -843,6 +843,8 @@ def main(argv=None) -> int:
     parser.add_argument("--keep-checkpoints", action="store_true",
                         help="keep final checkpoints (runs can then be extended with more steps)")
     parser.add_argument("--quiet", action="store_true", help="no per-run lines")
+    parser.add_argument("--allow-outside-bounds", action="store_true",
+                        help="run points even if Ma >= 0.3 or Sc <= 5 (refused otherwise; each file records it)")
     args = parser.parse_args(argv)
     try:
         if args.discard is not None and not (args.merge or args.merge_only):
@@ -862,7 +864,11 @@ def main(argv=None) -> int:
             raise ParameterError(f"invalid option --workers {args.workers}: an integer >= 1")
         if args.threads is not None and args.threads < 1:
             raise ParameterError(f"invalid option --threads {args.threads}: an integer >= 1")
-        sweep = Sweep(args.scene, parse_set(args.set), runs=args.runs, out=args.out)
+        base = load_scene(args.scene)
+        if args.allow_outside_bounds:
+            base = base.with_overrides({"run.allow_outside_bounds": True},
+                                       {"run.allow_outside_bounds": "--allow-outside-bounds"})
+        sweep = Sweep(base, parse_set(args.set), runs=args.runs, out=args.out)
         rep = run_sweep(sweep, workers=args.workers, threads=args.threads, dask=args.dask,
                         merge=args.merge, keep_checkpoint=args.keep_checkpoints,
                         log=None if args.quiet else sys.stderr, discard=args.discard)
