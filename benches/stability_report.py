@@ -994,9 +994,8 @@ Every finding below was fixed in the engine and is pinned by a regression test n
 
 ## A finding that was the case's, not the engine's
 
-Session 11 pooled four runs of `re1-free` (all started at r = 0.5 r_acc) and found the free sphere
-at Re = 1 depleted next to the wall (outer equal-area bin 0.141, 4.1 σ by blocking errors). Session
-12 (runs of 120 000 steps, R = 4, a = 1.2, errors from the spread of independent runs):
+Four pooled runs of `re1-free` (all started at r = 0.5 r_acc) showed the free sphere
+at Re = 1 depleted next to the wall (outer equal-area bin 0.141, 4.1 σ by blocking errors). Runs of 120 000 steps, R = 4, a = 1.2, errors from the spread of independent runs, gave:
 
 - at rest (Re = 0), 20 runs: bins 0.207, 0.207, 0.200, 0.195, 0.191 (± 0.004–0.011, max |z| 1.1);
   the held sphere at gaps of 0.15 and 0.05 lc: f = 0.016 ± 0.095 and 0.064 ± 0.113 (10⁶ steps each):
