@@ -149,8 +149,6 @@ def check_rule(rule, name: str = "rule", what: str = "parameter") -> str:
     return rule.lower()
 
 
-_rule = check_rule
-
 
 def colloid_mass(density: float, colloid_radius: float) -> float:
     """Mass of a sphere of the fluid's density, ``M = (4/3) π a³ ρ`` (SPEC §1): the one formula of it
@@ -337,7 +335,7 @@ def transport_coefficients(n: float = 10.0, rule: str = "at+a", kbt: float = 1.0
     from ._core import Params
 
     n = _particles_per_cell(n)
-    rule = _rule(rule)
+    rule = check_rule(rule)
     kbt = _positive("kbt", kbt)
     m = _positive("m", m)
     p1 = Params(lc=1.0, n=n, dt=1.0, m=m, kbt=kbt)
@@ -484,7 +482,7 @@ def evaluate_parameters(reynolds: float, radius: float, lc: float, dt: float, n:
     length = 10.0 * radius if length is None else _positive("length", length)
     lc = _positive("lc", lc)
     dt = _positive("dt", dt)
-    rule = _rule(rule)
+    rule = check_rule(rule)
     ma_max, sc_min = _bounds(ma_max, sc_min)
     tc = transport_coefficients(n, rule, kbt, m)
     with np.errstate(over="ignore"):
@@ -671,7 +669,7 @@ def design_channel(reynolds: float, radius: float = 25.0, n: float = 10.0, kbt: 
     re = _positive("reynolds", reynolds, allow_zero=True)
     radius = _positive("radius", radius)
     length = 10.0 * radius if length is None else _positive("length", length)
-    rule = _rule(rule)
+    rule = check_rule(rule)
     tc = transport_coefficients(n, rule, kbt, m)
     ma_max, sc_min = _bounds(ma_max, sc_min)
     try:
@@ -1057,7 +1055,7 @@ def calibrate_viscosity(params, rule: str = "at+a", seed: int = 1, *, cells=(6, 
 
     if not isinstance(params, Params):
         raise ParameterError(f"invalid parameter params = {params!r}: an mpcflow.Params")
-    rule = _rule(rule)
+    rule = check_rule(rule)
     try:
         cells = tuple(int(c) for c in cells)
     except (TypeError, ValueError):

@@ -347,6 +347,7 @@ class _Builder:
         self.ticker = matplotlib.ticker
         self.est = {id(p): point_estimates(p) for p in points}
         self.keep_figures = False
+        self.bands: Dict[Any, Any] = {}
         self.figure_objects: Dict[str, Any] = {}
 
     def of_kind(self, kind):
@@ -670,6 +671,9 @@ class _Builder:
         from . import kde
         from .stats import moving_block_indices
 
+        key = (id(p), P.bandwidth)
+        if key in self.bands:  # fig06 and fig12 draw the same point's band
+            return self.bands[key]
         ro = self.r_outer(p)
         series = [np.clip(np.asarray(d.samples["r"], float), None, ro) for d in p.runs]
         series = [x[x > 0] for x in series if np.any(x > 0)]
@@ -686,7 +690,8 @@ class _Builder:
         if not reps:
             return P.P, P.P, block, 0
         lo, hi = np.percentile(np.asarray(reps), [16, 84], axis=0)
-        return lo, hi, block, total // block
+        self.bands[key] = (lo, hi, block, total // block)
+        return self.bands[key]
 
     def _fit_b(self, d, pts):
         from .stats import fit_power_law
