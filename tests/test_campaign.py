@@ -78,9 +78,11 @@ def test_campaign_skips_what_results_hold_and_stops_points_at_their_target(tmp_p
     assert sorted(per_point[("loose", "r_over_R=0")]) == [0, 1]
     assert sorted(per_point[("loose", "r_over_R=0.2")]) == [0, 1]
     assert sorted(per_point[("tight", "base")]) == [0, 1, 2]
-    # coverage before precision: every point's first two runs were recorded before the extra run
-    order = [(r["sweep"], r["run"]) for r in sorted(rows, key=lambda r: r["recorded"])]
-    assert order[-1] == ("tight", 2)
+    # coverage before precision: every point's first run, then every point's second, then the
+    # extra run of the point that has not reached its target
+    order = [(r["sweep"], r["label"], r["run"]) for r in sorted(rows, key=lambda r: r["recorded"])]
+    assert [run for *_, run in order] == [0, 0, 0, 1, 1, 1, 2]
+    assert order[-1] == ("tight", "base", 2)
     assert rep.finished_points == rep.total_points == 3
     for r in rows:
         assert r["cpu_seconds"] > 0 and r["samples"] == 20 and r["kind"] == "constrained"

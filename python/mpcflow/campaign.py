@@ -37,8 +37,8 @@ Campaign file format::
     relative = 0.1                        # and/or relative to |mean|: reached if error <= either
 
 Order: points are taken by priority (sweeps of one priority in turn, point by point); every point
-gets its first ``min_runs`` runs before any point gets an extra run towards its target (coverage
-before precision).
+gets its first run before any point gets its second, and its first ``min_runs`` runs before any
+point gets an extra run towards its target (coverage before precision).
 
 Stopping rule (the report's ``--target-error`` applied while running): a point is finished when it
 has ``runs`` complete runs, or at least ``min_runs`` and the error of the mean of the target
@@ -777,11 +777,12 @@ def run_campaign(campaign, out: Optional[str] = None, results: Optional[str] = N
         return False
 
     def ready(running):
-        # coverage before precision: every point's first min_runs runs (in plan order) come before
-        # any point's extra runs towards its target
+        # coverage before precision: every point's first min_runs runs come before any point's
+        # extra runs towards its target, and among those every point's first run (in plan order)
+        # before any point's second, so that a session cut short has looked at every point once
         todo = []
         for i, st in enumerate(states):
-            todo.extend((t.run >= st.spec.min_runs, i, t.run, t) for t in st.next_runs(running))
+            todo.extend((t.run >= st.spec.min_runs, t.run, i, t) for t in st.next_runs(running))
         return [t for *_, t in sorted(todo, key=lambda x: x[:3])]
 
     def record(task, result):
