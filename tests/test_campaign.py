@@ -99,7 +99,9 @@ def test_campaign_skips_what_results_hold_and_stops_points_at_their_target(tmp_p
 
 def test_campaign_stopped_by_its_time_limit_resumes_to_the_same_numbers(tmp_path):
     camp = _campaign(tmp_path, steps=4000, runs=2, loose=1e9, tight=1e9)
-    ref_out, ref_res = str(tmp_path / "ref"), str(tmp_path / "ref_results")
+    # the reference in a folder of its own: a sibling's measured rate would keep the 0.2 s
+    # campaign below from starting a run at all (checked at the end)
+    ref_out, ref_res = str(tmp_path / "ref" / "scratch"), str(tmp_path / "ref" / "results")
     run_campaign(camp, ref_out, ref_res, workers=1, log=None, only=["tight"])
     out, res = str(tmp_path / "scratch"), str(tmp_path / "results")
     rep = run_campaign(camp, out, res, workers=1, log=None, only=["tight"], max_seconds=0.2)
@@ -109,6 +111,12 @@ def test_campaign_stopped_by_its_time_limit_resumes_to_the_same_numbers(tmp_path
     assert not rep.stopped and len(rep.ran) == 2
     key = lambda rows: sorted((r["run"], r["lift_force"], r["axial_velocity"], r["seed"]) for r in rows)  # noqa: E731
     assert key(read_runs(res)) == key(read_runs(ref_res))
+    # a fresh run predicted (from a sibling results folder's rate) not to finish in time is not
+    # started: nothing would survive of it if the scratch folder goes
+    out2, res2 = str(tmp_path / "ref" / "scratch2"), str(tmp_path / "ref" / "results2")
+    rep = run_campaign(camp, out2, res2, workers=1, log=None, only=["tight"], max_seconds=0.2)
+    assert rep.stopped and rep.ran == [] and read_runs(res2) == []
+    assert not os.path.isdir(os.path.join(out2, "tight", "runs", "base__run000.h5.checkpoint"))
 
 
 def test_reproduce_command_exit_codes_and_plan(tmp_path, capsys):

@@ -752,20 +752,21 @@ def run_campaign(campaign, out: Optional[str] = None, results: Optional[str] = N
                 continue
             # at most the runs up to `runs`; the target may stop a point sooner
             n_left = st.spec.runs - len(st.done)
-            per = np.mean(run_cpu[st.spec.name]) if run_cpu.get(st.spec.name) else math.nan
+            per = (np.mean(run_cpu[st.spec.name]) if run_cpu.get(st.spec.name)
+                   else predicted_cpu_seconds(st.tasks[0].scene, rates))
             left_runs += n_left
             left_cpu += n_left * per if math.isfinite(per) else 0.0
-        unknown = any(not run_cpu.get(st.spec.name) for st in states if not st.finished)
+        unknown = any(not run_cpu.get(st.spec.name) and not rates for st in states if not st.finished)
         eta = left_cpu / (workers * threads) if left_cpu else math.nan
         say(f"{fin}/{len(states)} points finished, {len(running)} runs running, at most {left_runs} runs "
             f"left; {cpu_spent / 3600:.2f} CPU-h recorded; at most {_hours(eta)} h left on "
             f"{workers * threads} cores" + (" (sweeps without a finished run not counted)" if unknown else ""))
 
-    rates = measured_rates([results])
+    rates = reference_rates(results)
 
     def fits_in(task, seconds_left):
         """With a time limit, a fresh run starts only if it is predicted to finish within it (at the
-        rate this campaign's runs measured, 10 % margin): a run cut short by the limit is lost
+        rates of :func:`reference_rates`, 10 % margin): a run cut short by the limit is lost
         whenever its scratch folder does not survive until the next call. A run with a checkpoint
         always continues."""
         if os.path.isdir(task.path + ".checkpoint"):
@@ -799,6 +800,7 @@ def run_campaign(campaign, out: Optional[str] = None, results: Optional[str] = N
         rows = [r for r in rows if (r["sweep"], r["label"], int(r["run"])) !=
                 (st.spec.name, task.label, task.run)] + [row]
         write_runs(results, rows)
+        rates.update(measured_rates([results]))  # this folder's own runs rule their kind's rate
         st.done[task.run] = row
         cpu_spent += row["cpu_seconds"]
         run_cpu.setdefault(st.spec.name, []).append(row["cpu_seconds"])
@@ -917,6 +919,17 @@ def measured_rates(results_dirs: Sequence[str]) -> Dict[str, float]:
     return {k: float(np.median(v)) for k, v in per.items() if v}
 
 
+def reference_rates(results: str) -> Dict[str, float]:
+    """The rates a campaign's cost is predicted from: this results folder's own runs for the kinds
+    they measured, the median over its sibling folders' runs (other campaigns on this machine) for
+    the rest."""
+    here = os.path.abspath(results)
+    parent = os.path.dirname(here)
+    siblings = [os.path.join(parent, d) for d in sorted(os.listdir(parent))] if os.path.isdir(parent) else []
+    others = measured_rates([d for d in siblings if d != here and os.path.isfile(os.path.join(d, RUNS_CSV))])
+    return {**others, **measured_rates([results])}
+
+
 def predicted_cpu_seconds(scene: Scene, rates: Dict[str, float]) -> float:
     """CPU seconds of one run of `scene` at the measured rate of its kind (NaN without one)."""
     # a kind not measured yet takes the slowest measured rate (a sphere adds little to the fluid's)
@@ -934,9 +947,7 @@ def _nu_guess(scene: Scene) -> float:
 def describe_plan(campaign: Campaign, out: str, results: str, only=None) -> str:
     """What is done and open per point, and the CPU hours still needed at the measured rates (from
     the runs of this results folder and of its sibling folders)."""
-    parent = os.path.dirname(os.path.abspath(results))
-    siblings = [os.path.join(parent, d) for d in sorted(os.listdir(parent))] if os.path.isdir(parent) else []
-    rates = measured_rates([d for d in siblings if os.path.isfile(os.path.join(d, RUNS_CSV))] or [results])
+    rates = reference_rates(results)
     lines = [f"campaign {campaign.name}: {campaign.description}".rstrip(": ")]
     left_min = left_max = spent = 0.0
     for st in plan(campaign, out, results, only):
