@@ -3,12 +3,12 @@
 //! instruction advances the same sum of four cells. A cell is either fluid particles read from the
 //! arrays or a gathered scratch with the wall's ghost particles. Every sum of a cell still runs over
 //! its own particles in order with the same operations (no fused multiply-add), so a cell gets the
-//! bits of [`crate::collide::collide_cell`]. Cells of different sizes share a batch: a lane past
+//! bits of [`crate::cell::collide_cell`]. Cells of different sizes share a batch: a lane past
 //! its cell's last particle reads zeros, whose terms (±0) leave the lane's sums unchanged (see
 //! [`Moments`]), and its results are not stored. The small solve Θ ω = L runs per cell, with the
 //! one-cell code ([`rotation_of`]).
 
-use crate::collide::{
+use crate::cell::{
     at_minus_a_velocity, ghost_sum, new_velocity, relative_to_corner, rotation_of, CellScratch,
     Moments, Period,
 };
@@ -19,7 +19,7 @@ use crate::params::CollisionRule;
 /// Cells per batch (one f64 vector of AVX2).
 pub(crate) const LANES: usize = 4;
 /// Largest cell taken into a batch, ghosts included; larger ones (rare at n = 10) take
-/// [`crate::collide::collide_cell`] one by one.
+/// [`crate::cell::collide_cell`] one by one.
 pub(crate) const LANE_CELL: usize = 32;
 
 type Column = [[f64; LANES]; LANE_CELL];
@@ -214,7 +214,7 @@ impl CellBatch {
     /// thermal draws are σ times these), then the ghosts that `ghosts` writes into the lane's rows
     /// after them (at most `LANE_CELL` − `slots.len()`: the wall's, for a cell the wall cuts; none
     /// for the others), without a cell scratch in between. The rows, and the ghosts' momentum before the
-    /// collision, are those of [`CellBatch::push_scratch`] after [`crate::collide::Gather::cell`],
+    /// collision, are those of [`CellBatch::push_scratch`] after [`crate::gather::Gather::cell`],
     /// bit for bit.
     ///
     /// `WRAP` false: the cell touches no periodic end of the grid, so no particle needs the nearest
@@ -580,8 +580,8 @@ impl CellBatch {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::cell::{collide_cell, period_of};
     use crate::collide::tests::lcg;
-    use crate::collide::{collide_cell, period_of};
     use crate::fluid::Particles;
     use crate::geometry::Cylinder;
     use crate::geometry::PeriodicBox;

@@ -26,15 +26,15 @@
 
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
-use crate::collide::{
-    collide_cell, ghost_sum, inertia_of, regular_inverse, solve_inertia, CellScratch,
-    CollisionTransfer, Gather, Moments, ParticleView, ThermalDraws,
+use crate::cell::{
+    collide_cell, ghost_sum, inertia_of, regular_inverse, solve_inertia, CellScratch, Moments,
 };
+use crate::colloid::ColloidView;
 use crate::colloid::{cross, ColloidMode, Impulse, SphereSurface};
 use crate::fluid::Particles;
+use crate::gather::{CollisionTransfer, Gather, ParticleView, ThermalDraws};
 use crate::par;
 use crate::params::CollisionRule;
-use crate::stream::ColloidInStream;
 
 /// Cells per parallel job.
 const CELLS_PER_JOB: usize = 64;
@@ -152,7 +152,7 @@ pub(crate) fn collide_sphere_cells(
     order: &[u32],
     cells: &[u32],
     gather: &Gather,
-    col: &ColloidInStream,
+    col: &ColloidView,
     rule: CollisionRule,
     m: f64,
 ) -> CollisionTransfer {

@@ -26,11 +26,11 @@
 //! margin; [`NearOutcome::deviation`] reports how far the centre actually strayed from that path, so
 //! that the caller can tell when the margin was not enough.
 
+use crate::colloid::ColloidView;
 use crate::colloid::{
     bounce_off_sphere, sphere_contact_time, straight_entry_time, Colloid, ColloidMode, Impulse,
 };
 use crate::geometry::{Cylinder, Wall};
-use crate::stream::ColloidInStream;
 
 /// A fluid particle that may reach the sphere in this step, with its state at its own time `t`.
 #[derive(Debug, Clone, Copy)]
@@ -164,7 +164,7 @@ fn disc_exit_time(
 /// Contact times of the near particles with the sphere, exact on the sphere's current path or as
 /// lower bounds that hold on every path close to a reference path.
 struct Contacts<'a> {
-    view: &'a ColloidInStream,
+    view: &'a ColloidView,
     wall: Option<&'a Cylinder>,
     dt: f64,
     radius: f64,
@@ -461,7 +461,7 @@ impl EventOrder for LazyOrder {
 /// order (module docs). `wall` is the channel (None in a periodic box); `m` the fluid mass.
 pub fn stream_near_colloid(
     near: &mut [NearParticle],
-    view: &ColloidInStream,
+    view: &ColloidView,
     wall: Option<&Cylinder>,
     dt: f64,
     m: f64,
@@ -473,7 +473,7 @@ pub fn stream_near_colloid(
 /// [`stream_near_colloid`] with the events found by `order`.
 fn stream_in_order(
     near: &mut [NearParticle],
-    view: &ColloidInStream,
+    view: &ColloidView,
     wall: Option<&Cylinder>,
     dt: f64,
     m: f64,
@@ -678,8 +678,8 @@ mod tests {
         }
     }
 
-    fn view(c: Colloid) -> ColloidInStream {
-        ColloidInStream {
+    fn view(c: Colloid) -> ColloidView {
+        ColloidView {
             colloid: c,
             periodic: [true; 3],
             len: [100.0; 3],
@@ -817,7 +817,7 @@ mod tests {
             c.velocity = r;
             c.omega = [0.4, -0.2, 0.7];
             c.force = [0.3, -0.2, 0.5].map(|f| f * c.mass);
-            let view = ColloidInStream {
+            let view = ColloidView {
                 colloid: c,
                 periodic,
                 len,
@@ -883,7 +883,7 @@ mod tests {
         let wall = Cylinder::new(3.0, 4.0, 1.0).unwrap();
         let mut c = Colloid::new(1.0, 10.0, ColloidMode::Free, [1.9, 0.0, 2.0]).unwrap();
         c.velocity = [0.5, 0.0, 0.1];
-        let v = ColloidInStream {
+        let v = ColloidView {
             colloid: c,
             periodic: [false, false, true],
             len: [0.0, 0.0, 4.0],

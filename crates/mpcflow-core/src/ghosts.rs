@@ -13,7 +13,7 @@
 //! the colloid it is the whole cell. Only cut cells that hold at least one fluid particle are
 //! filled (a cell of ghosts alone has no effect on the fluid).
 
-use crate::collide::CellScratch;
+use crate::cell::CellScratch;
 use crate::geometry::{Cylinder, Wall};
 use crate::grid::Grid;
 use crate::rng::{uniform_open, CounterRng, PoissonTable, Stream, WordStream};

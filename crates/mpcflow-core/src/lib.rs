@@ -23,6 +23,7 @@
 pub mod ab;
 pub mod ars;
 pub mod bench;
+pub mod cell;
 pub mod checkpoint;
 pub mod collide;
 pub(crate) mod collide_lanes;
@@ -31,6 +32,7 @@ pub mod colloid_collide;
 pub mod colloid_stream;
 pub mod error;
 pub mod fluid;
+pub(crate) mod gather;
 pub mod geometry;
 pub mod ghosts;
 pub mod grid;

@@ -17,6 +17,7 @@ use std::time::Instant;
 
 use crate::checkpoint::{Reader, Writer};
 use crate::collide::{self, CollisionPass};
+use crate::colloid::ColloidView;
 use crate::colloid::{Colloid, ColloidMode, Impulse};
 use crate::error::{invalid, Error, Result};
 use crate::fluid::Particles;
@@ -27,7 +28,7 @@ use crate::observe;
 use crate::par;
 use crate::params::{CollisionRule, Params};
 use crate::rng::{CounterRng, Stream};
-use crate::stream::{self, BounceBack, ColloidInStream, Domain, Drive, Kolmogorov};
+use crate::stream::{self, BounceBack, Domain, Drive, Kolmogorov};
 
 /// The largest particle count (ids are u32, cell offsets u32).
 pub const MAX_PARTICLES: usize = u32::MAX as usize - 1;
@@ -430,7 +431,7 @@ impl Simulation {
         Ok(())
     }
 
-    fn colloid_view(&self, c: Colloid) -> ColloidInStream {
+    fn colloid_view(&self, c: Colloid) -> ColloidView {
         let (periodic, len) = match self.domain {
             Domain::Box(b) => ([true; 3], b.len),
             Domain::Channel { wall, .. } => ([false, false, true], [0.0, 0.0, wall.length]),
@@ -442,7 +443,7 @@ impl Simulation {
             ColloidMode::Fixed => 0.0,
             _ => 6.0 * (self.params.kbt / c.mass).sqrt() * self.params.dt,
         };
-        ColloidInStream {
+        ColloidView {
             colloid: c,
             periodic,
             len,

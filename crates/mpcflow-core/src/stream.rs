@@ -15,7 +15,7 @@
 //! Momentum given to the wall (m (v − v') per bounce) is summed over fixed blocks of particles in a
 //! fixed order, so the figure is the same for any thread count.
 
-use crate::colloid::{Colloid, Impulse};
+use crate::colloid::{Colloid, ColloidView, Impulse};
 use crate::colloid_stream::{stream_near_colloid, NearOutcome, NearParticle};
 use crate::error::{Error, Result};
 use crate::fluid::Particles;
@@ -825,86 +825,6 @@ pub struct StreamTransfer {
     pub near_seconds: f64,
 }
 
-/// The colloid as streaming sees it: its state at the start of the step, the periodic images and
-/// the margin by which the set of particles streamed with it is widened beyond its start-of-step
-/// path (what its velocity may change within the step; see [`crate::colloid_stream`]).
-#[derive(Debug, Clone, Copy)]
-pub struct ColloidInStream {
-    pub colloid: Colloid,
-    pub periodic: [bool; 3],
-    pub len: [f64; 3],
-    pub margin: f64,
-}
-
-impl ColloidInStream {
-    /// Offset of `p` from the point `x`, using the nearest periodic image.
-    #[inline(always)]
-    pub fn offset(&self, p: [f64; 3], x: [f64; 3]) -> [f64; 3] {
-        let mut d = [p[0] - x[0], p[1] - x[1], p[2] - x[2]];
-        for k in 0..3 {
-            if self.periodic[k] {
-                // Points within 1.5 periods (every use: wrapped positions, shifted cells) need one
-                // comparison; `round` is a libm call on baseline x86-64.
-                let (l, half) = (self.len[k], 0.5 * self.len[k]);
-                if d[k] > half {
-                    d[k] -= l;
-                } else if d[k] < -half {
-                    d[k] += l;
-                }
-                if d[k].abs() > half {
-                    d[k] -= l * (d[k] / l).round();
-                }
-            }
-        }
-        d
-    }
-
-    /// Calls `f` with the nearest-image offset `d` and, on each periodic axis where the relative
-    /// motion `w` over `horizon` (plus `reach`) can carry the particle past half a period, also with
-    /// the image it moves towards (all combinations, at most 8): a particle may meet an image of
-    /// the sphere other than the nearest one at the start (short periods, long steps). Returns
-    /// whether `f` returned true for any.
-    #[inline]
-    pub fn any_image(
-        &self,
-        d: [f64; 3],
-        w: [f64; 3],
-        horizon: f64,
-        reach: f64,
-        mut f: impl FnMut([f64; 3]) -> bool,
-    ) -> bool {
-        let mut flip = [0.0; 3];
-        let mut axes = 0usize;
-        for k in 0..3 {
-            if self.periodic[k] && d[k].abs() + w[k].abs() * horizon + reach >= 0.5 * self.len[k] {
-                let s = if w[k] != 0.0 {
-                    w[k].signum()
-                } else {
-                    d[k].signum()
-                };
-                flip[k] = -s * self.len[k];
-                axes |= 1 << k;
-            }
-        }
-        for mask in 0..8usize {
-            if mask & !axes != 0 {
-                continue;
-            }
-            let e = [0, 1, 2].map(|k| {
-                if mask & (1 << k) != 0 {
-                    d[k] + flip[k]
-                } else {
-                    d[k]
-                }
-            });
-            if f(e) {
-                return true;
-            }
-        }
-        false
-    }
-}
-
 /// Particles per block of the far-particle filter.
 const FAR_BLOCK: usize = 256;
 
@@ -1001,7 +921,7 @@ pub fn stream_and_bin(
     drive: &Drive,
     dt: f64,
     m: f64,
-    colloid: Option<&ColloidInStream>,
+    colloid: Option<&ColloidView>,
 ) -> Result<StreamTransfer> {
     // Particles farther than this from the sphere's start position cannot reach it in one step:
     // relative flight |w| Δt plus ½ |a_fluid − A| Δt² for the accelerations (fluid drive, force on
@@ -1217,7 +1137,7 @@ fn put_out_of_sphere(
     sort: &mut CellSort,
     grid: &Grid,
     shift: [f64; 3],
-    col: &ColloidInStream,
+    col: &ColloidView,
     end: &Colloid,
     near: &[NearParticle],
 ) -> u64 {

@@ -1,7 +1,7 @@
 //! Each ghost collision of the colloid conserves the total momentum and the total angular momentum
 //! of fluid + sphere about a fixed point (AT+a), to rounding.
 
-use mpcflow_core::collide::{collide_cell, CellScratch};
+use mpcflow_core::cell::{collide_cell, CellScratch};
 use mpcflow_core::colloid::{colloid_ghost_rng, cross, Colloid, ColloidMode};
 use mpcflow_core::ghosts::{fill_ghosts, CandidateBox};
 use mpcflow_core::rng::PoissonTable;
@@ -115,10 +115,11 @@ fn ghost_collisions_conserve_total_momentum_and_angular_momentum() {
 #[test]
 fn implicit_sphere_collision_conserves_momentum_and_angular_momentum() {
     use mpcflow_core::collide::{collide_all, CollisionPass};
+    use mpcflow_core::colloid::ColloidView;
     use mpcflow_core::geometry::PeriodicBox;
     use mpcflow_core::grid::{CellSort, Grid};
     use mpcflow_core::par;
-    use mpcflow_core::stream::{stream_and_bin, ColloidInStream, Domain};
+    use mpcflow_core::stream::{stream_and_bin, Domain};
     use mpcflow_core::{Drive, Params, Simulation};
 
     let len = [10.0; 3];
@@ -146,7 +147,7 @@ fn implicit_sphere_collision_conserves_momentum_and_angular_momentum() {
         let mut parts = sim.particles().clone();
         let grid = Grid::new(1.0, [10, 10, 10]);
         let domain = Domain::Box(PeriodicBox::new(len, 1.0).unwrap());
-        let view = ColloidInStream {
+        let view = ColloidView {
             colloid,
             periodic: [true; 3],
             len,
@@ -171,7 +172,7 @@ fn implicit_sphere_collision_conserves_momentum_and_angular_momentum() {
         sort.reorder(&mut parts); // storage order = cell order: cell_start indexes the arrays
         let mut after_stream = streamed.near.unwrap().colloid;
         after_stream.position = after_stream.position.map(|x| PeriodicBox::wrap(x, 10.0));
-        let view = ColloidInStream {
+        let view = ColloidView {
             colloid: after_stream,
             ..view
         };

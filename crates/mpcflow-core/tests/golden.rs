@@ -123,7 +123,12 @@ fn the_state_after_fixed_runs_keeps_its_golden_hash_with_one_and_two_threads() {
         CHANNEL_FREE_SPHERE,
         CHANNEL_HELD_SPHERE,
     ];
-    let names = ["box AT+a", "box AT-a", "channel free sphere", "channel held sphere"];
+    let names = [
+        "box AT+a",
+        "box AT-a",
+        "channel free sphere",
+        "channel held sphere",
+    ];
     for threads in [1, 2] {
         let got = hashes(threads);
         let table: Vec<String> = (0..4)
