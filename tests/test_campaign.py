@@ -210,3 +210,33 @@ def test_with_a_time_limit_a_run_predicted_not_to_fit_is_not_started(tmp_path):
     rep = run_campaign(camp, out, res, workers=1, log=None, only=["tight"], max_seconds=0.02)
     assert rep.ran == [] and rep.stopped
     assert not os.path.exists(os.path.join(out, "tight", "runs", "base__run000.h5"))
+
+
+def test_a_signal_stops_the_whole_campaign(tmp_path):
+    """SIGTERM during a run of a one-worker campaign (the run happens in the campaign's own
+    process) stops the campaign with 128 + 15, records nothing half-done and starts no further
+    run (it used to be reported as one failed run, and the campaign went on with the next)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    camp = _campaign(tmp_path, steps=400000, runs=2, loose=1e9, tight=1e9)
+    out, res = str(tmp_path / "scratch"), str(tmp_path / "results")
+    proc = subprocess.Popen([sys.executable, "-m", "mpcflow.cli", "reproduce", camp, "--out", out,
+                             "--results", res, "--workers", "1", "--only", "tight"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    first = os.path.join(out, "tight", "runs", "base__run000.h5")
+    deadline = time.time() + 120
+    while not os.path.isfile(first):
+        assert proc.poll() is None, proc.stderr.read().decode()
+        assert time.time() < deadline
+        time.sleep(0.02)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGTERM)
+    stdout, stderr = proc.communicate(timeout=120)
+    text = stdout.decode() + stderr.decode()
+    assert proc.returncode == 128 + signal.SIGTERM, text
+    assert "FAILED" not in text and "Traceback" not in text
+    assert "run 1: started" not in text and "stopped by signal 15" in text
+    assert read_runs(res) == []

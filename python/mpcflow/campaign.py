@@ -613,7 +613,9 @@ def _lock(out: str):
     return f
 
 
-class _Interrupted(Exception):
+class _Interrupted(BaseException):
+    # not an Exception: the per-run `except Exception` (a failed run is reported, the others go
+    # on) must not take a signal for one failed run
     def __init__(self, signum):
         super().__init__(signum)
         self.signum = signum
@@ -757,7 +759,7 @@ def run_campaign(campaign, out: Optional[str] = None, results: Optional[str] = N
             left_runs += n_left
             left_cpu += n_left * per if math.isfinite(per) else 0.0
         unknown = any(not run_cpu.get(st.spec.name) and not rates for st in states if not st.finished)
-        eta = left_cpu / (workers * threads) if left_cpu else math.nan
+        eta = left_cpu / (workers * threads) if left_cpu or not left_runs else math.nan
         say(f"{fin}/{len(states)} points finished, {len(running)} runs running, at most {left_runs} runs "
             f"left; {cpu_spent / 3600:.2f} CPU-h recorded; at most {_hours(eta)} h left on "
             f"{workers * threads} cores" + (" (sweeps without a finished run not counted)" if unknown else ""))
@@ -847,9 +849,10 @@ def run_campaign(campaign, out: Optional[str] = None, results: Optional[str] = N
                     left = None if deadline is None else max(deadline - time.perf_counter(), 0.01)
                     if left is not None and not fits_in(task, left):
                         continue
+                    # said before the submit: with one worker the run happens inside it
+                    say(f"{task_state[task.path][0].spec.name} {task.label} run {task.run}: started")
                     fut = submit(task.scene.to_toml(), task.path, threads, left)
                     running[fut] = task
-                    say(f"{task_state[task.path][0].spec.name} {task.label} run {task.run}: started")
             if not running:
                 if skipped_for_time:
                     stopped = True

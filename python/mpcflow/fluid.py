@@ -16,7 +16,7 @@ import numpy as np
 
 from . import _core
 from .errors import ParameterError
-from .params import check_rule
+from .rules import check_rule
 
 
 

@@ -95,6 +95,7 @@ from typing import Callable, Mapping, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from .errors import ParameterError
+from .rules import RULES, check_rule
 
 __all__ = [
     "MACH_MAX",
@@ -123,7 +124,6 @@ __all__ = [
 
 MACH_MAX = 0.3  # paper sect. 2.3, refs. [26, 27]
 SCHMIDT_MIN = 5.0  # paper sect. 2.3, ref. [36]
-RULES = ("at+a", "at-a")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -139,15 +139,6 @@ def _positive(name: str, value, allow_zero: bool = False) -> float:
         raise ParameterError(f"invalid parameter {name} = {value!r}: a finite number "
                              f"{'>= 0' if allow_zero else '> 0'}")
     return v
-
-
-def check_rule(rule, name: str = "rule", what: str = "parameter") -> str:
-    """The collision rule, lower-cased: one of RULES (MPC-AT+a conserves angular momentum, MPC-AT−a
-    does not); the one check of it in the Python package (the engine's parser takes what this gives)."""
-    if not isinstance(rule, str) or rule.lower() not in RULES:
-        raise ParameterError(f"invalid {what} {name} = {rule!r}: one of {', '.join(repr(r) for r in RULES)}")
-    return rule.lower()
-
 
 
 def colloid_mass(density: float, colloid_radius: float) -> float:

@@ -111,6 +111,7 @@ from typing import Any, Dict, List, Optional
 import numpy as np
 
 from .errors import MpcflowError, ParameterError, StateError
+from .plotting import pyplot
 from .sweep import SUMMARY_FORMAT, Point, _h5open, find_run_files, group_runs, point_estimates
 
 MIN_PREFIX = 32
@@ -313,17 +314,6 @@ class Report:
     figure_objects: Dict[str, Any] = dataclasses.field(default_factory=dict)
 
 
-def _pyplot():
-    try:
-        import matplotlib
-    except ImportError:
-        raise ParameterError("mpcflow report needs matplotlib: pip install \"mpcflow[plot]\"") from None
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 class _Builder:
     def __init__(self, points: List[Point], out: str, targets: List[Target], discard=None, originals=None):
         from .run import Discard
@@ -341,7 +331,7 @@ class _Builder:
         self.figure_what: Dict[str, str] = {}
         self.fits: List[Dict[str, Any]] = []
         self.prefix_rows: List[Dict[str, Any]] = []
-        self.plt = _pyplot()
+        self.plt = pyplot()
         import matplotlib.ticker
 
         self.ticker = matplotlib.ticker

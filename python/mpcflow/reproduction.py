@@ -53,6 +53,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from .campaign import RUNS_CSV, read_runs, read_series, run_error, series_path
+from .plotting import pyplot
 
 #: the paper's numbers that a reproduction is compared with (text, Table 1 and figure captions)
 PAPER = {
@@ -375,9 +376,7 @@ class _Report:
 
     @staticmethod
     def plt():
-        from .report import _pyplot
-
-        return _pyplot()
+        return pyplot()
 
     def flow_for(self, key: Key) -> Optional[Flow]:
         return self.flows.get(key.channel())

@@ -107,7 +107,7 @@ import sys
 from typing import Any, Dict, Optional, Tuple, Union
 
 from .errors import ParameterError
-from .params import check_rule
+from .rules import check_rule
 
 if sys.version_info >= (3, 11):
     import tomllib

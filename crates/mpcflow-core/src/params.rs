@@ -48,11 +48,12 @@ pub enum CollisionRule {
 }
 
 impl CollisionRule {
-    /// Parse "at+a" / "at-a" (case-insensitive; "atpa", "atma" also accepted).
+    /// Parse "at+a" / "at-a" (case-insensitive): the spellings of `mpcflow.rules.RULES`, no others,
+    /// so that the engine and the package take the same names.
     pub fn parse(s: &str) -> Result<Self> {
         match s.to_ascii_lowercase().as_str() {
-            "at+a" | "atpa" | "mpc-at+a" => Ok(Self::AtPlusA),
-            "at-a" | "atma" | "mpc-at-a" => Ok(Self::AtMinusA),
+            "at+a" => Ok(Self::AtPlusA),
+            "at-a" => Ok(Self::AtMinusA),
             _ => Err(invalid("rule", s, "one of \"at+a\", \"at-a\"")),
         }
     }
@@ -180,6 +181,16 @@ pub fn collisional_d(n: f64, rule: CollisionRule) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_rule_parser_takes_the_packages_two_spellings_only() {
+        assert_eq!(CollisionRule::parse("AT+a").unwrap(), CollisionRule::AtPlusA);
+        assert_eq!(CollisionRule::parse("at-a").unwrap(), CollisionRule::AtMinusA);
+        for other in ["atpa", "atma", "mpc-at+a", "at+", ""] {
+            let e = CollisionRule::parse(other).unwrap_err().to_string();
+            assert!(e.contains("rule") && e.contains("at+a"), "{other}: {e}");
+        }
+    }
 
     #[test]
     fn paper_values_at_n10() {
