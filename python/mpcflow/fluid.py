@@ -192,7 +192,9 @@ class Fluid:
         atomic_write_bytes(path, self.checkpoint(), prefix=".ckpt-")
 
     def step(self, steps=1):
-        """Advance by ``steps`` MPCD steps (streaming, grid shift, collision)."""
+        """Advance by ``steps`` MPCD steps. The passes of a step and their order (shift, stream,
+        sort, cut, collide, record) are written once, in ``Simulation::step_once`` of
+        ``crates/mpcflow-core/src/sim.rs``; docs/architecture.md shows them."""
         self._sim.run(_check_count("steps", steps, 0, 2**63 - 1))
 
     def positions(self):

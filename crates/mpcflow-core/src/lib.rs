@@ -39,6 +39,7 @@ pub mod grid;
 pub mod observe;
 pub mod par;
 pub mod params;
+pub mod records;
 pub mod rng;
 pub mod sim;
 pub mod stream;

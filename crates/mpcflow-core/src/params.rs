@@ -184,8 +184,14 @@ mod tests {
 
     #[test]
     fn the_rule_parser_takes_the_packages_two_spellings_only() {
-        assert_eq!(CollisionRule::parse("AT+a").unwrap(), CollisionRule::AtPlusA);
-        assert_eq!(CollisionRule::parse("at-a").unwrap(), CollisionRule::AtMinusA);
+        assert_eq!(
+            CollisionRule::parse("AT+a").unwrap(),
+            CollisionRule::AtPlusA
+        );
+        assert_eq!(
+            CollisionRule::parse("at-a").unwrap(),
+            CollisionRule::AtMinusA
+        );
         for other in ["atpa", "atma", "mpc-at+a", "at+", ""] {
             let e = CollisionRule::parse(other).unwrap_err().to_string();
             assert!(e.contains("rule") && e.contains("at+a"), "{other}: {e}");

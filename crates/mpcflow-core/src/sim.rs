@@ -1,88 +1,31 @@
 //! One simulation: the scene (domain, drive, collision rule), the state (particles, step counter)
-//! and `step()`. The order of one step:
-//!
-//! 1. streaming for Δt under the body force with bounce-back at walls, fused with the binning into
-//!    the grid shifted by this step's random shift ([`crate::stream`]);
-//! 2. counting sort of the particle indices by cell, and every [`REORDER_EVERY`] steps the arrays
-//!    themselves permuted into that order ([`crate::grid`]);
-//! 3. for the channel: the cells the wall cuts, whose ghost particles join the collision
-//!    ([`crate::ghosts`]);
-//! 4. collision in every cell ([`crate::collide`]).
+//! and the step, whose passes and their order are written once, in the doc comment of
+//! `Simulation::step_once` (shift, stream, sort, cut, collide, record). The checkpoint format of a
+//! simulation lives in [`crate::checkpoint`], the records a step adds to in [`crate::records`].
 //!
 //! The state after a step is a pure function of (scene, seed, step count): every random number is
 //! keyed on (seed, step, stream, index), the index being the particle id (initial state), the
 //! slot in the step's sort order (thermal draws) or the cell (ghosts).
 
-use std::time::Instant;
-
-use crate::checkpoint::{Reader, Writer};
 use crate::collide::{self, CollisionPass};
 use crate::colloid::ColloidView;
-use crate::colloid::{Colloid, ColloidMode, Impulse};
+use crate::colloid::{Colloid, ColloidMode};
 use crate::error::{invalid, Error, Result};
 use crate::fluid::Particles;
+use crate::gather::CollisionTransfer;
 use crate::geometry::{Cylinder, PeriodicBox};
 use crate::ghosts::WallCut;
 use crate::grid::{CellSort, Grid, REORDER_EVERY};
 use crate::observe;
 use crate::par;
 use crate::params::{CollisionRule, Params};
+use crate::records::PassClock;
+pub use crate::records::{ColloidRecord, StepTimings, WallUptake};
 use crate::rng::{CounterRng, Stream};
-use crate::stream::{self, BounceBack, Domain, Drive, Kolmogorov};
+use crate::stream::{self, BounceBack, Domain, Drive, StreamTransfer};
 
 /// The largest particle count (ids are u32, cell offsets u32).
 pub const MAX_PARTICLES: usize = u32::MAX as usize - 1;
-
-/// Wall time spent in each pass since the simulation was built (or the counters reset).
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct StepTimings {
-    pub stream_and_bin: f64,
-    pub sort: f64,
-    pub collide: f64,
-    /// Parts of `stream_and_bin` and `collide` spent near the colloid (the event-driven streaming
-    /// and the overlapped cells).
-    pub colloid_stream: f64,
-    pub colloid_collide: f64,
-    pub steps: u64,
-}
-
-/// Momentum the walls took up since the counters were reset, split by mechanism.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct WallUptake {
-    /// By bounce-back in streaming.
-    pub bounce: [f64; 3],
-    /// By ghost particles in the collision.
-    pub ghosts: [f64; 3],
-    pub steps: u64,
-}
-
-/// What the colloid received since the record was reset (sums over steps).
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct ColloidRecord {
-    /// Momentum from the fluid by bounce-back in streaming.
-    pub stream_momentum: [f64; 3],
-    /// Momentum from the fluid through the ghost particles in the collision.
-    pub collide_momentum: [f64; 3],
-    /// Angular momentum about the centre from the fluid (streaming + collision).
-    pub angular: [f64; 3],
-    /// Momentum removed by the constraint (constrained and fixed modes).
-    pub constraint_momentum: [f64; 3],
-    /// Angular momentum removed by the constraint (fixed mode).
-    pub constraint_angular: [f64; 3],
-    /// Radial and azimuthal components of the fluid's momentum transfer, each projected on the
-    /// directions at the colloid's position of that step (about the channel axis / the box's z axis
-    /// through the origin).
-    pub radial: f64,
-    pub azimuthal: f64,
-    /// Unwrapped displacement of the centre.
-    pub displacement: [f64; 3],
-    /// Momentum given to the wall by colloid–wall contacts.
-    pub wall_contact: [f64; 3],
-    /// Fluid particles put out of the sphere without momentum exchange because the sphere strayed
-    /// from its path by more than the near set's margin (a defect; zero in every test).
-    pub reach_misses: u64,
-    pub steps: u64,
-}
 
 /// Channel options: bounce-back rule and whether wall ghosts are used.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -101,22 +44,22 @@ impl Default for WallOptions {
 }
 
 pub struct Simulation {
-    params: Params,
-    rule: CollisionRule,
-    domain: Domain,
-    ghosts: bool,
-    grid: Grid,
-    drive: Drive,
-    seed: u64,
-    step: u64,
-    parts: Particles,
-    sort: CellSort,
-    wall_cut: WallCut,
-    pool: Option<rayon::ThreadPool>,
-    timings: StepTimings,
-    uptake: WallUptake,
-    colloid: Option<Colloid>,
-    colloid_record: ColloidRecord,
+    pub(crate) params: Params,
+    pub(crate) rule: CollisionRule,
+    pub(crate) domain: Domain,
+    pub(crate) ghosts: bool,
+    pub(crate) grid: Grid,
+    pub(crate) drive: Drive,
+    pub(crate) seed: u64,
+    pub(crate) step: u64,
+    pub(crate) parts: Particles,
+    pub(crate) sort: CellSort,
+    pub(crate) wall_cut: WallCut,
+    pub(crate) pool: Option<rayon::ThreadPool>,
+    pub(crate) timings: StepTimings,
+    pub(crate) uptake: WallUptake,
+    pub(crate) colloid: Option<Colloid>,
+    pub(crate) colloid_record: ColloidRecord,
 }
 
 fn particle_count(params: &Params, volume: f64) -> Result<usize> {
@@ -271,7 +214,7 @@ impl Simulation {
     }
 
     #[allow(clippy::too_many_arguments)]
-    fn assemble(
+    pub(crate) fn assemble(
         params: Params,
         rule: CollisionRule,
         domain: Domain,
@@ -334,16 +277,45 @@ impl Simulation {
         Ok(())
     }
 
+    /// One MPCD step: the order of the passes is written here and nowhere else (SPEC §2; paper
+    /// Sec. 2.1 and eqs. (2)–(3); the Python docstrings point here).
+    ///
+    /// 1. **shift**: the grid's random shift of this step (Galilean invariance);
+    /// 2. **stream**: every fluid particle flies Δt under the body force and is bounced back at the
+    ///    wall; those that can reach the colloid move with it event by event; each is binned into
+    ///    the shifted grid on the way ([`crate::stream`], [`crate::colloid_stream`]);
+    /// 3. **sort**: the slots counted by cell, the arrays permuted into that order every
+    ///    [`REORDER_EVERY`] steps ([`crate::grid`]);
+    /// 4. **cut**: the cells the wall cuts this step, whose ghosts join their collision (channel
+    ///    with ghosts; [`crate::ghosts`]);
+    /// 5. **collide**: AT±a in every cell, the cells the colloid overlaps last, with its ghosts
+    ///    and the sphere's share ([`crate::collide`], [`crate::cell`], [`crate::colloid_collide`]);
+    /// 6. **record**: what the walls and the colloid took up, the passes' wall time
+    ///    ([`crate::records`]).
     fn step_once(&mut self) -> Result<()> {
-        let n = self.parts.len();
-        let t0 = Instant::now();
-        let dt = self.params.dt;
+        let mut clock = PassClock::start();
         let shift = self.grid.random_shift(self.seed, self.step);
-        self.sort.prepare(n, self.grid.cell_count(), par::threads());
+        let streamed = self.stream(shift)?;
+        clock.lap(&mut self.timings.stream_and_bin);
+        self.sort();
+        clock.lap(&mut self.timings.sort);
+        self.cut_wall_cells(shift);
+        let collided = self.collide(shift)?;
+        clock.lap(&mut self.timings.collide);
+        self.record(&streamed, &collided);
+        self.step += 1;
+        self.check_colloid_state()
+    }
+
+    /// Pass 2: stream and bin; the colloid takes its end-of-streaming state.
+    fn stream(&mut self, shift: [f64; 3]) -> Result<StreamTransfer> {
+        let dt = self.params.dt;
+        self.sort
+            .prepare(self.parts.len(), self.grid.cell_count(), par::threads());
         if let Some(c) = &self.colloid {
             check_colloid_travel(c, &self.domain, dt).map_err(|e| e.at_step(self.step))?;
         }
-        let in_stream = self.colloid.map(|c| self.colloid_view(c));
+        let view = self.colloid.map(|c| self.colloid_view(c));
         let streamed = stream::stream_and_bin(
             &mut self.parts,
             &mut self.sort,
@@ -353,32 +325,46 @@ impl Simulation {
             &self.drive,
             dt,
             self.params.m,
-            in_stream.as_ref(),
+            view.as_ref(),
         )
         .map_err(|e| e.at_step(self.step))?;
         if let Some(near) = streamed.near {
             self.take_streamed_colloid(near.colloid);
-            self.record_colloid_impulse(&streamed.colloid, true);
-            for k in 0..3 {
-                self.colloid_record.wall_contact[k] += near.sphere_wall[k];
+            let (c, rec) = (self.colloid.as_ref(), &mut self.colloid_record);
+            if let Some(c) = c {
+                rec.add_impulse(c, &streamed.colloid, true);
             }
-            self.colloid_record.reach_misses += streamed.reach_misses;
+            for k in 0..3 {
+                rec.wall_contact[k] += near.sphere_wall[k];
+            }
+            rec.reach_misses += streamed.reach_misses;
         }
-        let t1 = Instant::now();
+        Ok(streamed)
+    }
+
+    /// Pass 3: the cell sort (and every REORDER_EVERY steps the arrays in its order).
+    fn sort(&mut self) {
         self.sort.index();
         if self.step.is_multiple_of(REORDER_EVERY) {
             self.sort.reorder(&mut self.parts);
         }
-        let t2 = Instant::now();
+    }
+
+    /// Pass 4: the cells the wall cuts at this shift (only in a channel with wall ghosts).
+    fn cut_wall_cells(&mut self, shift: [f64; 3]) {
+        if let (Domain::Channel { wall, .. }, true) = (&self.domain, self.ghosts) {
+            self.wall_cut
+                .prepare(&self.grid, shift, wall, self.params.n);
+        }
+    }
+
+    /// Pass 5: the collision of every cell; the colloid receives what its ghosts took up.
+    fn collide(&mut self, shift: [f64; 3]) -> Result<CollisionTransfer> {
         let wall = match (&self.domain, self.ghosts) {
-            (Domain::Channel { wall, .. }, true) => {
-                self.wall_cut
-                    .prepare(&self.grid, shift, wall, self.params.n);
-                Some((wall, &self.wall_cut))
-            }
+            (Domain::Channel { wall, .. }, true) => Some((wall, &self.wall_cut)),
             _ => None,
         };
-        let in_collide = self.colloid.map(|c| self.colloid_view(c));
+        let view = self.colloid.map(|c| self.colloid_view(c));
         let pass = CollisionPass {
             grid: &self.grid,
             shift,
@@ -387,7 +373,7 @@ impl Simulation {
             seed: self.seed,
             step: self.step,
             wall,
-            colloid: in_collide.as_ref(),
+            colloid: view.as_ref(),
         };
         let collided = collide::collide_all(
             &mut self.parts,
@@ -403,32 +389,34 @@ impl Simulation {
         }
         if let Some(c) = self.colloid.as_mut() {
             c.receive(&collided.colloid);
-            self.record_colloid_impulse(&collided.colloid, false);
+            self.colloid_record.add_impulse(c, &collided.colloid, false);
             self.colloid_record.steps += 1;
         }
-        let t3 = Instant::now();
-        for k in 0..3 {
-            self.uptake.bounce[k] += streamed.wall[k];
-            self.uptake.ghosts[k] += collided.wall[k];
-        }
-        self.uptake.steps += 1;
-        self.timings.stream_and_bin += (t1 - t0).as_secs_f64();
-        self.timings.sort += (t2 - t1).as_secs_f64();
-        self.timings.collide += (t3 - t2).as_secs_f64();
+        Ok(collided)
+    }
+
+    /// Pass 6: the walls' uptake and the colloid's parts of the passes' time.
+    fn record(&mut self, streamed: &StreamTransfer, collided: &CollisionTransfer) {
+        self.uptake.add_step(streamed.wall, collided.wall);
         self.timings.colloid_stream += streamed.near_seconds;
         self.timings.colloid_collide += collided.sphere_seconds;
         self.timings.steps += 1;
-        self.step += 1;
-        let bad = self.colloid.filter(|c| {
-            !(c.position.iter().chain(&c.velocity).chain(&c.omega)).all(|x| x.is_finite())
-        });
-        if bad.is_some() {
-            return Err(Error::NonFinite {
-                step: self.step - 1,
-                what: "colloid state".into(),
-            });
+    }
+
+    /// A non-finite colloid state ends the run (the step that made it is named).
+    fn check_colloid_state(&self) -> Result<()> {
+        match self.colloid {
+            Some(c)
+                if !(c.position.iter().chain(&c.velocity).chain(&c.omega))
+                    .all(|x| x.is_finite()) =>
+            {
+                Err(Error::NonFinite {
+                    step: self.step - 1,
+                    what: "colloid state".into(),
+                })
+            }
+            _ => Ok(()),
         }
-        Ok(())
     }
 
     fn colloid_view(&self, c: Colloid) -> ColloidView {
@@ -465,46 +453,6 @@ impl Simulation {
         for k in 0..3 {
             if view.periodic[k] {
                 c.position[k] = PeriodicBox::wrap(c.position[k], view.len[k]);
-            }
-        }
-    }
-
-    /// Record an impulse from the fluid (already applied to the colloid's motion within the
-    /// freedoms of its mode); what the mode does not let it take is the constraint's share.
-    fn record_colloid_impulse(&mut self, imp: &Impulse, from_streaming: bool) {
-        let Some(c) = self.colloid.as_ref() else {
-            return;
-        };
-        let rec = &mut self.colloid_record;
-        let (px, py) = (c.position[0], c.position[1]);
-        let r = (px * px + py * py).sqrt();
-        let (er, ephi) = if r > 0.0 {
-            ([px / r, py / r, 0.0], [-py / r, px / r, 0.0])
-        } else {
-            ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
-        };
-        rec.radial += er[0] * imp.momentum[0] + er[1] * imp.momentum[1];
-        rec.azimuthal += ephi[0] * imp.momentum[0] + ephi[1] * imp.momentum[1];
-        for k in 0..3 {
-            if from_streaming {
-                rec.stream_momentum[k] += imp.momentum[k];
-            } else {
-                rec.collide_momentum[k] += imp.momentum[k];
-            }
-            rec.angular[k] += imp.angular[k];
-        }
-        match c.mode {
-            ColloidMode::Free => {}
-            ColloidMode::Constrained => {
-                for k in 0..2 {
-                    rec.constraint_momentum[k] += imp.momentum[k];
-                }
-            }
-            ColloidMode::Fixed => {
-                for k in 0..3 {
-                    rec.constraint_momentum[k] += imp.momentum[k];
-                    rec.constraint_angular[k] += imp.angular[k];
-                }
             }
         }
     }
@@ -639,221 +587,6 @@ impl Simulation {
         p.id.shrink_to_fit();
         self.colloid = Some(c);
         Ok(())
-    }
-
-    /// The whole state as bytes (see [`crate::checkpoint`]); timings and the thread pool are not
-    /// part of the state.
-    pub fn to_checkpoint(&self) -> Vec<u8> {
-        let mut w = Writer::new();
-        let p = &self.params;
-        w.f64s(&[p.lc, p.n, p.dt, p.m, p.kbt]);
-        w.u8(match self.rule {
-            CollisionRule::AtPlusA => 0,
-            CollisionRule::AtMinusA => 1,
-        });
-        match self.domain {
-            Domain::Box(b) => {
-                w.u8(0);
-                w.vec3(b.len);
-            }
-            Domain::Channel { wall, bounce } => {
-                w.u8(1);
-                w.f64(wall.radius);
-                w.f64(wall.length);
-                w.u8(match bounce {
-                    BounceBack::Exact => 0,
-                    BounceBack::Halves => 1,
-                });
-            }
-        }
-        w.u8(self.ghosts as u8);
-        w.vec3(self.drive.gravity);
-        match self.drive.kolmogorov {
-            None => w.u8(0),
-            Some(k) => {
-                w.u8(1);
-                w.f64(k.amplitude);
-                w.f64(k.wavenumber);
-            }
-        }
-        w.u64(self.seed);
-        w.u64(self.step);
-        let n = self.parts.len();
-        w.u64(n as u64);
-        for a in [
-            &self.parts.x,
-            &self.parts.y,
-            &self.parts.z,
-            &self.parts.vx,
-            &self.parts.vy,
-            &self.parts.vz,
-        ] {
-            w.f64s(a);
-        }
-        w.u32s(&self.parts.id);
-        let u = &self.uptake;
-        w.vec3(u.bounce);
-        w.vec3(u.ghosts);
-        w.u64(u.steps);
-        match &self.colloid {
-            None => w.u8(0),
-            Some(c) => {
-                w.u8(1);
-                w.f64(c.radius);
-                w.f64(c.mass);
-                w.f64(c.inertia);
-                w.u8(match c.mode {
-                    ColloidMode::Free => 0,
-                    ColloidMode::Constrained => 1,
-                    ColloidMode::Fixed => 2,
-                });
-                for v in [c.position, c.velocity, c.omega, c.force] {
-                    w.vec3(v);
-                }
-                let r = &self.colloid_record;
-                for v in [
-                    r.stream_momentum,
-                    r.collide_momentum,
-                    r.angular,
-                    r.constraint_momentum,
-                    r.constraint_angular,
-                    r.displacement,
-                    r.wall_contact,
-                ] {
-                    w.vec3(v);
-                }
-                w.f64(r.radial);
-                w.f64(r.azimuthal);
-                w.u64(r.reach_misses);
-                w.u64(r.steps);
-            }
-        }
-        w.finish()
-    }
-
-    /// Rebuild a simulation from [`Simulation::to_checkpoint`] bytes; it continues bit for bit.
-    pub fn from_checkpoint(bytes: &[u8]) -> Result<Self> {
-        let mut r = Reader::open(bytes)?;
-        let params = Params::new(r.f64()?, r.f64()?, r.f64()?, r.f64()?, r.f64()?)?;
-        let rule = match r.u8()? {
-            0 => CollisionRule::AtPlusA,
-            1 => CollisionRule::AtMinusA,
-            k => return Err(Error::InvalidState(format!("checkpoint: unknown rule {k}"))),
-        };
-        let (domain, grid) = match r.u8()? {
-            0 => {
-                let b = PeriodicBox::new(r.vec3()?, params.lc)?;
-                (Domain::Box(b), Grid::new(params.lc, b.cells(params.lc)))
-            }
-            1 => {
-                let (radius, length) = (r.f64()?, r.f64()?);
-                let wall = Cylinder::new(radius, length, params.lc)?;
-                let bounce = match r.u8()? {
-                    0 => BounceBack::Exact,
-                    1 => BounceBack::Halves,
-                    k => {
-                        return Err(Error::InvalidState(format!(
-                            "checkpoint: unknown bounce rule {k}"
-                        )))
-                    }
-                };
-                (
-                    Domain::Channel { wall, bounce },
-                    Grid::channel(params.lc, radius, length),
-                )
-            }
-            k => {
-                return Err(Error::InvalidState(format!(
-                    "checkpoint: unknown domain {k}"
-                )))
-            }
-        };
-        let ghosts = r.u8()? != 0;
-        let gravity = r.vec3()?;
-        let kolmogorov = match r.u8()? {
-            0 => None,
-            _ => Some(Kolmogorov {
-                amplitude: r.f64()?,
-                wavenumber: r.f64()?,
-            }),
-        };
-        let drive = Drive {
-            gravity,
-            kolmogorov,
-        };
-        validate_drive(&drive)?;
-        let seed = r.u64()?;
-        let step = r.u64()?;
-        let n = r.u64()? as usize;
-        if n > MAX_PARTICLES {
-            return Err(Error::InvalidState(format!(
-                "checkpoint: particle count {n} too large"
-            )));
-        }
-        let mut parts = Particles {
-            x: r.f64s(n)?,
-            y: r.f64s(n)?,
-            z: r.f64s(n)?,
-            vx: r.f64s(n)?,
-            vy: r.f64s(n)?,
-            vz: r.f64s(n)?,
-            id: Vec::new(),
-        };
-        parts.id = r.u32s(n)?;
-        let mut seen = vec![false; n];
-        for &i in &parts.id {
-            if (i as usize) >= n || std::mem::replace(&mut seen[i as usize], true) {
-                return Err(Error::InvalidState(
-                    "checkpoint: particle ids are not a permutation".into(),
-                ));
-            }
-        }
-        let uptake = WallUptake {
-            bounce: r.vec3()?,
-            ghosts: r.vec3()?,
-            steps: r.u64()?,
-        };
-        let mut sim = Self::assemble(params, rule, domain, ghosts, grid, drive, seed, parts);
-        sim.step = step;
-        sim.uptake = uptake;
-        if r.u8()? != 0 {
-            let (radius, mass, inertia) = (r.f64()?, r.f64()?, r.f64()?);
-            let mode = match r.u8()? {
-                0 => ColloidMode::Free,
-                1 => ColloidMode::Constrained,
-                2 => ColloidMode::Fixed,
-                k => {
-                    return Err(Error::InvalidState(format!(
-                        "checkpoint: unknown colloid mode {k}"
-                    )))
-                }
-            };
-            let (position, velocity, omega, force) = (r.vec3()?, r.vec3()?, r.vec3()?, r.vec3()?);
-            sim.colloid = Some(Colloid {
-                radius,
-                mass,
-                inertia,
-                mode,
-                position,
-                velocity,
-                omega,
-                force,
-            });
-            let rec = &mut sim.colloid_record;
-            rec.stream_momentum = r.vec3()?;
-            rec.collide_momentum = r.vec3()?;
-            rec.angular = r.vec3()?;
-            rec.constraint_momentum = r.vec3()?;
-            rec.constraint_angular = r.vec3()?;
-            rec.displacement = r.vec3()?;
-            rec.wall_contact = r.vec3()?;
-            rec.radial = r.f64()?;
-            rec.azimuthal = r.f64()?;
-            rec.reach_misses = r.u64()?;
-            rec.steps = r.u64()?;
-        }
-        r.done()?;
-        Ok(sim)
     }
 
     /// The colloid's state, if the scene has one.
@@ -1118,7 +851,7 @@ fn gather_by_id(p: &Particles, comps: [&Vec<f64>; 3]) -> Vec<f64> {
     out
 }
 
-fn validate_drive(d: &Drive) -> Result<()> {
+pub(crate) fn validate_drive(d: &Drive) -> Result<()> {
     if d.gravity.iter().any(|g| !g.is_finite()) {
         return Err(invalid(
             "force",
