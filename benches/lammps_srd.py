@@ -269,11 +269,9 @@ def run_lammps(lmp: Lammps, ranks, box, n, steps, warmup, workdir: Path, timeout
 
 
 def triad(threads) -> Optional[float]:
-    try:
-        from mpcflow import _core
-    except ImportError:
-        return None
-    return _core.triad_bandwidth(elements=25_000_000, repeats=5, threads=threads)
+    import probes
+
+    return probes.triad_bandwidth(elements=25_000_000, repeats=5, threads=threads or 1)
 
 
 def run_mpcflow(box, n, steps, threads) -> dict:

@@ -42,7 +42,8 @@ import sys
 import time
 
 import mpcflow
-from mpcflow import _core
+
+import probes
 
 SCENES = ("box", "channel", "channel-noghost", "channel-sphere-0.5", "channel-sphere-0.3")
 DEFAULT_SCENES = ("box", "channel", "channel-sphere-0.3")
@@ -131,8 +132,8 @@ def main():
     cores = {t: [] for t in args.threads}
     for _ in range(args.repeats):
         for t in args.threads:
-            bandwidth[t].append(_core.triad_bandwidth(elements=25_000_000, repeats=5, threads=t))
-            cores[t].append(_core.core_throughput(threads=t))
+            bandwidth[t].append(probes.triad_bandwidth(elements=25_000_000, repeats=5, threads=t))
+            cores[t].append(probes.core_throughput(threads=t))
             for scene in args.scenes:
                 results[(t, scene)].append(measure(scene, args.steps, t))
             if lmp is not None:

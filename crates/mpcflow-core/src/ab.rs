@@ -6,7 +6,7 @@
 //!
 //! How to use it: in a working copy, put the variant under test behind the switch where it
 //! differs, `if crate::ab::variant() == 1 { new } else { old }`, and run
-//! `cargo run --release -p mpcflow-core --features ab --example abswitch -- [box|channel] PAIRS 1`.
+//! `cargo run --release -p mpcflow-lab --features ab --example abswitch -- [box|channel] PAIRS 1`.
 //! Such edits are for measuring only; what is kept goes in without the switch. To count one
 //! variant's instructions or simulated branch misses under valgrind, run `stepprof` built with
 //! `--features ab` and `MPCFLOW_AB=N` (it sets the variant for the whole run).

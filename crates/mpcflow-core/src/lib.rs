@@ -22,7 +22,6 @@
 #[cfg(feature = "ab")]
 pub mod ab;
 pub mod ars;
-pub mod bench;
 pub mod cell;
 pub mod checkpoint;
 pub mod collide;

@@ -461,81 +461,6 @@ impl PySimulation {
     }
 }
 
-/// STREAM-style triad bandwidth in bytes/s on `threads` threads (None: the global pool), best of
-/// `repeats` passes over three arrays of `elements` f64.
-#[pyfunction]
-#[pyo3(signature = (elements = 25_000_000, repeats = 5, threads = None))]
-fn triad_bandwidth(
-    py: Python<'_>,
-    elements: usize,
-    repeats: usize,
-    threads: Option<usize>,
-) -> PyResult<f64> {
-    require_at_least_one("elements", elements as u64)?;
-    require_at_least_one("repeats", repeats as u64)?;
-    py.detach(|| {
-        on_threads(threads, || {
-            mpcflow_core::bench::triad_bandwidth(elements, repeats)
-        })
-    })
-}
-
-/// The machine measurements' sizes and counts (elements, iterations, and `repeats`, of which they
-/// take the best) must be at least one.
-fn require_at_least_one(name: &'static str, value: u64) -> PyResult<()> {
-    if value == 0 {
-        return Err(to_py(mpcflow_core::error::invalid(
-            name,
-            0,
-            "an integer >= 1",
-        )));
-    }
-    Ok(())
-}
-
-/// `measure` on a pool of `threads` threads (None: the global pool), for the machine
-/// measurements, which run on every thread of the pool they are given.
-fn on_threads<T: Send>(threads: Option<usize>, measure: impl FnOnce() -> T + Send) -> PyResult<T> {
-    if threads == Some(0) {
-        return Err(to_py(mpcflow_core::error::invalid(
-            "threads",
-            0,
-            "an integer >= 1, or None for every core",
-        )));
-    }
-    guarded(|| match threads {
-        None => Ok(measure()),
-        Some(t) => rayon::ThreadPoolBuilder::new()
-            .num_threads(t)
-            .build()
-            .map(|p| p.install(measure))
-            .map_err(|e| Error::InvalidState(format!("cannot start {t} threads: {e}"))),
-    })
-}
-
-/// The cores' integer throughput on `threads` threads (None: the global pool), all at once:
-/// `(clock_hz, adds_per_cycle)`, from a chain of dependent adds and from 8 independent ones (at
-/// most 3.56 a cycle on a core of its own with 4 integer ports; less when the other hyperthread
-/// of a shared physical core is busy), the best of `repeats` passes of `iterations` loops, averaged
-/// over the threads. None on processors other than x86-64.
-#[pyfunction]
-#[pyo3(signature = (iterations = 20_000_000, repeats = 5, threads = None))]
-fn core_throughput(
-    py: Python<'_>,
-    iterations: u64,
-    repeats: usize,
-    threads: Option<usize>,
-) -> PyResult<Option<(f64, f64)>> {
-    require_at_least_one("iterations", iterations)?;
-    require_at_least_one("repeats", repeats as u64)?;
-    py.detach(|| {
-        on_threads(threads, || {
-            mpcflow_core::bench::core_throughput(iterations, repeats)
-                .map(|c| (c.clock_hz, c.adds_per_cycle))
-        })
-    })
-}
-
 /// The vector unit the engine uses for its streaming, batched random numbers and filters: 2 for
 /// AVX-512, 1 for AVX2, 0 for scalar code (`MPCFLOW_SIMD=N` caps it at N). Results are the same
 /// bits at every level.
@@ -556,8 +481,6 @@ fn aes_level() -> u8 {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyParams>()?;
     m.add_class::<PySimulation>()?;
-    m.add_function(wrap_pyfunction!(triad_bandwidth, m)?)?;
-    m.add_function(wrap_pyfunction!(core_throughput, m)?)?;
     m.add_function(wrap_pyfunction!(simd_level, m)?)?;
     m.add_function(wrap_pyfunction!(aes_level, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -1,10 +1,13 @@
-//! Machine measurements reported next to the engine's speed: a STREAM-style triad
-//! `a[i] = b[i] + s·c[i]` over arrays far larger than the caches, and the cores' integer
-//! throughput next to their clock.
+//! mpcflow-lab: the instruments beside the engine, kept out of the package. The machine
+//! measurements that `benches/throughput.py` and `benches/lammps_srd.py` report next to the
+//! engine's speed (a STREAM-style triad `a[i] = b[i] + s·c[i]` over arrays far larger than the
+//! caches, and the cores' integer throughput next to their clock; the `probe` binary runs them),
+//! and the timing examples (A/B switch, per-pass profiles, storage and RNG bounds) that the
+//! performance work uses: `cargo run --release -p mpcflow-lab --example NAME`.
 
 use std::time::Instant;
 
-use crate::par;
+use mpcflow_core::par;
 
 /// Triad bandwidth in bytes per second (24 bytes moved per element: two reads, one write; the
 /// write-allocate read is not counted, as in STREAM), best of `repeats` passes over arrays of
@@ -142,8 +145,7 @@ mod tests {
 
     /// The probe runs its loops: a loop folded away would give an absurd clock, a broken
     /// measurement an absurd ratio. Only bounds that hold while the other tests run beside this
-    /// one on the same cores (which can slow either loop); tests/test_machine_probes.py checks the
-    /// physical bounds where nothing else runs.
+    /// one on the same cores (which can slow either loop).
     #[test]
     #[cfg(target_arch = "x86_64")]
     fn core_probe_runs_its_loops() {
@@ -154,5 +156,12 @@ mod tests {
             "adds per cycle {}",
             p.adds_per_cycle
         );
+    }
+
+    /// 48 MB of arrays: between a slow disk's rate and a register file's.
+    #[test]
+    fn triad_bandwidth_is_a_memory_rate() {
+        let bw = triad_bandwidth(2_000_000, 2);
+        assert!((1e8..1e12).contains(&bw), "{bw} B/s");
     }
 }

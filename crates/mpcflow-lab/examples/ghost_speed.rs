@@ -1,4 +1,4 @@
-//! Time the wall's ghosts alone: `cargo run --release -p mpcflow-core --example ghost_speed`.
+//! Time the wall's ghosts alone: `cargo run --release -p mpcflow-lab --example ghost_speed`.
 //! Every cut cell of one step's grid of the paper's channel (R = 25, L = 250, lc = 1.25, n = 10)
 //! gets its ghosts, as the collision makes them, into a lane-like buffer; printed are ns per cut
 //! cell for the 16 prefilled blocks alone, with the Poisson count of the candidates, and with
