@@ -11,7 +11,7 @@
 //! momentum exactly (the component along the line is zero for collinear particles).
 //!
 //! A cell is gathered into a small array-of-structs scratch ([`CellScratch`], filled by
-//! [`crate::gather`]) that also holds the ghost particles of walls and colloids; [`collide_cell`]
+//! `gather`) that also holds the ghost particles of walls and colloids; [`collide_cell`]
 //! works on that scratch only. Here also the cell's moments, inertia tensor and the solve for its
 //! rotation, which the four-cell kernel (`collide_lanes`) and the sphere's cells share.
 
@@ -184,7 +184,7 @@ pub(crate) fn relative_to_corner(p: [f64; 3], corner: [f64; 3], period: &Period)
 /// The sums over a fluid cell's particles that the AT+a rule needs (about the cell corner):
 /// Σ v, Σ v_ran, Σ r, Σ r rᵀ (xx, xy, xz, yy, yz, zz), Σ r × (v − v_ran). Each sum runs over the
 /// particles in order, starting from +0; a term that is ±0 leaves a sum's bits unchanged (a sum
-/// that starts at +0 is never −0), which is what lets [`crate::collide_lanes`] pad its cells.
+/// that starts at +0 is never −0), which is what lets `collide_lanes` pad its cells.
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct Moments {
     pub sv: [f64; 3],

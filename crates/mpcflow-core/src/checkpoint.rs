@@ -167,7 +167,7 @@ impl<'a> Reader<'a> {
 
 // The format of a whole simulation, field by field: the one place it is written down.
 impl Simulation {
-    /// The whole state as bytes (see [`crate::checkpoint`]); timings and the thread pool are not
+    /// The whole state as bytes (see `checkpoint`); timings and the thread pool are not
     /// part of the state.
     pub fn to_checkpoint(&self) -> Vec<u8> {
         let mut w = Writer::new();

@@ -1,7 +1,7 @@
 //! The collision pass (SPEC §2 step 3): every cell of the shifted grid collided by the rule of
 //! [`crate::cell`]. Cells of ordinary size go four at a time through `collide_lanes`; the cells
 //! the wall cuts take their ghosts from [`crate::ghosts`]; the cells the colloid overlaps are
-//! collided last, together with the sphere ([`crate::colloid_collide`]). Blocks of whole cells are
+//! collided last, together with the sphere (`colloid_collide`). Blocks of whole cells are
 //! shared among the threads; their size depends on the particle count only, so the order of every
 //! sum and the bits of the result do not depend on the thread count.
 
@@ -139,7 +139,7 @@ fn collide_block(n: usize) -> usize {
 /// Collide all cells (`cell_start` and `order` list each cell's particle slots, see
 /// [`crate::grid::CellSort`]). Returns what the ghost particles of the wall and of the colloid
 /// took up. The cells the colloid overlaps are collided after the others, together with the
-/// colloid ([`crate::colloid_collide`]).
+/// colloid (`colloid_collide`).
 pub fn collide_all(
     parts: &mut Particles,
     cell_start: &[u32],

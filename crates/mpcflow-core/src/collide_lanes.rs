@@ -322,7 +322,7 @@ impl CellBatch {
         m: f64,
         wall: &mut [f64; 3],
     ) -> Option<(usize, u32)> {
-        let avx2 = crate::rng::simd_level() >= 1;
+        let avx2 = crate::simd::simd_level() >= 1;
         // SAFETY: passed on from the caller; AVX2 only when present.
         unsafe { self.finish(rule, order, vel, avx2, m, wall) }
     }
@@ -672,7 +672,7 @@ mod tests {
 
     /// The kernels to compare: the portable one, and the AVX2 one when the processor has it.
     fn kernel_paths() -> &'static [bool] {
-        if crate::rng::detected_simd_level() >= 1 {
+        if crate::simd::detected_simd_level() >= 1 {
             &[false, true]
         } else {
             &[false]
@@ -735,7 +735,7 @@ mod tests {
     #[test]
     fn four_lane_solve_gives_the_bits_of_the_one_cell_solve() {
         use std::arch::x86_64::*;
-        if crate::rng::simd_level() < 1 {
+        if crate::simd::simd_level() < 1 {
             return;
         }
         let mut seed = 5u64;

@@ -11,10 +11,10 @@
 //! * collision: ghost particles fill the part of each cell that lies inside the sphere (density n,
 //!   Gaussian velocities about the surface velocity of the sphere's midpoint motion over the
 //!   collision); their change of momentum and angular momentum goes to the sphere
-//!   ([`crate::colloid_collide`]).
+//!   (`colloid_collide`).
 //!
 //! Within one step the sphere and the fluid particles that can reach it move together, event by
-//! event in time order ([`crate::colloid_stream`]); between events the centre moves ballistically,
+//! event in time order (`colloid_stream`); between events the centre moves ballistically,
 //! X(t) = X(t_e) + V(t_e)(t − t_e) + ½ A (t − t_e)² (A: acceleration by the external force). No
 //! fluid particle is left inside the sphere, and each event conserves momentum, angular momentum
 //! about any fixed point and kinetic energy exactly. Together with the midpoint ghosts this gives
@@ -442,7 +442,7 @@ pub fn colloid_ghost_rng(seed: u64, step: u64) -> CounterRng {
 
 /// The colloid as the passes see it: its state at the start of the step, the periodic images and
 /// the margin by which the set of particles streamed with it is widened beyond its start-of-step
-/// path (what its velocity may change within the step; see [`crate::colloid_stream`]).
+/// path (what its velocity may change within the step; see `colloid_stream`).
 #[derive(Debug, Clone, Copy)]
 pub struct ColloidView {
     pub colloid: Colloid,

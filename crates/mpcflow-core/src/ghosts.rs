@@ -149,7 +149,7 @@ impl WallCut {
 }
 
 /// Where ghost particles are written: a cell's scratch, or the rows of a lane of the vector
-/// collision after the cell's fluid particles ([`crate::collide_lanes::LaneRows`]).
+/// collision after the cell's fluid particles (`collide_lanes::LaneRows`).
 pub trait GhostRows {
     /// Append one ghost: position relative to the cell's corner, velocity, thermal draw.
     fn push_ghost(&mut self, rel: [f64; 3], v: [f64; 3], vran: [f64; 3]);

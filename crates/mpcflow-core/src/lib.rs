@@ -2,10 +2,23 @@
 //! Andersen-thermostat rules MPC-AT±a (Noguchi & Gompper 2008), following Prohm, Gierlak & Stark,
 //! Eur. Phys. J. E 35, 80 (2012).
 //!
-//! One module per step of the algorithm: [`stream`], [`grid`] (shift, binning, sort), [`collide`]
-//! (with `collide_lanes`, its kernel on four cells at once);
-//! [`params`] holds the fluid parameters and their derived quantities, [`rng`] the counter-based
-//! random streams, [`observe`] the measurements, [`sim`] the step loop.
+//! The step and its passes are [`sim::Simulation`] (the order is written once, in its
+//! `step_once`). One concept a module, in the order of the data flow:
+//! - the scene: [`params`] (fluid parameters and derived quantities), [`geometry`] (box,
+//!   cylinder), [`fluid`] (the particle arrays), [`stream`]'s `Drive` and `Domain`;
+//! - random numbers: `ars` (ARS-7 rounds), [`rng`] (the counter-based streams), [`simd`] (which
+//!   vector code this processor runs);
+//! - streaming: [`stream`] (flight, bounce-back, binning), `colloid_stream` (the particles near the
+//!   sphere, event by event);
+//! - the grid: [`grid`] (shift, cells, counting sort);
+//! - collision: [`ghosts`] (the wall's cut cells and ghost particles), `gather` (a cell's
+//!   particles and ghosts into its scratch), [`cell`] (the AT±a rule of one cell), `collide_lanes`
+//!   (the rule on four cells at once), `colloid_collide` (the sphere's cells), [`collide`] (the
+//!   pass);
+//! - the colloid: [`colloid`] (state, contact geometry, its view for the passes);
+//! - around the step: `records` (what walls and colloid took up, pass times), `observe` (fluid
+//!   totals), `checkpoint` (the byte format of a simulation), [`par`] (the deterministic parallel
+//!   loops), [`error`].
 
 // Lints allowed crate-wide, for these reasons:
 // - needless_range_loop: the vector algebra loops over components (k in 0..3) across several
@@ -21,26 +34,27 @@
 
 #[cfg(feature = "ab")]
 pub mod ab;
-pub mod ars;
+pub(crate) mod ars;
 pub mod cell;
-pub mod checkpoint;
+pub(crate) mod checkpoint;
 pub mod collide;
 pub(crate) mod collide_lanes;
 pub mod colloid;
-pub mod colloid_collide;
-pub mod colloid_stream;
+pub(crate) mod colloid_collide;
+pub(crate) mod colloid_stream;
 pub mod error;
 pub mod fluid;
 pub(crate) mod gather;
 pub mod geometry;
 pub mod ghosts;
 pub mod grid;
-pub mod observe;
+pub(crate) mod observe;
 pub mod par;
 pub mod params;
-pub mod records;
+pub(crate) mod records;
 pub mod rng;
 pub mod sim;
+pub mod simd;
 pub mod stream;
 
 pub use error::{Error, Result};

@@ -1,5 +1,5 @@
 //! Counter-based random numbers: ARS-7, AES rounds on a 128-bit counter (Salmon, Moraes, Dror &
-//! Shaw, "Parallel random numbers: as easy as 1, 2, 3", SC'11; see [`crate::ars`]). A draw is a
+//! Shaw, "Parallel random numbers: as easy as 1, 2, 3", SC'11; see `ars`). A draw is a
 //! pure function of (seed, step, stream, index), so results do not depend on the number of threads
 //! or on the order in which particles are visited, and a checkpoint needs only the step counter.
 //!
@@ -7,7 +7,7 @@
 //! purposes.
 
 use crate::ars;
-use std::sync::atomic::{AtomicU8, Ordering};
+use crate::simd::{aes_level, simd_level};
 
 /// The random streams of mpcflow (the `stream` part of the counter).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -147,83 +147,6 @@ impl CounterRng {
             *o = self.normal3(first as u64 + i as u64);
         }
     }
-}
-
-/// The vector instructions the engine uses (detected once): 2 for AVX-512F, 1 for AVX2, 0 for
-/// scalar code. Every level gives the same numbers; only the speed differs. `MPCFLOW_SIMD=N` caps
-/// the level at N (`MPCFLOW_SIMD=0` switches the vector code off).
-#[inline]
-pub fn simd_level() -> u8 {
-    static LEVEL: AtomicU8 = AtomicU8::new(u8::MAX);
-    once(&LEVEL, || {
-        let level = detected_simd_level();
-        match std::env::var("MPCFLOW_SIMD")
-            .ok()
-            .and_then(|s| s.trim().parse::<u8>().ok())
-        {
-            Some(cap) => level.min(cap),
-            None => level,
-        }
-    })
-}
-
-/// The value `compute` gives, computed on the first call and kept in `cell` (`u8::MAX`: not yet).
-#[inline]
-fn once(cell: &AtomicU8, compute: fn() -> u8) -> u8 {
-    let l = cell.load(Ordering::Relaxed);
-    if l != u8::MAX {
-        return l;
-    }
-    let level = compute();
-    cell.store(level, Ordering::Relaxed);
-    level
-}
-
-/// The AES instructions the generator uses (detected once): 2 for VAES with AVX2 (two blocks per
-/// instruction), 1 for AES-NI, 0 for the portable software rounds (also under `MPCFLOW_SIMD=0`).
-/// Every level gives the same numbers.
-#[inline]
-pub fn aes_level() -> u8 {
-    static LEVEL: AtomicU8 = AtomicU8::new(u8::MAX);
-    once(&LEVEL, || {
-        if simd_level() == 0 {
-            0
-        } else {
-            detected_aes_level()
-        }
-    })
-}
-
-/// What the processor supports, as in [`aes_level`] but without the environment's cap.
-pub fn detected_aes_level() -> u8 {
-    #[cfg(target_arch = "x86_64")]
-    {
-        let aes = std::arch::is_x86_feature_detected!("aes");
-        if aes
-            && std::arch::is_x86_feature_detected!("avx2")
-            && std::arch::is_x86_feature_detected!("vaes")
-        {
-            return 2;
-        }
-        if aes {
-            return 1;
-        }
-    }
-    0
-}
-
-/// What the processor supports, as in [`simd_level`] but without the environment's cap.
-pub fn detected_simd_level() -> u8 {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            return 2;
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            return 1;
-        }
-    }
-    0
 }
 
 /// AVX2 versions of the batched draws: ARS on two blocks per instruction (VAES) or one (AES-NI),
@@ -851,7 +774,7 @@ impl Ziggurat {
     }
 
     /// The draws of `K` words when every one falls inside its layer's rectangle (what
-    /// [`Ziggurat::sample`] gives for them, one word each), else `None`.
+    /// `Ziggurat::sample` gives for them, one word each), else `None`.
     #[inline(always)]
     pub fn rectangle_draws<const K: usize>(&self, w: &[u32; K]) -> Option<[f64; K]> {
         let mut inside = true;
@@ -973,6 +896,7 @@ impl Ziggurat {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::simd::{detected_aes_level, detected_simd_level};
 
     /// The batched draws redo a rare triple from its first two blocks; one that needs more than
     /// those 8 words goes on to block 2 and still gives the one-by-one numbers.

@@ -1,7 +1,7 @@
 //! One simulation: the scene (domain, drive, collision rule), the state (particles, step counter)
 //! and the step, whose passes and their order are written once, in the doc comment of
 //! `Simulation::step_once` (shift, stream, sort, cut, collide, record). The checkpoint format of a
-//! simulation lives in [`crate::checkpoint`], the records a step adds to in [`crate::records`].
+//! simulation lives in `checkpoint`, the records a step adds to in `records`.
 //!
 //! The state after a step is a pure function of (scene, seed, step count): every random number is
 //! keyed on (seed, step, stream, index), the index being the particle id (initial state), the
@@ -283,15 +283,15 @@ impl Simulation {
     /// 1. **shift**: the grid's random shift of this step (Galilean invariance);
     /// 2. **stream**: every fluid particle flies Δt under the body force and is bounced back at the
     ///    wall; those that can reach the colloid move with it event by event; each is binned into
-    ///    the shifted grid on the way ([`crate::stream`], [`crate::colloid_stream`]);
+    ///    the shifted grid on the way ([`crate::stream`], `colloid_stream`);
     /// 3. **sort**: the slots counted by cell, the arrays permuted into that order every
     ///    [`REORDER_EVERY`] steps ([`crate::grid`]);
     /// 4. **cut**: the cells the wall cuts this step, whose ghosts join their collision (channel
     ///    with ghosts; [`crate::ghosts`]);
     /// 5. **collide**: AT±a in every cell, the cells the colloid overlaps last, with its ghosts
-    ///    and the sphere's share ([`crate::collide`], [`crate::cell`], [`crate::colloid_collide`]);
+    ///    and the sphere's share ([`crate::collide`], [`crate::cell`], `colloid_collide`);
     /// 6. **record**: what the walls and the colloid took up, the passes' wall time
-    ///    ([`crate::records`]).
+    ///    (`records`).
     fn step_once(&mut self) -> Result<()> {
         let mut clock = PassClock::start();
         let shift = self.grid.random_shift(self.seed, self.step);

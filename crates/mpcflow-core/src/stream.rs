@@ -8,7 +8,7 @@
 //!   leaves the fluid, v' = 2 u_wall − v, and flies on for the rest of the step. For the channel
 //!   the drive acts along the axis, so the cross-sectional path is exactly straight and the crossing
 //!   exact.
-//! * [`BounceBack::Halves`]: the paper's procedure (sect. 2, after ref. [33]): two halves of Δt/2;
+//! * [`BounceBack::Halves`]: the paper's procedure (sect. 2, after ref. \[33\]): two halves of Δt/2;
 //!   after a half that ends outside, move back along the path for Δt/4, put the particle onto the
 //!   surface along the normal, reverse its velocity, move forward Δt/4.
 //!
@@ -169,7 +169,7 @@ impl Straight {
     /// per instruction, and the scalar twin otherwise: the same operations, so the same bits.
     fn run(&self, grid: &Grid, shift: [f64; 3], block: Block) {
         #[cfg(target_arch = "x86_64")]
-        match crate::rng::simd_level() {
+        match crate::simd::simd_level() {
             // SAFETY: AVX-512F is present (checked at run time).
             2 => return unsafe { self.run_avx512(grid, shift, block) },
             // SAFETY: AVX2 is present (checked at run time).
@@ -854,7 +854,7 @@ impl FarFilter {
     /// `out[i]` = whether particle i may be near (false: it certainly is not).
     fn mark(&self, pos: [&[f64]; 3], vel: [&[f64]; 3], out: &mut [bool]) {
         #[cfg(target_arch = "x86_64")]
-        match crate::rng::simd_level() {
+        match crate::simd::simd_level() {
             // SAFETY: AVX-512F is present (checked at run time).
             2 => return unsafe { self.mark_avx512(pos, vel, out) },
             // SAFETY: AVX2 is present (checked at run time).
@@ -1437,7 +1437,7 @@ mod tests {
                 (p, v, cells, done)
             };
             let scalar = run(0);
-            let level = crate::rng::detected_simd_level();
+            let level = crate::simd::detected_simd_level();
             for path in (1..=level).chain([3]).chain((level >= 1).then_some(4)) {
                 let bits = |s: &(Vec3s, Vec3s, Vec<u32>, Vec<bool>)| {
                     let f = |a: &Vec3s| a.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();

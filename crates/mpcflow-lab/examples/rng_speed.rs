@@ -36,7 +36,7 @@ fn main() {
     }
     println!(
         "normal3_run (simd level {}): {:.2} ns per triple ({s2})",
-        mpcflow_core::rng::simd_level(),
+        mpcflow_core::simd::simd_level(),
         1e9 * dt_many / (n / 256 * 256) as f64
     );
     // The same work split over two threads: compute-bound scaling of this machine.

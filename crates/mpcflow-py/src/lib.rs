@@ -466,7 +466,7 @@ impl PySimulation {
 /// bits at every level.
 #[pyfunction]
 fn simd_level() -> u8 {
-    mpcflow_core::rng::simd_level()
+    mpcflow_core::simd::simd_level()
 }
 
 /// The AES instructions of the random-number generator: 2 for VAES (two blocks per
@@ -474,7 +474,7 @@ fn simd_level() -> u8 {
 /// Results are the same bits at every level.
 #[pyfunction]
 fn aes_level() -> u8 {
-    mpcflow_core::rng::aes_level()
+    mpcflow_core::simd::aes_level()
 }
 
 #[pymodule]
