@@ -135,7 +135,7 @@ class Ledger:
         c = fl.colloid()
         total = fl.momentum() + (c["mass"] * c["velocity"] if c else 0.0)
         up = fl.wall_uptake()
-        drive = np.array([0.0, 0.0, fl.particle_count * p.m * fl.gravity[2] * p.dt * steps])
+        drive = np.array([0.0, 0.0, fl.particle_count * p.m * fl.body_force[2] * p.dt * steps])
         if c is not None:
             drive = drive + c["force"] * p.dt * steps
         bal = total + (up["bounce"] + up["ghosts"] - self.up0) + (self._rec() - self.rec0) - self.p0 - drive
@@ -216,7 +216,7 @@ def channel_invariants(res: CaseResult, fl: Fluid, ledger: Ledger, watch: Watch,
 def channel_with_colloid(reynolds, R, L, a, r0, mode, lc=1.0, dt=0.1, n=10.0, rule="at+a", seed=1,
                          threads=None, parabola=True):
     d = design.evaluate_parameters(reynolds, radius=R, lc=lc, dt=dt, n=n, rule=rule, length=L)
-    fl = Fluid.channel(design_params(d), radius=R, length=L, seed=seed, rule=rule, g=d.body_force,
+    fl = Fluid.channel(design_params(d), radius=R, length=L, seed=seed, rule=rule, body_force=d.body_force,
                        threads=threads)
     if parabola:
         fl.set_velocities(parabolic_velocities(fl, d.max_velocity))
@@ -857,14 +857,14 @@ def case_nan_watch():
               isinstance(e, mpcflow.ParameterError) and "non-finite" in str(e))
     # 2. body force that overflows in the first streaming
     for scene in ("box", "channel"):
-        mk = (lambda: Fluid.periodic_box(P, box=(4, 4, 4), seed=1, force=(1.7e308, 0, 0))) if scene == "box" else \
-            (lambda: Fluid.channel(P, radius=3.0, length=4.0, seed=1, g=1.7e308))
+        mk = (lambda: Fluid.periodic_box(P, box=(4, 4, 4), seed=1, body_force=(1.7e308, 0, 0))) if scene == "box" else \
+            (lambda: Fluid.channel(P, radius=3.0, length=4.0, seed=1, body_force=1.7e308))
         f2 = mk()
         _, e = _try(lambda: f2.step(5))
         res.check(f"{scene}: g = 1.7e308", _err(e) if e else "ran",
                   isinstance(e, mpcflow.NumericalError) and "step" in str(e) and "particle" in str(e))
     # 3. Δt = 1e300 overflows the streaming
-    f3 = Fluid.channel(Params(lc=1.0, n=10, dt=1e300), radius=3.0, length=4.0, seed=1, g=1e-3)
+    f3 = Fluid.channel(Params(lc=1.0, n=10, dt=1e300), radius=3.0, length=4.0, seed=1, body_force=1e-3)
     _, e = _try(lambda: f3.step(1))
     res.check("channel: Δt = 1e300", _err(e) if e else "ran", isinstance(e, mpcflow.NumericalError))
     # 4. tiny lc: the count overflows and is refused
@@ -895,7 +895,7 @@ def case_nan_watch():
     t1 = f6.temperature()
     res.check("temperature() after adding a uniform drift 1e9", f"{t1:.4g} (without the drift {t0:.4f})",
               abs(t1 / t0 - 1) < 1e-3)
-    f7 = Fluid.periodic_box(P, box=(4, 4, 4), seed=1, force=(1e10, 0, 0))
+    f7 = Fluid.periodic_box(P, box=(4, 4, 4), seed=1, body_force=(1e10, 0, 0))
     f7.step(5)
     t7 = f7.temperature()
     res.check("temperature() under g = 1e10 (5 steps)", f"{t7:.4g}", t7 > 0)

@@ -54,7 +54,7 @@ def build(scene, threads):
         p = mpcflow.Params(lc=1.0, n=10, dt=0.1)
         return mpcflow.Fluid.periodic_box(p, box=(40.0, 40.0, 156.0), seed=1, threads=threads)
     p = mpcflow.Params(lc=1.25, n=10, dt=0.1)
-    fl = mpcflow.Fluid.channel(p, radius=25.0, length=250.0, seed=1, g=1e-4,
+    fl = mpcflow.Fluid.channel(p, radius=25.0, length=250.0, seed=1, body_force=1e-4,
                                ghosts=(scene != "channel-noghost"), threads=threads)
     if scene.startswith("channel-sphere-"):
         a_over_R = float(scene.rsplit("-", 1)[1])

@@ -11,7 +11,7 @@ from mpcflow import Fluid, Params
 def channel(bounce="exact", ghosts=True, dt=0.1, g=2e-3, seed=4, radius=4.0, length=6.0, n=10,
             **kw):
     return Fluid.channel(Params(lc=1.0, n=n, dt=dt), radius=radius, length=length, seed=seed,
-                         g=g, bounce=bounce, ghosts=ghosts, **kw)
+                         body_force=g, bounce=bounce, ghosts=ghosts, **kw)
 
 
 def radii(fl):
@@ -42,7 +42,7 @@ def test_fluid_plus_wall_momentum_equals_the_force_impulse(bounce, ghosts):
     steps = 200
     fl.step(steps)
     up = fl.wall_uptake()
-    force_impulse = np.array([0, 0, fl.particle_count * fl.params.m * fl.gravity[2] * fl.params.dt * steps])
+    force_impulse = np.array([0, 0, fl.particle_count * fl.params.m * fl.body_force[2] * fl.params.dt * steps])
     balance = fl.momentum() + up["bounce"] + up["ghosts"] - p0 - force_impulse
     scale = fl.particle_count * np.sqrt(fl.params.kbt / fl.params.m)
     assert np.linalg.norm(balance) <= 1e-9 * scale
@@ -117,7 +117,7 @@ def test_few_particles_per_cell_near_the_wall():
     p0 = fl.momentum()
     fl.step(200)
     up = fl.wall_uptake()
-    impulse = fl.particle_count * fl.gravity[2] * fl.params.dt * 200
+    impulse = fl.particle_count * fl.body_force[2] * fl.params.dt * 200
     total = fl.momentum() + up["bounce"] + up["ghosts"] - p0
     assert abs(total[2] - impulse) < 1e-9 * fl.particle_count
     assert radii(fl).max() <= fl.radius
@@ -131,8 +131,8 @@ def test_bad_channel_input_raises_clear_errors():
         Fluid.channel(p, radius=0.5, length=12.5, seed=1)
     with pytest.raises(mpcflow.ParameterError, match="bounce"):
         Fluid.channel(p, radius=5.0, length=12.5, seed=1, bounce="specular")
-    with pytest.raises(mpcflow.ParameterError, match="g"):
-        Fluid.channel(p, radius=5.0, length=12.5, seed=1, g=float("nan"))
+    with pytest.raises(mpcflow.ParameterError, match="body_force"):
+        Fluid.channel(p, radius=5.0, length=12.5, seed=1, body_force=float("nan"))
     box = Fluid.periodic_box(p, box=(5, 5, 5), seed=1)
     with pytest.raises(mpcflow.StateError, match="channel"):
         box.radial_profile(4)

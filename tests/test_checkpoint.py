@@ -8,7 +8,7 @@ from mpcflow import Fluid, Params
 
 
 def scene():
-    fl = Fluid.channel(Params(lc=1.0, n=10, dt=0.1), radius=5.0, length=6.0, seed=3, g=2e-3)
+    fl = Fluid.channel(Params(lc=1.0, n=10, dt=0.1), radius=5.0, length=6.0, seed=3, body_force=2e-3)
     fl.add_colloid(1.5, position=(1.0, 0.0, 3.0), mode="free")
     return fl
 

@@ -66,7 +66,7 @@ def test_fluid_is_removed_from_inside_the_sphere_at_density_n():
 
 
 def test_free_sphere_in_the_channel_never_overlaps_the_wall():
-    fl = Fluid.channel(P, radius=6.0, length=8.0, seed=2, g=1e-3)
+    fl = Fluid.channel(P, radius=6.0, length=8.0, seed=2, body_force=1e-3)
     a = 2.0
     fl.add_colloid(a, position=(6.0 - a, 0.0, 4.0), mode="free")  # touching the wall
     fl.set_colloid_motion((0.2, 0.05, 0.0), omega=(0.0, 0.0, 0.1))  # moving into it
@@ -84,7 +84,7 @@ def test_free_sphere_in_the_channel_never_overlaps_the_wall():
 
 def test_channel_momentum_balance_with_a_free_sphere():
     g = 2e-3
-    fl = Fluid.channel(P, radius=6.0, length=8.0, seed=4, g=g)
+    fl = Fluid.channel(P, radius=6.0, length=8.0, seed=4, body_force=g)
     fl.add_colloid(2.0, position=(1.0, -0.5, 4.0), mode="free")
     p0 = total_momentum(fl)
     steps = 200
@@ -97,7 +97,7 @@ def test_channel_momentum_balance_with_a_free_sphere():
 
 
 def test_constrained_sphere_moves_only_along_the_axis_and_records_the_lift():
-    fl = Fluid.channel(P, radius=6.0, length=8.0, seed=5, g=2e-3)
+    fl = Fluid.channel(P, radius=6.0, length=8.0, seed=5, body_force=2e-3)
     fl.add_colloid(2.0, position=(2.0, 1.0, 4.0), mode="constrained")
     fl.step(300)
     c = fl.colloid()
@@ -111,7 +111,7 @@ def test_constrained_sphere_moves_only_along_the_axis_and_records_the_lift():
 
 
 def test_fixed_sphere_neither_moves_nor_rotates_and_takes_the_drive():
-    fl = box_with_sphere(mode="fixed", force=(2e-3, 0, 0))  # body force on the fluid
+    fl = box_with_sphere(mode="fixed", body_force=(2e-3, 0, 0))  # body force on the fluid
     p0 = fl.momentum()  # not zero: the fluid removed from inside the sphere carried some
     fl.step(200)
     c = fl.colloid()
@@ -127,7 +127,7 @@ def test_fixed_sphere_neither_moves_nor_rotates_and_takes_the_drive():
 def test_same_seed_same_bits_with_a_colloid_for_one_and_two_threads():
     runs = []
     for t in (1, 2):
-        fl = Fluid.channel(P, radius=5.0, length=6.0, seed=9, g=1e-3, threads=t)
+        fl = Fluid.channel(P, radius=5.0, length=6.0, seed=9, body_force=1e-3, threads=t)
         fl.add_colloid(1.5, position=(1.0, 0.5, 3.0))
         fl.step(60)
         runs.append((fl.velocities(), fl.colloid()["velocity"], fl.colloid()["omega"]))
@@ -197,7 +197,7 @@ def test_bad_scene_input(kw, match):
 def test_colloid_crossing_the_channel_in_one_step_is_an_error():
     # Regression (found by the stability matrix): a sphere moving by more than the channel's room in
     # one step used to escape; it must stop with an error instead.
-    fl = Fluid.channel(P, radius=4.0, length=6.0, seed=1, g=0.0)
+    fl = Fluid.channel(P, radius=4.0, length=6.0, seed=1, body_force=0.0)
     fl.add_colloid(1.0, position=(0.0, 0.0, 3.0), mode="free")
     fl.set_colloid_motion((70.0, 0.0, 0.0))  # |V| dt = 7 lc: across the room R - a = 3 either way
     with pytest.raises(mpcflow.NumericalError, match="colloid velocity"):
@@ -232,7 +232,7 @@ def test_a_sphere_that_would_travel_half_a_period_in_one_step_stops_with_the_sta
     if scene == "box":
         fl = Fluid.periodic_box(P, box=(6, 6, 6), seed=2)
     else:
-        fl = Fluid.channel(P, radius=4.0, length=6.0, seed=2, g=0.0)
+        fl = Fluid.channel(P, radius=4.0, length=6.0, seed=2, body_force=0.0)
     fl.add_colloid(1.0, position=(0.0, 0.0, 3.0), mode="constrained" if scene == "channel" else "free")
     fl.step(2)
     fl.set_colloid_motion((0.0, 0.0, 31.0))  # |V| Δt = 3.1 > L/2 = 3
@@ -260,7 +260,7 @@ def _channel_in_flow(reynolds, R, L, a, r0, seed, dt=0.1):
     from mpcflow.poiseuille import design_params, parabolic_velocities
 
     d = design.evaluate_parameters(reynolds, radius=R, lc=1.0, dt=dt, n=10, rule="at+a", length=L)
-    fl = Fluid.channel(design_params(d), radius=R, length=L, seed=seed, g=d.body_force)
+    fl = Fluid.channel(design_params(d), radius=R, length=L, seed=seed, body_force=d.body_force)
     fl.set_velocities(parabolic_velocities(fl, d.max_velocity))
     fl.add_colloid(a, position=(r0, 0.0, 0.5 * L), mode="free")
     return fl, d
@@ -303,7 +303,7 @@ def test_same_bits_with_and_without_the_vector_unit(tmp_path):
     code = (
         "import hashlib, numpy as np, mpcflow\n"
         "P = mpcflow.Params(lc=1.0, n=10, dt=0.1)\n"
-        "fl = mpcflow.Fluid.channel(P, radius=5.0, length=8.0, seed=4, g=1e-3)\n"
+        "fl = mpcflow.Fluid.channel(P, radius=5.0, length=8.0, seed=4, body_force=1e-3)\n"
         "fl.add_colloid(1.5, position=(1.0, 0.5, 3.0))\n"
         "fl.step(40)\n"
         "h = hashlib.sha256(fl.positions().tobytes() + fl.velocities().tobytes()"

@@ -184,7 +184,7 @@ def test_drag_on_a_fixed_sphere_in_a_periodic_array():
         K = 1.0 / hasimoto_denominator(c)
         u_design = reynolds * nu / (2 * a)
         g = u_design * 6 * math.pi * eta * a * K / (rho * volume)
-        fl = mpcflow.Fluid.periodic_box(p, box=(L, L, L), seed=31, rule="at+a", force=(g, 0, 0),
+        fl = mpcflow.Fluid.periodic_box(p, box=(L, L, L), seed=31, rule="at+a", body_force=(g, 0, 0),
                                         threads=THREADS)
         fl.add_colloid(a, position=(L / 2, L / 2, L / 2), mode="fixed")
         N = fl.particle_count

@@ -27,7 +27,7 @@ def test_collision_and_streaming_conserve_momentum(rule):
 @pytest.mark.parametrize("rule", ["at+a", "at-a"])
 def test_body_force_adds_exactly_n_m_g_dt_per_step(rule):
     g = np.array([1e-3, 0.0, -2e-3])
-    fl = small_fluid(rule, force=g)
+    fl = small_fluid(rule, body_force=g)
     p0 = fl.momentum()
     steps = 150
     fl.step(steps)
@@ -61,13 +61,13 @@ def blocked_mean_error(x):
 
 
 def test_same_seed_same_bits_for_one_and_two_threads():
-    a = small_fluid(seed=11, threads=1, force=(1e-3, 0, 0))
-    b = small_fluid(seed=11, threads=2, force=(1e-3, 0, 0))
+    a = small_fluid(seed=11, threads=1, body_force=(1e-3, 0, 0))
+    b = small_fluid(seed=11, threads=2, body_force=(1e-3, 0, 0))
     a.step(30)
     b.step(30)
     assert np.array_equal(a.positions(), b.positions())
     assert np.array_equal(a.velocities(), b.velocities())
-    c = small_fluid(seed=12, threads=2, force=(1e-3, 0, 0))
+    c = small_fluid(seed=12, threads=2, body_force=(1e-3, 0, 0))
     c.step(30)
     assert not np.array_equal(a.velocities(), c.velocities())
 
@@ -137,8 +137,8 @@ def test_bad_fluid_input_raises_clear_errors():
         Fluid.periodic_box(p, box=(5.0, 5.0, 5.0), seed=-1)
     with pytest.raises(mpcflow.ParameterError, match="rule"):
         Fluid.periodic_box(p, box=(5.0, 5.0, 5.0), seed=1, rule="srd")
-    with pytest.raises(mpcflow.ParameterError, match="force"):
-        Fluid.periodic_box(p, box=(5.0, 5.0, 5.0), seed=1, force=(0, float("nan"), 0))
+    with pytest.raises(mpcflow.ParameterError, match="body_force"):
+        Fluid.periodic_box(p, box=(5.0, 5.0, 5.0), seed=1, body_force=(0, float("nan"), 0))
     with pytest.raises(mpcflow.ParameterError, match="threads"):
         Fluid.periodic_box(p, box=(5.0, 5.0, 5.0), seed=1, threads=0)
     fl = Fluid.periodic_box(p, box=(5.0, 5.0, 5.0), seed=1)

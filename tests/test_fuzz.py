@@ -147,7 +147,7 @@ def _box_body(lc, n, cells, jit, seed, rule, force, kolmogorov, threads):
     volume = float(np.prod(box)) if all(math.isfinite(b) for b in box) else math.inf
     count = _expected_count(n, volume, lc) if all(b > 0 for b in box) else 0
     assume(not (MAX_FUZZ_PARTICLES < count <= ENGINE_MAX_PARTICLES))  # would allocate a lot
-    ok, fl = outcome("Fluid.periodic_box", Fluid.periodic_box, P, box=box, seed=seed, rule=rule, force=force,
+    ok, fl = outcome("Fluid.periodic_box", Fluid.periodic_box, P, box=box, seed=seed, rule=rule, body_force=force,
                      kolmogorov=kolmogorov, threads=threads, junk=True)
     if not ok:
         return
@@ -228,7 +228,7 @@ test_fuzz_channel, test_fuzz_channel_long = fuzz_pair(
 def _colloid_body(scene, radius, position, mode, force, steps):
     P = Params(lc=1.0, n=5.0, dt=0.1)
     fl = Fluid.periodic_box(P, box=(6, 6, 6), seed=1) if scene == "box" else \
-        Fluid.channel(P, radius=4.0, length=6.0, seed=1, g=1e-3)
+        Fluid.channel(P, radius=4.0, length=6.0, seed=1, body_force=1e-3)
     n0 = fl.particle_count
     ok, _ = outcome("Fluid.add_colloid", fl.add_colloid, radius, position=position, mode=mode, force=force,
                     junk=True)

@@ -164,6 +164,7 @@ def test_bad_input_is_refused_before_any_computation(tmp_path, monkeypatch):
     monkeypatch.setattr(Fluid, "channel", classmethod(no_engine))
     monkeypatch.setattr(Fluid, "periodic_box", classmethod(no_engine))
     monkeypatch.setattr("mpcflow.params.calibrate_viscosity", no_engine)
+    monkeypatch.setattr("mpcflow.run.calibrate_viscosity", no_engine)
     out = tmp_path / "bad.h5"
     for case in ("unknown key in a section", "wrong type: string for a number", "out of range: a/R"):
         with pytest.raises(mpcflow.ParameterError):

@@ -92,8 +92,9 @@ from typing import Optional, Sequence, Tuple, Union
 import numpy as np
 from scipy import interpolate, optimize
 
+from .checks import positive as _positive
 from .params import colloid_mass  # noqa: F401 (part of this module's API)
-from .stats import moving_block_indices
+from .stats import moving_block_indices, sokal_window
 
 __all__ = [
     "INTERPOLATION_METHODS",
@@ -132,17 +133,6 @@ _MAX_REFINEMENTS = 40
 # --------------------------------------------------------------------------------------------------
 # Input checking
 # --------------------------------------------------------------------------------------------------
-
-
-def _positive(name: str, value) -> float:
-    """Return ``value`` as a float, or raise ValueError unless it is finite and > 0."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a positive finite number, got {value!r}") from None
-    if not math.isfinite(number) or number <= 0.0:
-        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
-    return number
 
 
 def _finite_1d(name: str, values) -> np.ndarray:
@@ -797,12 +787,7 @@ def integrated_autocorrelation_time(series, window_factor: float = 5.0) -> float
     autocov = np.fft.irfft(spectrum * np.conj(spectrum), axis=0)[:n].mean(axis=1) / n
     if autocov[0] <= 0.0:
         return 0.5
-    rho = autocov / autocov[0]
-    tau = 0.5 + np.cumsum(rho[1:])
-    for window in range(1, n - 1):
-        if window >= window_factor * tau[window - 1]:
-            return float(tau[window - 1])
-    return float(tau[-1])
+    return sokal_window(autocov / autocov[0], window_factor)[0]
 
 
 def radial_histogram(radii, edges) -> Tuple[np.ndarray, np.ndarray]:

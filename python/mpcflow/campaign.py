@@ -94,6 +94,8 @@ import numpy as np
 
 from .errors import MpcflowError, ParameterError, StateError
 from .scene import Scene, dict_to_toml, load_scene, tomllib
+from .stats import blocking_analysis
+from .sweep import Sweep, _check_manifest, _dask_client, run_values
 
 CAMPAIGN_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "campaigns")
 RUNS_CSV = "runs.csv"
@@ -154,7 +156,6 @@ class SweepSpec:
 
     def sweep(self, out: str):
         """The :class:`mpcflow.sweep.Sweep` of this spec, run into ``out/<name>``."""
-        from .sweep import Sweep
 
         return Sweep(self.scene, self.grid, runs=self.runs, out=os.path.join(out, self.name))
 
@@ -451,7 +452,6 @@ _SERIES_ERROR_CACHE: Dict[Tuple[str, str, float], float] = {}
 
 
 def _series_error(path: str, col: str) -> float:
-    from .stats import blocking_analysis
 
     key = (path, col, os.path.getmtime(path))
     if key not in _SERIES_ERROR_CACHE:
@@ -462,7 +462,6 @@ def _series_error(path: str, col: str) -> float:
 
 def run_record(spec: SweepSpec, task, data) -> Dict[str, Any]:
     """The ``runs.csv`` row of one complete run."""
-    from .sweep import run_values
 
     a = data.attrs
     d = data.design
@@ -731,7 +730,6 @@ def run_campaign(campaign, out: Optional[str] = None, results: Optional[str] = N
     for spec in campaign.sweeps:
         if only and spec.name not in only:
             continue
-        from .sweep import _check_manifest
 
         _check_manifest(spec.sweep(out))
     task_state = {t.path: (st, t) for st in states for t in st.tasks}
@@ -820,7 +818,6 @@ def run_campaign(campaign, out: Optional[str] = None, results: Optional[str] = N
     progress(set())
     client = own_client = None
     if dask is not None:
-        from .sweep import _dask_client
 
         client, own_client = _dask_client(dask if not isinstance(dask, str) else None,
                                           dask if isinstance(dask, str) else None)

@@ -30,6 +30,7 @@ import sys
 import warnings
 
 from .errors import MpcflowError, ParameterError
+from .scene import export_scenes, load_scene, scene_names, tomllib
 
 #: the scene of a bare ``mpcflow run``
 DEFAULT_SCENE = "tour"
@@ -67,7 +68,6 @@ def _available_cores() -> int:
 
 def _parse_value(text):
     """A TOML value (``0.2``, ``"halves"``, ``true``, ``[1, 2, 3]``); a bare word is a string."""
-    from .scene import tomllib
 
     try:
         return tomllib.loads(f"v = {text.strip()}")["v"]
@@ -116,7 +116,6 @@ def _again(argv):
 
 def _run(args, argv):
     from .run import checkpoint_dir, load_run, run_scene, summarize
-    from .scene import load_scene
 
     name = args.scene or DEFAULT_SCENE
     name = ALIASES.get(name, name)
@@ -174,7 +173,6 @@ def _params(args):
 
 
 def _scenes(args):
-    from .scene import export_scenes, load_scene, scene_names
 
     if args.show:
         print(load_scene(args.show).to_toml(), end="")

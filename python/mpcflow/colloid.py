@@ -79,7 +79,7 @@ def _build(reynolds, a_over_R, r_over_R, radius, length, lc, dt, n, rule, viscos
     if not d.admissible:
         warnings.warn(f"parameters outside the paper's bounds (Ma = {d.mach:.3f}, Sc = {d.schmidt:.2f})")
     fluid = Fluid.channel(design_params(d), radius=radius, length=length, seed=seed, rule=rule,
-                          g=d.body_force, threads=threads)
+                          body_force=d.body_force, threads=threads)
     fluid.set_velocities(parabolic_velocities(fluid, d.max_velocity))
     a = a_over_R * radius
     mass = design.colloid_mass(design_params(d).density, a)

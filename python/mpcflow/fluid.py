@@ -97,7 +97,7 @@ class Fluid:
         self._sim = sim
 
     @classmethod
-    def periodic_box(cls, params, box, seed, rule="at+a", force=(0.0, 0.0, 0.0),
+    def periodic_box(cls, params, box, seed, rule="at+a", body_force=(0.0, 0.0, 0.0),
                      kolmogorov=None, threads=None):
         """A fluid at rest in a periodic box.
 
@@ -106,7 +106,7 @@ class Fluid:
             box: edge lengths (Lx, Ly, Lz), each a multiple of ``params.lc``.
             seed: integer in [0, 2^64); fixes the run bit for bit, for any thread count.
             rule: ``"at+a"`` (angular-momentum conserving, default) or ``"at-a"``.
-            force: constant body force per unit mass (acceleration) on every particle.
+            body_force: constant body force per unit mass (acceleration) on every particle.
             kolmogorov: optional ``(amplitude, wavenumber)``: extra acceleration
                 ``amplitude * sin(wavenumber * y)`` along x.
             threads: worker threads for this fluid (None: all cores, or RAYON_NUM_THREADS).
@@ -118,7 +118,7 @@ class Fluid:
             raise ParameterError(f"invalid parameter params = {params!r}: an mpcflow.Params")
         rule = check_rule(rule)
         box = _check_vector("box", box)
-        force = _check_vector("force", force)
+        body_force = _check_vector("body_force", body_force)
         if kolmogorov is not None:
             try:
                 amp, k = (float(x) for x in kolmogorov)
@@ -127,12 +127,12 @@ class Fluid:
                     f"invalid parameter kolmogorov = {kolmogorov!r}: (amplitude, wavenumber) or None"
                 ) from None
             kolmogorov = (amp, k)
-        sim = _core.Simulation.periodic_box(params, rule.lower(), box, _check_seed(seed), force,
+        sim = _core.Simulation.periodic_box(params, rule.lower(), box, _check_seed(seed), body_force,
                                             kolmogorov, _check_threads(threads))
         return cls(sim)
 
     @classmethod
-    def channel(cls, params, radius, length, seed, rule="at+a", g=0.0, bounce="exact", ghosts=True,
+    def channel(cls, params, radius, length, seed, rule="at+a", body_force=0.0, bounce="exact", ghosts=True,
                 threads=None):
         """A fluid at rest in the circular channel (axis z, periodic in z), driven along z.
 
@@ -142,7 +142,7 @@ class Fluid:
             length: channel length L along z, a multiple of ``params.lc``.
             seed: integer in [0, 2^64).
             rule: ``"at+a"`` or ``"at-a"``.
-            g: body force per unit mass along z (Poiseuille drive; u_max = g R² / (4 ν)).
+            body_force: body force per unit mass g along z (Poiseuille drive; u_max = g R² / (4 ν)).
             bounce: ``"exact"`` (reflection at the exact crossing point, default) or ``"halves"``
                 (the paper's two-halves procedure).
             ghosts: fill the wall-cut cells with ghost particles (Lamura et al. 2001).
@@ -158,8 +158,8 @@ class Fluid:
             raise ParameterError(f"invalid parameter bounce = {bounce!r}: one of ('exact', 'halves')")
         radius = _check_number("radius", radius)
         length = _check_number("length", length)
-        g = _check_number("g", g)
-        sim = _core.Simulation.channel(params, rule.lower(), radius, length, _check_seed(seed), g,
+        body_force = _check_number("body_force", body_force)
+        sim = _core.Simulation.channel(params, rule.lower(), radius, length, _check_seed(seed), body_force,
                                        bounce, bool(ghosts), _check_threads(threads))
         return cls(sim)
 
@@ -329,8 +329,9 @@ class Fluid:
         return False if geo is None else geo[3]
 
     @property
-    def gravity(self):
-        return np.array(self._sim.gravity)
+    def body_force(self):
+        """The body force per unit mass on every fluid particle, (gx, gy, gz)."""
+        return np.array(self._sim.body_force)
 
     def timings(self):
         """Wall seconds spent per pass so far: ``{"stream_and_bin", "sort", "collide", "steps"}``."""

@@ -94,8 +94,10 @@ from typing import Callable, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from .checks import positive as _positive
 from .errors import ParameterError
 from .rules import RULES, check_rule
+from .stats import blocking_analysis
 
 __all__ = [
     "MACH_MAX",
@@ -128,17 +130,6 @@ SCHMIDT_MIN = 5.0  # paper sect. 2.3, ref. [36]
 
 # ----------------------------------------------------------------------------------------------
 # validation helpers
-
-
-def _positive(name: str, value, allow_zero: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ParameterError(f"invalid parameter {name} = {value!r}: a finite number "
-                             f"{'>= 0' if allow_zero else '> 0'}")
-    v = float(value)
-    if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
-        raise ParameterError(f"invalid parameter {name} = {value!r}: a finite number "
-                             f"{'>= 0' if allow_zero else '> 0'}")
-    return v
 
 
 def colloid_mass(density: float, colloid_radius: float) -> float:
@@ -1042,7 +1033,6 @@ def calibrate_viscosity(params, rule: str = "at+a", seed: int = 1, *, cells=(6, 
     """
     from ._core import Params
     from .fluid import Fluid
-    from .stats import blocking_analysis
 
     if not isinstance(params, Params):
         raise ParameterError(f"invalid parameter params = {params!r}: an mpcflow.Params")

@@ -139,7 +139,7 @@ def run_poiseuille(reynolds, radius, length, lc=1.0, dt=0.1, n=10.0, rule="at+a"
         raise ParameterError(f"invalid parameter start = {start!r}: 'parabola' or 'rest'")
 
     fluid = Fluid.channel(design_params(d), radius=radius, length=length, seed=seed, rule=rule,
-                          g=d.body_force, bounce=bounce, ghosts=ghosts, threads=threads)
+                          body_force=d.body_force, bounce=bounce, ghosts=ghosts, threads=threads)
     if start == "parabola":
         fluid.set_velocities(parabolic_velocities(fluid, d.max_velocity))
     wall0, cpu0 = time.perf_counter(), time.process_time()

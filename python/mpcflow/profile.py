@@ -71,7 +71,9 @@ from typing import Optional
 import numpy as np
 from scipy import stats as _sstats
 
+from .checks import positive as _positive
 from .errors import ParameterError
+from .stats import blocking_analysis
 
 __all__ = [
     "bin_mean_square_radius",
@@ -137,17 +139,6 @@ def _errors(name: str, errors, size: int) -> np.ndarray:
         raise ParameterError(f"invalid parameter {name}: {name}[{bad[0]}] = {s[bad[0]]!r}; standard "
                              "errors must be > 0 (a zero error would give the bin infinite weight)")
     return s
-
-
-def _positive(name: str, value, allow_zero: bool = False) -> float:
-    ok = (not isinstance(value, bool)) and isinstance(value, numbers.Real) and math.isfinite(float(value))
-    if ok:
-        v = float(value)
-        ok = v > 0 or (allow_zero and v == 0)
-    if not ok:
-        raise ParameterError(f"invalid parameter {name} = {value!r}: a finite number "
-                             f"{'>= 0' if allow_zero else '> 0'}")
-    return float(value)
 
 
 def _real(name: str, value) -> float:
@@ -527,7 +518,6 @@ def momentum_balance(particle_count: int, body_force: float, dt: float, wall_upt
         if series.size < 16:
             raise ParameterError(f"invalid parameter wall_uptake_per_step: {series.size} values; a "
                                  "series needs at least 16 for the blocking analysis")
-        from .stats import blocking_analysis
 
         block = blocking_analysis(series)  # warns if the series is too short for its correlations
         uptake, uptake_err = block.mean, block.error
@@ -570,7 +560,6 @@ def time_average_profile(samples):
     Raises:
         ParameterError: wrong shape, non-finite values, or a constant column (error undefined).
     """
-    from .stats import blocking_analysis
 
     try:
         x = np.asarray(samples, dtype=float)
@@ -643,7 +632,6 @@ class RadialProfile:
 
 def _ratio_error(numerator, denominator, ratio):
     """Standard error of Σ numerator / Σ denominator by blocking of the linearised series."""
-    from .stats import blocking_analysis
 
     mean_den = denominator.mean()
     y = (numerator - ratio * denominator) / mean_den
@@ -696,7 +684,6 @@ def profile_from_snapshots(snapshots, radius: float, length: float, mass: float 
     if np.any(counts < 0) or np.any(s_zz < 0) or np.any(s_perp < 0):
         raise ParameterError("invalid parameter snapshots: counts and sums of squares must be >= 0")
     volume = math.pi * (e[1:] ** 2 - e[:-1] ** 2) * length
-    from .stats import blocking_analysis
 
     out = {name: np.empty(k) for name in ("u", "ue", "n", "ne", "t", "te", "c")}
     converged = np.ones(k, dtype=bool)

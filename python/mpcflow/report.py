@@ -113,6 +113,9 @@ import numpy as np
 from .errors import MpcflowError, ParameterError, StateError
 from .plotting import pyplot
 from .sweep import SUMMARY_FORMAT, Point, _h5open, find_run_files, group_runs, point_estimates
+from .profile import fit_parabolic_profile
+from .reproduction import is_results_input, make_reproduction
+from .stats import autocorrelation_time, blocking_analysis, fit_power_law, moving_block_indices
 
 MIN_PREFIX = 32
 #: the observables of the error-against-time analysis per kind: name → how to get the series
@@ -168,7 +171,6 @@ class ErrorScaling:
 
 
 def _blocking_error(x):
-    from .stats import blocking_analysis
 
     b = blocking_analysis(x, warn=False)
     return b.error, b.error_err
@@ -221,7 +223,6 @@ def error_vs_time(series, sample_every: int, seconds_per_step: float, min_sample
     t = steps * float(seconds_per_step)
     err = np.array(errs)
     err_e = np.array(errs_err)
-    from .stats import fit_power_law
 
     ok = err > 0
     if ok.sum() < 1:
@@ -412,7 +413,6 @@ class _Builder:
     # -- figures -------------------------------------------------------------------------------
 
     def fig02(self):
-        from .profile import fit_parabolic_profile
 
         pts = [p for p in self.of_kind("poiseuille") if "velocity" in self.est[id(p)]]
         if not pts:
@@ -659,7 +659,6 @@ class _Builder:
         correlated r series (blocks of 2 tau_int, :func:`_block_length`), bandwidth kept fixed.
         Returns (lower, upper, block length, number of independent blocks)."""
         from . import kde
-        from .stats import moving_block_indices
 
         key = (id(p), P.bandwidth)
         if key in self.bands:  # fig06 and fig12 draw the same point's band
@@ -684,7 +683,6 @@ class _Builder:
         return self.bands[key]
 
     def _fit_b(self, d, pts):
-        from .stats import fit_power_law
 
         ok = np.isfinite(d[:, 4]) & (d[:, 4] > 0) & (d[:, 0] > 0)
         d = d[ok]
@@ -780,7 +778,6 @@ class _Builder:
         # the conditional mean only where there are samples: inside the sampled range of r and where
         # the kernel holds at least 10 samples; its error (delta method for independent samples)
         # times sqrt(2 tau_int) of v_z, as the samples are correlated
-        from .stats import autocorrelation_time
 
         tau = max(autocorrelation_time(vz).tau_int, 0.5) if vz.size >= 16 else 0.5
         inflate = math.sqrt(2.0 * tau)
@@ -1095,7 +1092,6 @@ def _legend_below(ax, fontsize="x-small", **kw):
 
 def _block_length(point, n_pooled: int) -> int:
     """ceil(2 τ_int) of the r series of a free point (mean τ_int over its runs), at most n/4."""
-    from .stats import autocorrelation_time
 
     taus = []
     for d in point.runs:
@@ -1112,7 +1108,6 @@ def _histogram_errors(series, hist, r_outer, min_batches: int = 8):
     samples of each run, τ_int of r by :func:`mpcflow.stats.autocorrelation_time`; error = spread of
     the blocks' histograms / √blocks) with at least `min_batches` blocks, else the multinomial error
     times √(2 τ_int). Returns (errors of hist.P, a short description)."""
-    from .stats import autocorrelation_time
 
     edges = hist.edges
     area = math.pi * (edges[1:] ** 2 - edges[:-1] ** 2)
@@ -1298,7 +1293,6 @@ def main(argv=None) -> int:
                              "of each run's samples, or auto (per run, the start of the stationary part of its "
                              "main observable); default: none")
     args = parser.parse_args(argv)
-    from .reproduction import is_results_input, make_reproduction
 
     try:
         if is_results_input(args.inputs):

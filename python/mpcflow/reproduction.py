@@ -54,6 +54,8 @@ import numpy as np
 
 from .campaign import RUNS_CSV, read_runs, read_series, run_error, series_path
 from .plotting import pyplot
+from .errors import ParameterError
+from .stats import autocorrelation_time, blocking_analysis, fit_power_law
 
 #: the paper's numbers that a reproduction is compared with (text, Table 1 and figure captions)
 PAPER = {
@@ -304,7 +306,6 @@ def curves(points: List[Point]) -> List[Curve]:
 def _error_against_time(p: Point, col: str, scale: float):
     """(CPU seconds, error, A, free exponent, its error) of a point's error on growing parts of its
     data — the first k of its N runs, each cut to its first n samples — or None when too short."""
-    from .stats import blocking_analysis, fit_power_law
 
     runs = [p.series(i)[col] * scale for i in range(p.n)]
     S = min(r.size for r in runs)
@@ -696,7 +697,6 @@ class _Report:
     def fig10(self):
         self.w("## Fig. 10: the exponent m of f_lift ∝ (a/R)^m near the axis; the Re² collapse")
         self.w()
-        from .stats import fit_power_law
 
         rows, fits = [], []
         groups: Dict[Tuple, List[Tuple[float, Est]]] = {}
@@ -812,7 +812,6 @@ class _Report:
         self.w()
         if rows:
             self.table(["curve", "v̄_z(0)", "u_max (Poiseuille fit)", "lag 1 − v̄_z(0)/u_max"], rows)
-        from .stats import fit_power_law
 
         done = False
         for (re, mg) in sorted({(k[0], k[1]) for k in lag}):
@@ -887,7 +886,6 @@ class _Report:
             dist = "no lift curve of the same point"
             if match:
                 unc = self.boltzmann[match[0].key.curve()]
-                from .stats import autocorrelation_time
 
                 taus = [autocorrelation_time(p.series(i)["r"]).tau_int for i in range(p.n)]
                 block = max(1, int(math.ceil(2 * max(taus))))
@@ -922,7 +920,6 @@ class _Report:
 
     def width_exponents(self, usable: List["Curve"]):
         """Fig. 7 from the Boltzmann route: b/R = A (a/R)^α Re^β per force convention and size."""
-        from .stats import fit_power_law
 
         groups: Dict[Tuple, List[Tuple[float, float, float, float]]] = {}
         for c in usable:
@@ -1116,7 +1113,6 @@ def make_reproduction(inputs: Sequence[str], out: str = "docs") -> str:
     The figure folder is emptied first, so that it holds only what this report drew.
     Returns the path of the markdown file.
     """
-    from .errors import ParameterError
 
     points = load_points(inputs)
     if not points:

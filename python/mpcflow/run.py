@@ -144,6 +144,10 @@ from .errors import OutsideBoundsWarning, ParameterError, StateError
 from .params import colloid_mass
 from .fluid import atomic_write_bytes
 from .scene import Scene, load_scene
+from .fluid import Fluid
+from .params import calibrate_viscosity
+from .poiseuille import parabolic_velocities
+from .stats import blocking_analysis, equilibration_start
 
 FORMAT = "mpcflow.run"
 FORMAT_VERSION = 1
@@ -212,7 +216,6 @@ class _Observer:
 
 def _blocked(series):
     """Blocking mean and error of a 1-D series (a missing plateau is reported as a flag)."""
-    from .stats import blocking_analysis
 
     return blocking_analysis(series, warn=False)
 
@@ -455,15 +458,13 @@ def drift_check(series) -> float:
 
 
 def _build_fluid(scene: Scene, design, threads):
-    from .fluid import Fluid
-    from .poiseuille import parabolic_velocities
 
     if scene.kind == "box":
         return Fluid.periodic_box(scene.params(), box=scene.box.size, seed=scene.run.seed,
-                                  rule=scene.fluid.rule, force=scene.box.force, threads=threads), {}
+                                  rule=scene.fluid.rule, body_force=scene.box.body_force, threads=threads), {}
     ch = scene.channel
     fluid = Fluid.channel(design.params(), radius=ch.radius, length=ch.length, seed=scene.run.seed,
-                          rule=scene.fluid.rule, g=design.body_force, bounce=ch.bounce, ghosts=ch.ghosts,
+                          rule=scene.fluid.rule, body_force=design.body_force, bounce=ch.bounce, ghosts=ch.ghosts,
                           threads=threads)
     fluid.set_velocities(parabolic_velocities(fluid, design.max_velocity))
     info = {}
@@ -699,7 +700,6 @@ def _resolve_viscosity(scene, threads, progress):
     if nu == "formula":
         return None, 0.0, "formula", None, 0.0
     if nu == "calibrate":
-        from .params import calibrate_viscosity
 
         key = (scene.fluid.lc, scene.fluid.n, scene.fluid.dt, scene.fluid.rule)
         if key in _CALIBRATIONS:
@@ -832,7 +832,6 @@ class _Runner:
             self._start_sampling()
 
     def resume_from_checkpoint(self):
-        from .fluid import Fluid
 
         with np.load(os.path.join(self.ckdir, "samples.npz"), allow_pickle=False) as z:
             meta = json.loads(str(z["meta"]))
@@ -1383,7 +1382,6 @@ class Discard:
         elif self.mode == "fraction":
             k = int(math.floor(self.value * n))
         else:
-            from .stats import equilibration_start
 
             name, series = _observer_for(data).observable(data.samples)
             series = np.asarray(series, dtype=float)

@@ -19,13 +19,13 @@ TOML file format (MPCD units: m = kBT = 1, lengths in the simulation's length un
 
     [fluid]
     lc = 1.0                        # cell size, (0, 100]                         default 1.0
-    n = 10.0                        # mean particles per cell, (0, 1000]          default 10.0
+    n = 10.0                        # mean particles per cell, [1, 1000]          default 10.0
     dt = 0.1                        # collision time step, (0, 10]                default 0.1
     rule = "at+a"                   # "at+a" | "at-a"                             default "at+a"
 
     [box]                           # kind "box" only
     size = [20.0, 20.0, 20.0]       # edge lengths, each a multiple of lc in (0, 1e5]   required
-    force = [0.0, 0.0, 0.0]         # body force per unit mass                   default 0
+    body_force = [0.0, 0.0, 0.0]    # acceleration g of every fluid particle      default 0
 
     [channel]                       # channel kinds only
     radius = 8.0                    # R in [lc, 1e4]                              required
@@ -108,6 +108,7 @@ from typing import Any, Dict, Optional, Tuple, Union
 
 from .errors import ParameterError
 from .rules import check_rule
+from .params import evaluate_parameters
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -151,7 +152,7 @@ class BoxSpec:
     """Periodic box: edge lengths and a constant body force per unit mass."""
 
     size: Tuple[float, float, float]
-    force: Tuple[float, float, float] = (0.0, 0.0, 0.0)
+    body_force: Tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -296,7 +297,7 @@ def _no_leftovers(section, table, known):
 
 SECTION_KEYS = {
     "fluid": ("lc", "n", "dt", "rule"),
-    "box": ("size", "force"),
+    "box": ("size", "body_force"),
     "channel": ("radius", "length", "bounce", "ghosts"),
     "flow": ("reynolds", "viscosity"),
     "colloid": ("a_over_R", "r_over_R", "mode", "neutral_buoyancy", "axial_force"),
@@ -379,7 +380,7 @@ class Scene:
         t = sections.get("fluid", {})
         fluid = FluidSpec(
             lc=_number("fluid.lc", t.pop("lc", 1.0), 0.0, 100.0, lo_open=True),
-            n=_number("fluid.n", t.pop("n", 10.0), 0.0, 1000.0, lo_open=True),
+            n=_number("fluid.n", t.pop("n", 10.0), 1.0, 1000.0),
             dt=_number("fluid.dt", t.pop("dt", 0.1), 0.0, 10.0, lo_open=True),
             rule=check_rule(t.pop("rule", "at+a"), "fluid.rule", "scene key"))
         _no_leftovers("fluid", t, SECTION_KEYS["fluid"])
@@ -391,7 +392,7 @@ class Scene:
             size = _vector("box.size", _take("box", "three edge lengths", t, "size"), 0.0, 1e5, True)
             for i, edge in enumerate(size):
                 _multiple_of_lc(f"box.size[{i}]", edge, lc)
-            box = BoxSpec(size=size, force=_vector("box.force", t.pop("force", [0.0, 0.0, 0.0])))
+            box = BoxSpec(size=size, body_force=_vector("box.body_force", t.pop("body_force", [0.0, 0.0, 0.0])))
             _no_leftovers("box", t, SECTION_KEYS["box"])
         else:
             t = sections["channel"]
@@ -600,7 +601,6 @@ class Scene:
             viscosity: ν to use; default: the scene's number, or the formula for ``"formula"``.
                 A ``"calibrate"`` scene needs the measured value passed here (the runner does it).
         """
-        from .params import evaluate_parameters
 
         if self.channel is None:
             raise ParameterError(f"scene {self.name!r} of kind {self.kind!r} has no channel")

@@ -72,7 +72,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass, field
-from typing import Dict, Optional
+from typing import Dict, Optional, Tuple
 
 import numpy as np
 from scipy import stats as _sstats
@@ -334,6 +334,19 @@ def moving_block_indices(n: int, block_size: int, generator: np.random.Generator
     return (starts[:, None] + np.arange(block_size)[None, :]).ravel()[:n]
 
 
+def sokal_window(acf: np.ndarray, c: float = 5.0) -> Tuple[float, int]:
+    """τ_int = ½ + Σ_{t=1}^{M} ρ(t) at Sokal's window M, the smallest with M ≥ c τ_int(M) (the
+    longest, n − 1, if none is), from the normalised autocorrelation ρ(0 … n−1); returns (τ_int, M).
+    The one windowing of the package (also for several trajectories at once, see
+    :func:`mpcflow.boltzmann.integrated_autocorrelation_time`)."""
+    n = acf.size
+    tau_running = 0.5 + np.cumsum(acf[1:])  # τ(M) for M = 1 … n−1
+    windows = np.arange(1, n)
+    ok = np.flatnonzero(windows >= c * tau_running)
+    m = int(windows[ok[0]]) if ok.size else n - 1
+    return float(tau_running[m - 1]), m
+
+
 def autocorrelation_time(series, c: float = 5.0) -> AutocorrelationTime:
     """Integrated autocorrelation time with Sokal's automatic window (module docstring).
 
@@ -355,11 +368,7 @@ def autocorrelation_time(series, c: float = 5.0) -> AutocorrelationTime:
     spec = np.fft.rfft(dev, nfft)
     acov = np.fft.irfft(spec * np.conj(spec), nfft)[:n] / n
     acf = acov / acov[0]
-    tau_running = 0.5 + np.cumsum(acf[1:])  # τ(M) for M = 1 … n−1
-    windows = np.arange(1, n)
-    ok = np.flatnonzero(windows >= c * tau_running)
-    m = int(windows[ok[0]]) if ok.size else n - 1
-    tau = float(tau_running[m - 1])
+    tau, m = sokal_window(acf, c)
     tau_err = math.sqrt(2.0 * (2 * m + 1) / n) * abs(tau)
     var = float(x.var(ddof=1))
     return AutocorrelationTime(

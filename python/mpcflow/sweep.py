@@ -108,6 +108,8 @@ import numpy as np
 
 from .errors import MpcflowError, ParameterError, StateError
 from .scene import Scene, load_scene
+from .scene import tomllib
+from .stats import autocorrelation_time, blocking_analysis, mean_over_runs
 
 MANIFEST = "sweep.json"
 SUMMARY = "summary.h5"
@@ -548,7 +550,6 @@ def _free_derived(data) -> Dict[str, float]:
     if r.size:
         out["mean_r_over_R"] = float(r.mean()) / R
     if r.size >= 16 and np.ptp(r) > 0:
-        from .stats import blocking_analysis
 
         out["mean_r_over_R_error"] = float(blocking_analysis(r, warn=False).error) / R
     return out
@@ -568,7 +569,6 @@ def free_peak_bootstrap(data, n_resamples: int = BOOTSTRAP_RESAMPLES, seed: int 
     ``reason`` says so. Returns ``{"r_max_error", "b_error", "blocks", "block_length", "reason"}``.
     """
     from . import kde
-    from .stats import autocorrelation_time
 
     R = data.scene.channel.radius
     r_outer = R - data.scene.colloid.a_over_R * R
@@ -649,7 +649,6 @@ class Estimate:
 def combine(values, own_errors=None) -> Estimate:
     """Mean over runs (axis 0), error of the mean σ/√N, spread σ (eq. 11); N = 1: the run's own
     error (or NaN) and a NaN spread. NaN entries of a scalar series are left out."""
-    from .stats import mean_over_runs
 
     arr = np.asarray(values, dtype=float)
     if arr.ndim == 1:
@@ -796,7 +795,6 @@ def load_summary(path) -> Dict[str, Dict[str, Any]]:
 
 def _parse_scalar(text: str):
     """A --set value: TOML syntax (numbers, true/false, quoted strings) or a bare string."""
-    from .scene import tomllib
 
     try:
         return tomllib.loads(f"v = {text}")["v"]

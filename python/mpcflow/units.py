@@ -33,12 +33,12 @@ Inputs are SI numbers (kg/m³, m²/s, m, K) on the physical side and MPCD number
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 from scipy import constants
 
+from .checks import positive as _positive
 from .boltzmann import BoltzmannDistribution, LiftForceTable, boltzmann_distribution
 
 __all__ = [
@@ -55,16 +55,6 @@ BOLTZMANN_CONSTANT = constants.k  # J/K (exact in the 2019 SI)
 WATER_DENSITY = 1.0e3  # kg/m³, the paper's value
 WATER_KINEMATIC_VISCOSITY = 1.0e-6  # m²/s, the paper's value (water at about 20 °C)
 ROOM_TEMPERATURE = 293.15  # K (20 °C, consistent with ν = 1.0e-6 m²/s of water)
-
-
-def _positive(name: str, value) -> float:
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a positive finite number, got {value!r}") from None
-    if not math.isfinite(number) or number <= 0.0:
-        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
-    return number
 
 
 def mpcd_density(n: float, lc: float, m: float = 1.0) -> float:

@@ -193,7 +193,7 @@ impl Simulation {
             }
         }
         w.u8(self.ghosts as u8);
-        w.vec3(self.drive.gravity);
+        w.vec3(self.drive.body_force);
         match self.drive.kolmogorov {
             None => w.u8(0),
             Some(k) => {
@@ -295,7 +295,7 @@ impl Simulation {
             }
         };
         let ghosts = r.u8()? != 0;
-        let gravity = r.vec3()?;
+        let body_force = r.vec3()?;
         let kolmogorov = match r.u8()? {
             0 => None,
             _ => Some(Kolmogorov {
@@ -304,7 +304,7 @@ impl Simulation {
             }),
         };
         let drive = Drive {
-            gravity,
+            body_force,
             kolmogorov,
         };
         validate_drive(&drive)?;

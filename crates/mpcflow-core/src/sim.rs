@@ -177,10 +177,10 @@ impl Simulation {
         params.validate()?;
         let cyl = Cylinder::new(radius, length, params.lc)?;
         validate_drive(&drive)?;
-        if drive.gravity[0] != 0.0 || drive.gravity[1] != 0.0 || drive.kolmogorov.is_some() {
+        if drive.body_force[0] != 0.0 || drive.body_force[1] != 0.0 || drive.kolmogorov.is_some() {
             return Err(invalid(
-                "force",
-                format!("{:?}", drive.gravity),
+                "body_force",
+                format!("{:?}", drive.body_force),
                 "an acceleration along the channel axis z only, (0, 0, g)",
             ));
         }
@@ -852,10 +852,10 @@ fn gather_by_id(p: &Particles, comps: [&Vec<f64>; 3]) -> Vec<f64> {
 }
 
 pub(crate) fn validate_drive(d: &Drive) -> Result<()> {
-    if d.gravity.iter().any(|g| !g.is_finite()) {
+    if d.body_force.iter().any(|g| !g.is_finite()) {
         return Err(invalid(
-            "force",
-            format!("{:?}", d.gravity),
+            "body_force",
+            format!("{:?}", d.body_force),
             "three finite numbers",
         ));
     }
@@ -886,7 +886,7 @@ mod tests {
     fn a_resumed_run_continues_bit_for_bit() {
         let p = Params::new(1.0, 10.0, 0.1, 1.0, 1.0).unwrap();
         let drive = Drive {
-            gravity: [0.0, 0.0, 2e-3],
+            body_force: [0.0, 0.0, 2e-3],
             kolmogorov: None,
         };
         let mut a = Simulation::channel(
@@ -922,7 +922,7 @@ mod tests {
     fn a_run_cut_into_pieces_gives_the_same_bits() {
         let p = Params::new(1.0, 10.0, 0.1, 1.0, 1.0).unwrap();
         let drive = Drive {
-            gravity: [0.0, 0.0, 2e-3],
+            body_force: [0.0, 0.0, 2e-3],
             kolmogorov: None,
         };
         let make = || {

@@ -34,7 +34,7 @@ pub struct Kolmogorov {
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Drive {
     /// Constant acceleration g (the pressure gradient of Poiseuille flow, per unit mass).
-    pub gravity: [f64; 3],
+    pub body_force: [f64; 3],
     pub kolmogorov: Option<Kolmogorov>,
 }
 
@@ -43,7 +43,7 @@ impl Drive {
     /// is first-order accurate in the displacement (k λ ≪ 1 in every use).
     #[inline(always)]
     pub fn acceleration(&self, y: f64) -> [f64; 3] {
-        let mut a = self.gravity;
+        let mut a = self.body_force;
         if let Some(k) = self.kolmogorov {
             a[0] += k.amplitude * (k.wavenumber * y).sin();
         }
@@ -104,7 +104,7 @@ fn free_flight(p: &mut [f64; 3], v: &mut [f64; 3], a: [f64; 3], t: f64) {
 #[derive(Debug, Clone, Copy)]
 struct Straight {
     dt: f64,
-    gravity: [f64; 3],
+    body_force: [f64; 3],
     periodic: [bool; 3],
     len: [f64; 3],
     /// Squared wall radius (+∞ in the box).
@@ -154,7 +154,7 @@ impl Straight {
         };
         Some(Self {
             dt,
-            gravity: drive.gravity,
+            body_force: drive.body_force,
             periodic,
             len,
             r2,
@@ -256,7 +256,7 @@ impl Straight {
             left,
         } = block;
         let n = cells.len();
-        let (t, a) = (self.dt, self.gravity);
+        let (t, a) = (self.dt, self.body_force);
         let h = 0.5 * t * t;
         let [tv, hv] = [t, h].map(|c| _mm256_set1_pd(c));
         let av = a.map(|c| _mm256_set1_pd(c));
@@ -477,7 +477,7 @@ impl Straight {
             left,
         } = block;
         let n = cells.len();
-        let (t, a) = (self.dt, self.gravity);
+        let (t, a) = (self.dt, self.body_force);
         let h = 0.5 * t * t;
         let [tv, hv] = [t, h].map(|c| _mm512_set1_pd(c));
         let av = a.map(|c| _mm512_set1_pd(c));
@@ -671,7 +671,7 @@ impl Straight {
         let (x, y, z) = (&mut x[..n], &mut y[..n], &mut z[..n]);
         let (vx, vy, vz) = (&mut vx[..n], &mut vy[..n], &mut vz[..n]);
         let (near, cells) = (&mut near[..n], &mut cells[..n]);
-        let (t, a) = (self.dt, self.gravity);
+        let (t, a) = (self.dt, self.body_force);
         let h = 0.5 * t * t;
         for j in 0..n {
             let p = [x[j], y[j], z[j]];
@@ -927,7 +927,7 @@ pub fn stream_and_bin(
     // relative flight |w| Δt plus ½ |a_fluid − A| Δt² for the accelerations (fluid drive, force on
     // the sphere), with a margin.
     let drive_bound = {
-        let g = drive.gravity;
+        let g = drive.body_force;
         (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt()
             + drive.kolmogorov.map_or(0.0, |k| k.amplitude.abs())
     };
@@ -1331,7 +1331,7 @@ mod tests {
             ),
         ];
         let drive = Drive {
-            gravity: [1e-3, -2e-3, 5e-2],
+            body_force: [1e-3, -2e-3, 5e-2],
             kolmogorov: None,
         };
         for ((domain, grid), with_filter) in scenes.iter().flat_map(|&s| [(s, false), (s, true)]) {

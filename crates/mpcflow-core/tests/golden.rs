@@ -65,7 +65,7 @@ fn params() -> Params {
 
 fn boxed(rule: CollisionRule, threads: usize) -> Simulation {
     let drive = Drive {
-        gravity: [1e-3, 0.0, 0.0],
+        body_force: [1e-3, 0.0, 0.0],
         kolmogorov: None,
     };
     let mut s = Simulation::periodic_box(params(), rule, [8.0, 6.0, 10.0], drive, 3).unwrap();
@@ -76,7 +76,7 @@ fn boxed(rule: CollisionRule, threads: usize) -> Simulation {
 
 fn channel(mode: ColloidMode, threads: usize) -> Simulation {
     let drive = Drive {
-        gravity: [0.0, 0.0, 2e-3],
+        body_force: [0.0, 0.0, 2e-3],
         kolmogorov: None,
     };
     let mut s = Simulation::channel(

@@ -139,7 +139,7 @@ fn at_minus_a_changes_cell_angular_momentum() {
 fn one_and_two_threads_give_identical_bits() {
     let params = Params::new(1.25, 10.0, 0.1, 1.0, 1.0).unwrap();
     let drive = Drive {
-        gravity: [1e-3, 0.0, 2e-3],
+        body_force: [1e-3, 0.0, 2e-3],
         kolmogorov: None,
     };
     let run = |threads| {

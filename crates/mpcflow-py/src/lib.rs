@@ -194,20 +194,20 @@ struct PySimulation {
 #[pymethods]
 impl PySimulation {
     #[staticmethod]
-    #[pyo3(signature = (params, rule, box_len, seed, gravity, kolmogorov, threads))]
+    #[pyo3(signature = (params, rule, box_len, seed, body_force, kolmogorov, threads))]
     fn periodic_box(
         params: &PyParams,
         rule: &str,
         box_len: [f64; 3],
         seed: u64,
-        gravity: [f64; 3],
+        body_force: [f64; 3],
         kolmogorov: Option<(f64, f64)>,
         threads: Option<usize>,
     ) -> PyResult<Self> {
         guarded(|| {
             let rule = CollisionRule::parse(rule)?;
             let drive = Drive {
-                gravity,
+                body_force,
                 kolmogorov: kolmogorov.map(|(amplitude, wavenumber)| Kolmogorov {
                     amplitude,
                     wavenumber,
@@ -220,7 +220,7 @@ impl PySimulation {
     }
 
     #[staticmethod]
-    #[pyo3(signature = (params, rule, radius, length, seed, g, bounce, ghosts, threads))]
+    #[pyo3(signature = (params, rule, radius, length, seed, body_force, bounce, ghosts, threads))]
     #[allow(clippy::too_many_arguments)]
     fn channel(
         params: &PyParams,
@@ -228,7 +228,7 @@ impl PySimulation {
         radius: f64,
         length: f64,
         seed: u64,
-        g: f64,
+        body_force: f64,
         bounce: &str,
         ghosts: bool,
         threads: Option<usize>,
@@ -240,7 +240,7 @@ impl PySimulation {
                 ghosts,
             };
             let drive = Drive {
-                gravity: [0.0, 0.0, g],
+                body_force: [0.0, 0.0, body_force],
                 kolmogorov: None,
             };
             let mut sim =
@@ -293,8 +293,8 @@ impl PySimulation {
         }
     }
     #[getter]
-    fn gravity(&self) -> [f64; 3] {
-        self.sim.drive().gravity
+    fn body_force(&self) -> [f64; 3] {
+        self.sim.drive().body_force
     }
 
     /// The whole state as bytes (exact restarts).

@@ -16,7 +16,7 @@ pub fn periodic_box(dims: [f64; 3]) -> Simulation {
 pub fn channel(r: f64, l: f64, a_over_r: Option<f64>) -> Simulation {
     let p = Params::new(1.25, 10.0, 0.1, 1.0, 1.0).unwrap();
     let drive = Drive {
-        gravity: [0.0, 0.0, 1e-4],
+        body_force: [0.0, 0.0, 1e-4],
         kolmogorov: None,
     };
     let wall = WallOptions::default();
