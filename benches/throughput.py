@@ -151,10 +151,10 @@ def main():
         bw = bws[len(bws) // 2]
         print(f"threads {t}: triad bandwidth {bw / 1e9:.1f} GB/s median of {len(bws)} "
               f"({bws[0] / 1e9:.1f}-{bws[-1] / 1e9:.1f}; f64 ceiling at ~200 B per particle-step: {bw / 200 / 1e6:.0f} M/s)")
-        probes = [c for c in cores[t] if c is not None]
-        if probes:
-            clock = sorted(c[0] for c in probes)
-            ipc = sorted(c[1] for c in probes)
+        measured = [c for c in cores[t] if c is not None]
+        if measured:
+            clock = sorted(c[0] for c in measured)
+            ipc = sorted(c[1] for c in measured)
             print(f"  cores: clock {clock[len(clock) // 2] / 1e9:.2f} GHz, {ipc[len(ipc) // 2]:.2f} independent adds "
                   f"per cycle median of {len(ipc)} ({ipc[0]:.2f}-{ipc[-1]:.2f}; 3.56 on a core of its own with 4 "
                   f"integer ports, about half that while the other hyperthread of a shared core is busy)")
@@ -198,9 +198,9 @@ def main():
                       f"{rates[(scene, t)] / lr:.2f} best / best; {paired(mine, lammps_each)}")
         # Repeat by repeat, the ratios next to the cores' adds per cycle measured just before: on a
         # guest whose cores are shared with other guests' hyperthreads the ratio follows the share.
-        probes = cores[t]
-        if all(c is not None for c in probes):
-            for k, c in enumerate(probes):
+        measured = cores[t]
+        if all(c is not None for c in measured):
+            for k, c in enumerate(measured):
                 mine = ", ".join(f"{scene} {rate_of(results[(t, scene)][k]) / lammps_each[k]:.2f}"
                                  for scene in args.scenes)
                 print(f"  repeat {k + 1}, {t} thread(s): {c[1]:.2f} adds per cycle; ratio to LAMMPS {mine}")

@@ -1080,6 +1080,29 @@ class _Report:
                                    small.cpu_hours + big.cpu_hours))
         self.table(["point", "f/(ρν²) reduced", "f/(ρν²) paper size", "reduced − paper size",
                     "ratio reduced / paper size", "CPU h"], rows)
+        # A ratio is a measured bias only where the paper-size lift itself is resolved (> 2 σ);
+        # elsewhere the difference says whether the two sizes agree, not by how much they differ.
+        said = []
+        for small, big in pairs:
+            fs, fb = small.est("lift_force_scaled"), big.est("lift_force_scaled")
+            diff, err = fs.mean - fb.mean, math.hypot(fs.error, fb.error)
+            z = abs(diff) / err if err > 0 else math.inf
+            where = f"r/R = {small.key.r:g}"
+            if abs(fb.mean) > 2.0 * fb.error and abs(fs.mean) > 2.0 * fs.error:
+                ratio = fs.mean / fb.mean
+                rerr = abs(ratio) * math.hypot(fs.error / fs.mean, fb.error / fb.mean)
+                said.append(f"{where}: the reduced lift is {ratio:.2f} ± {rerr:.2f} of the paper-size one "
+                            f"({'differs by' if z > 2 else 'within'} {z:.1f} σ; SPEC §8 expects 0.8–0.9)")
+            else:
+                weak = fb if abs(fb.mean) <= 2.0 * fb.error else fs
+                said.append(f"{where}: the sizes agree within {z:.1f} σ (difference {diff:+.2g} ± {err:.2g}), "
+                            f"but the lift there ({weak.fmt()}) is not resolved, so no ratio is measured")
+        self.w("- **Verdict (resolution):** " + "; ".join(said) + ". " +
+               ("The bias is measured where both lifts are resolved."
+                if any("of the paper-size" in s for s in said) else
+                "**Cannot tell** the bias yet: it needs a point where the lift is resolved at both sizes "
+                "(the anchors also run r/R = 0.5 and 0.6, nearer the wall, where the lift is stronger)."))
+        self.w()
 
     def costs(self):
         self.w("## What each figure cost")
