@@ -94,7 +94,7 @@ def focusing(n_traj):
     tab = table(40).with_zero_axis_force()
     lang = CrossSectionLangevin(tab, mass=1.0, friction=200.0, kBT=1.0, r_wall=R_WALL, dt=0.002)
     dist = lang.boltzmann()
-    annulus = (dist.peak.r_half_low, dist.peak.r_half_high)
+    annulus = (dist.peak.r_minus_half, dist.peak.r_plus_half)
     for r0, target in ((0.1, annulus[0]), (0.97, annulus[1])):
         res = lang.first_passage_times(initial_positions_at_radius(r0, n_traj, rng=3), annulus, 500.0, rng=4)
         ref = overdamped_mean_first_passage_time(dist, 200.0, r0, target)

@@ -249,6 +249,25 @@ def test_linearised_potential_error_matches_sampling(method):
     np.testing.assert_allclose(measured, predicted, rtol=4 / math.sqrt(2 * (n - 1)))
 
 
+def test_a_peak_on_the_axis_has_the_width_of_the_kde_route():
+    """f = -k r: P per unit area is a Gaussian centred on the axis, even in r, so its FWHM is
+    2 r₊½ (the convention of kde.peak_features, which gives the same on the tabulated curve)."""
+    from mpcflow.kde import peak_features
+
+    k, kBT = 40.0, 0.2
+    r = np.linspace(0.0, 1.0, 11)
+    dist = boltzmann_distribution(LiftForceTable(r, -k * r), kBT, 1.0)
+    r_plus = math.sqrt(2 * math.log(2) * kBT / k)
+    assert dist.r_max == pytest.approx(0.0, abs=1e-12)
+    assert math.isnan(dist.peak.r_minus_half)
+    assert dist.peak.r_plus_half == pytest.approx(r_plus, abs=1e-10)
+    assert dist.fwhm == pytest.approx(2 * r_plus, abs=1e-10)
+    grid = np.linspace(0.0, 1.0, 4001)
+    sampled = peak_features(grid, dist.pdf(grid))
+    assert sampled.b == pytest.approx(dist.fwhm, rel=1e-3)
+    assert sampled.P_max == pytest.approx(dist.peak.P_max, rel=1e-6)
+
+
 def test_peak_position_and_width_are_exact_for_a_linear_force():
     # f = -k (r - r0): P is exactly Gaussian about r0 per unit area
     k, r0, kBT = 40.0, 0.55, 0.2
@@ -256,7 +275,7 @@ def test_peak_position_and_width_are_exact_for_a_linear_force():
     dist = boltzmann_distribution(LiftForceTable(r, -k * (r - r0)), kBT, 1.0)
     assert dist.r_max == pytest.approx(r0, abs=1e-12)
     half_width = math.sqrt(2 * math.log(2) * kBT / k)
-    assert dist.peak.r_half_low == pytest.approx(r0 - half_width, abs=1e-10)
+    assert dist.peak.r_minus_half == pytest.approx(r0 - half_width, abs=1e-10)
     assert dist.fwhm == pytest.approx(2 * half_width, abs=1e-10)
     assert float(dist.cdf(1.0)) == pytest.approx(1.0, abs=1e-14)
 
@@ -304,7 +323,7 @@ def test_normalisation_is_stable_for_any_temperature(kBT):
     assert total == pytest.approx(1.0, rel=1e-6 + rounding)
     if kBT <= 1e-3:
         # the peak lies inside one interval, where U is exactly quadratic: a Gaussian FWHM
-        assert peak.fwhm == pytest.approx(2 * math.sqrt(2 * math.log(2) * kBT / slope), rel=1e-7 + rounding)
+        assert peak.b == pytest.approx(2 * math.sqrt(2 * math.log(2) * kBT / slope), rel=1e-7 + rounding)
 
 
 def test_boltzmann_sampling_reproduces_the_distribution():
@@ -431,7 +450,7 @@ def test_overdamped_first_passage_time_matches_smoluchowski():
     friction, mass, dt = 200.0, 1.0, 0.002
     langevin = CrossSectionLangevin(table, mass=mass, friction=friction, kBT=1.0, r_wall=R_WALL, dt=dt)
     dist = langevin.boltzmann()
-    annulus = (dist.peak.r_half_low, dist.peak.r_half_high)
+    annulus = (dist.peak.r_minus_half, dist.peak.r_plus_half)
     r_start = 0.1
     result = langevin.first_passage_times(initial_positions_at_radius(r_start, 1000, rng=10), annulus, t_max=200.0, rng=11)
     assert result.reached_fraction == 1.0
@@ -574,7 +593,7 @@ def test_validate_first_passage_from_the_wall_side():
     friction, dt = 300.0, 0.002
     langevin = CrossSectionLangevin(table, mass=1.0, friction=friction, kBT=1.0, r_wall=R_WALL, dt=dt)
     dist = langevin.boltzmann()
-    annulus = (dist.peak.r_half_low, dist.peak.r_half_high)
+    annulus = (dist.peak.r_minus_half, dist.peak.r_plus_half)
     result = langevin.first_passage_times(initial_positions_at_radius(0.97, 4000, rng=40), annulus, t_max=500.0, rng=41)
     expected = overdamped_mean_first_passage_time(dist, friction, 0.97, annulus[1])
     assert result.reached_fraction == 1.0

@@ -94,6 +94,7 @@ from scipy import interpolate, optimize
 
 from .checks import positive as _positive
 from .params import colloid_mass  # noqa: F401 (part of this module's API)
+from .kde import PeakShape
 from .stats import moving_block_indices, sokal_window
 
 __all__ = [
@@ -101,7 +102,6 @@ __all__ = [
     "LiftForceTable",
     "LiftForceInterpolant",
     "BoltzmannDistribution",
-    "PeakShape",
     "BoltzmannUncertainty",
     "boltzmann_distribution",
     "boltzmann_uncertainty",
@@ -448,20 +448,6 @@ class LiftForceInterpolant:
 # --------------------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class PeakShape:
-    """Peak of P(r): position r_max, half-maximum radii and FWHM ``b = r_+½ - r_-½`` (SPEC §5).
-
-    ``r_half_low`` (``r_half_high``) is NaN if P does not fall to half its maximum between the axis
-    (the wall) and the peak; ``fwhm`` is then NaN too.
-    """
-
-    r_max: float
-    r_half_low: float
-    r_half_high: float
-    fwhm: float
-
-
 def _runs(mask: np.ndarray):
     """Start and end indices (inclusive) of the runs of True in a boolean array."""
     padded = np.concatenate([[False], mask, [False]]).astype(np.int8)
@@ -588,8 +574,9 @@ class BoltzmannDistribution:
 
     @property
     def fwhm(self) -> float:
-        """Full width at half maximum b of P(r); NaN if P does not halve on both sides."""
-        return self.peak.fwhm
+        """Full width at half maximum b of P(r) (2 r₊½ for a peak on the axis); NaN if P does not
+        halve where it must."""
+        return self.peak.b
 
     def _find_peak(self) -> PeakShape:
         grid = self.r_grid
@@ -629,7 +616,12 @@ class BoltzmannDistribution:
             r_high = float(optimize.brentq(excess, grid[j - 1], grid[j], xtol=1e-14 * self.r_wall))
         else:
             r_high = math.nan
-        return PeakShape(r_max=r_max, r_half_low=r_low, r_half_high=r_high, fwhm=r_high - r_low)
+        # one convention with the KDE route (kde.peak_features): a peak on the axis is even in r
+        # (P is a density per area), so its width is twice the outer half-maximum radius
+        on_axis = i == 0 and grid[0] <= 0.0 and math.isnan(r_low)
+        b = 2.0 * r_high if on_axis else r_high - r_low
+        return PeakShape(r_max=r_max, P_max=float(self.pdf(r_max)), r_minus_half=r_low,
+                         r_plus_half=r_high, b=b)
 
 
 def boltzmann_distribution(
