@@ -62,7 +62,8 @@ def test_the_committed_reproduction_report_is_what_the_committed_results_give(tm
 
 def _synthetic_results(root, m=3.13, lag=1.68, noise=1e-3):
     """A results folder written by hand: a Poiseuille flow, held-sphere curves for three sizes with
-    f/(ρν²) = Re² (a/R)^m r (0.5 - r) 40, v̄_z(0) = u_max (1 - 0.5 (a/R)^lag), a free point."""
+    f/(ρν²) = Re² (a/R)^m r (0.5 - r) 40 (one of them also at Re/2), v̄_z(0) = u_max (1 - 0.5 (a/R)^lag),
+    a free point."""
     from mpcflow.campaign import series_path, write_runs, write_series
 
     res = os.path.join(root, "synthetic")
@@ -88,13 +89,15 @@ def _synthetic_results(root, m=3.13, lag=1.68, noise=1e-3):
                       "density", "density_error"],
                      np.column_stack([edges[:-1], edges[1:], u, 0 * u + 1e-3, 0 * u + 1, 0 * u + 1e-3,
                                       0 * u + rho, 0 * u + 0.01]))
-    for a in (0.2, 0.3, 0.4):
+    for re_, a in ((re, 0.2), (re, 0.3), (re, 0.4), (re / 2, 0.3)):
+        sweep = f"lift-a{a:g}" + ("" if re_ == re else f"-re{re_:g}")
         for r in (0.0, 0.1, 0.2, 0.4, 0.55):
-            f = re**2 * a**m * r * (0.5 - r) * 40
+            f = re_**2 * a**m * r * (0.5 - r) * 40
             for run in range(2):
                 sign = 1 if run == 0 else -1
                 label = f"r_over_R={r:g}"
-                row = dict(base, sweep=f"lift-a{a:g}", label=label, run=run, kind="constrained", seed=run)
+                row = dict(base, sweep=sweep, label=label, run=run, kind="constrained", seed=run)
+                row["scene.flow.reynolds"] = re_
                 v = umax * (1 - 0.5 * a**lag) * (1 - r * r) + sign * 1e-6
                 row.update({"scene.colloid.a_over_R": a, "scene.colloid.r_over_R": r,
                             "scene.colloid.neutral_buoyancy": True,
@@ -104,7 +107,7 @@ def _synthetic_results(root, m=3.13, lag=1.68, noise=1e-3):
                 # the series behind the row: white block means whose error of the mean is about the row's
                 lift = (f + rng.normal(0, 20 * noise, 100)) * rho * nu**2
                 vz = v + rng.normal(0, 1e-4, 100)
-                write_series(series_path(res, f"lift-a{a:g}", label, run), ["step", "lift_force", "axial_velocity"],
+                write_series(series_path(res, sweep, label, run), ["step", "lift_force", "axial_velocity"],
                              np.column_stack([np.arange(1, 101) * 100, lift, vz]))
     for run in range(2):
         row = dict(base, sweep="free", label="base", run=run, kind="free", seed=run)
@@ -125,8 +128,9 @@ def test_the_report_recovers_the_equilibrium_and_the_exponents_of_synthetic_resu
     # r_eq: linear interpolation between r/R = 0.4 (f ∝ 0.04) and 0.55 (f ∝ -0.0275)
     r_eq = 0.4 + 0.04 * 0.15 / (0.04 + 0.0275)
     assert f"r_eq/R at {r_eq:.3f}" in text and f"| {r_eq:.3f} ± " in text
-    assert "| 20 | with M g | 0.1 | 3 | 3.13 ± 0.00 |" in text        # m from three sizes at r/R = 0.1
+    assert "| R = 10, L = 4 R, lc = 1 | 20 | with M g | 0.1 | 3 | 3.13 ± 0.00 |" in text        # m from three sizes at r/R = 0.1
     assert "(a/R)^1.68 ± 0.09 from 3 sizes" in text                 # the lag exponent (u_max error)
+    assert "**Verdict (Re² collapse):** n = 2.00 ± " in text and "agrees" in text   # f ∝ Re² by construction
     assert "slip u(R)/u_max" in text and "1.00 ± 0.07 %" in text
     for fig in ("fig02_poiseuille", "fig09_lift", "fig10_collapse", "fig11_axial", "fig12_boltzmann",
                 "error_vs_time"):

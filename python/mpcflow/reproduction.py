@@ -117,10 +117,14 @@ class Key:
         return (self.R, self.L, self.lc, self.re)
 
     def size(self) -> str:
-        return f"R = {self.R:g}, L = {self.L / self.R:g} R, lc = {self.lc:g}"
+        return size_text(self.R, self.L, self.lc)
 
     def force(self) -> str:
         return "with M g" if self.mg else "force-free"
+
+
+def size_text(R: float, L: float, lc: float) -> str:
+    return f"R = {R:g}, L = {L / R:g} R, lc = {lc:g}"
 
 
 def _key(row) -> Key:
@@ -215,6 +219,15 @@ def _g(x, digits=3) -> str:
 # derived numbers
 
 
+def legend_below(ax) -> None:
+    """The legend under the axes, where it covers no data; the figure grows to hold it."""
+    n = len(ax.get_legend_handles_labels()[1])
+    fig = ax.figure
+    w, h = fig.get_size_inches()
+    fig.set_size_inches(w, h + 0.17 * n + 0.2)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), frameon=False)
+
+
 def zero_crossing(r, f, err) -> Optional[Tuple[float, float, int]]:
     """(r_eq, σ, index of the left point) of the first + → − sign change at r > 0, or None."""
     r, f, err = (np.asarray(x, dtype=float) for x in (r, f, err))
@@ -290,8 +303,13 @@ class Curve:
         return sum(p.cpu_hours for p in self.points)
 
     def label(self) -> str:
+        """The curve within one size (for tables that give the size in a column of its own)."""
         k = self.key
         return f"Re = {k.re:g}, a/R = {k.a:g}, {k.force()}"
+
+    def name(self) -> str:
+        """The curve among all sizes (for verdicts, legends and costs)."""
+        return f"{self.label()} at {self.key.size()}"
 
 
 def curves(points: List[Point]) -> List[Curve]:
@@ -572,7 +590,7 @@ class _Report:
             r = c.r
             ls = "-" if c.key.mg else "--"
             bars = ax.errorbar(r, f, e, fmt="o" + ls, ms=4, capsize=2, lw=1,
-                               label=f"{c.label()} ({c.key.size()})")
+                               label=c.name())
             zc = zero_crossing(r, f, e)
             axis = [x for x, rr in zip(ests, r) if rr == 0]
             axis_txt = (f"{axis[0].mean:.3g} ± {axis[0].error:.2g} ({abs(axis[0].mean) / axis[0].error:.1f} σ from 0)"
@@ -580,7 +598,7 @@ class _Report:
             if zc is not None:
                 r_eq = f"{zc[0]:.3f} ± {zc[1]:.3f}"
                 ax.axvspan(zc[0] - zc[1], zc[0] + zc[1], color=bars[0].get_color(), alpha=0.15, lw=0,
-                           label=f"r_eq ± σ, {c.label()} (linear interpolation)")
+                           label=f"r_eq ± σ (linear interpolation), {c.key.force()}, R = {c.key.R:g}")
             else:
                 off = [(x.mean / x.error) for x, rr in zip(ests, r) if rr > 0 and x.error > 0]
                 best = max(off) if off else math.nan
@@ -590,12 +608,12 @@ class _Report:
             chi_txt = (f"{np.median(chis):.2f}" + (" (N = 2: one dof, uninformative)" if few else "")) if chis else "—"
             rows.append([c.label(), c.key.size(), len(r), f"{r.min():g}–{r.max():g}", axis_txt, r_eq,
                          chi_txt, f"{c.cpu_hours:.2f}"])
-            self.cost_rows.append((f"Fig. 9 {c.label()}", c.cpu_hours))
+            self.cost_rows.append((f"Fig. 9 {c.name()}", c.cpu_hours))
         ax.axhline(0, color="k", lw=0.6)
         ax.set_xlabel("r / R")
         ax.set_ylabel("f_lift / (ρ ν²)   (> 0: away from the axis; ± σ_mean)")
         ax.set_title("Lift force on the held sphere (solid: with M g, dashed: force-free)", fontsize=9)
-        ax.legend(fontsize=7, loc="lower left")
+        legend_below(ax)
         fig.tight_layout()
         self.save(fig, "fig09_lift", "Lift force against r/R")
         self.table(["curve", "size", "points", "r/R range", "f(0)/(ρν²) (must be 0)", "r_eq/R (σ)",
@@ -610,7 +628,7 @@ class _Report:
             if zc is not None:
                 i = zc[2]
                 inner, outer = f[i] / e[i], -f[i + 1] / e[i + 1]
-                v = (f"{c.label()}: the lift changes sign from + to − between r/R = {c.r[i]:g} "
+                v = (f"{c.name()}: the lift changes sign from + to − between r/R = {c.r[i]:g} "
                      f"({inner:+.1f} σ) and {c.r[i + 1]:g} ({-outer:+.1f} σ); linear interpolation puts r_eq/R "
                      f"at {zc[0]:.3f} ± {zc[1]:.3f} (the error of the two points only, not of the straight line)")
                 weak = [f"the {'outward' if s == 'in' else 'inward'} lift at r/R = {x:g} is only {z:.1f} σ from zero"
@@ -628,8 +646,8 @@ class _Report:
                     v += ": with points on both sides and the axis, the shape of the paper's Fig. 9"
             else:
                 pos = [x.mean / x.error for x, rr in zip(ests, c.r) if rr > 0 and x.error > 0]
-                v = (f"{c.label()}: no sign change from + to − at r > 0 in {len(c.r)} points; largest "
-                     f"f/σ_mean at r > 0 is {max(pos):+.1f}" if pos else f"{c.label()}: too few points")
+                v = (f"{c.name()}: no sign change from + to − at r > 0 in {len(c.r)} points; largest "
+                     f"f/σ_mean at r > 0 is {max(pos):+.1f}" if pos else f"{c.name()}: too few points")
                 v += (": the lift points to the axis (or is zero within errors) everywhere measured, so "
                       "this sphere focuses on the axis, not on an annulus" if pos and max(pos) < 2 else "")
             self.w(f"- **Verdict:** {v}.")
@@ -703,7 +721,7 @@ class _Report:
         for c in self.curves:
             for p in c.points:
                 if 0 < p.key.r <= 0.2 + 1e-9:
-                    groups.setdefault((c.key.R, c.key.lc, c.key.re, c.key.mg, p.key.r), []).append(
+                    groups.setdefault((c.key.R, c.key.L, c.key.lc, c.key.re, c.key.mg, p.key.r), []).append(
                         (c.key.a, p.est("lift_force_scaled"), p.cpu_hours))
         for k, items in sorted(groups.items()):
             items = [(a, e, h) for a, e, h in items if e.mean > 0 and e.error > 0]
@@ -715,12 +733,13 @@ class _Report:
             fit = fit_power_law(y, a, y_err=ye, absolute_sigma=True)
             fits.append((k, fit))
             cpu = sum(x[2] for x in items)
-            rows.append([f"{k[2]:g}", "with M g" if k[3] else "force-free", f"{k[4]:g}", len(items),
+            rows.append([size_text(*k[:3]), f"{k[3]:g}", "with M g" if k[4] else "force-free", f"{k[5]:g}",
+                         len(items),
                          f"{fit.exponents[0]:.2f} ± {fit.exponents_err[0]:.2f}", f"{PAPER['m']}",
                          f"{(fit.exponents[0] - PAPER['m']) / fit.exponents_err[0]:+.1f} σ", f"{cpu:.2f}"])
-            self.cost_rows.append((f"Fig. 10 m at r/R = {k[4]:g}", cpu))
+            self.cost_rows.append((f"Fig. 10 m at r/R = {k[5]:g}, Re = {k[3]:g}, {size_text(*k[:3])}", cpu))
         if rows:
-            self.table(["Re", "force", "r/R", "sizes", "m (fit, σ from σ_mean)", "paper m", "difference",
+            self.table(["size", "Re", "force", "r/R", "sizes", "m (fit, σ from σ_mean)", "paper m", "difference",
                         "CPU h"], rows)
         else:
             self.w("No r/R ≤ 0.2 with a positive lift at two sphere sizes or more yet: **cannot tell**. "
@@ -736,19 +755,15 @@ class _Report:
                 f, e, _ = c.lift()
                 s = c.key.re**2 * c.key.a**m
                 ax.errorbar(c.r, f / s, e / s, fmt="o-" if c.key.mg else "s--", ms=3, lw=1, capsize=2,
-                            label=c.label())
+                            label=c.name())
             ax.axhline(0, color="k", lw=0.6)
             ax.set_xlabel("r / R")
             ax.set_ylabel(f"f_lift / (ρν² Re² (a/R)^{m:.2f})")
             ax.set_title(f"Scaling collapse with m = {m:.2f} ({'fitted' if fits else 'paper'})", fontsize=9)
-            ax.legend(fontsize=7)
+            legend_below(ax)
             fig.tight_layout()
             self.save(fig, "fig10_collapse", "Lift scaled by Re² (a/R)^m")
-            self.w("**Verdict (Re² collapse):** read off the figure where two Re at the same a/R exist; "
-                   "the table above gives m.")
-        else:
-            self.w("**Verdict (Re² collapse): cannot tell** — it needs one a/R at two Re (the campaign's "
-                   "Re = 10 sweeps).")
+        self.re_collapse()
         self.w()
 
     def fig11(self):
@@ -773,23 +788,23 @@ class _Report:
                 self.ratio_rows.append([c.label(), c.key.size(), f"{p.key.r:g}", f"{v.mean / u:.4f} ± {v.error / u:.4f}",
                                         f"{v.n}", f"{(v.chi2 / (v.n - 1)) if v.n > 1 else math.nan:.2f}",
                                         f"{p.cpu_hours + fl.point.cpu_hours:.2f}"])
-                self.ratio_values.setdefault(c.label(), []).append((p.key.r, v.mean / u, v.error / u))
+                self.ratio_values.setdefault(c.name(), []).append((p.key.r, v.mean / u, v.error / u))
                 if p.key.r == 0:
                     l = 1 - v.mean / fl.u_max.mean
                     le = math.hypot(v.error / fl.u_max.mean, v.mean * fl.u_max.error / fl.u_max.mean**2)
-                    lag[(c.key.re, c.key.mg, c.key.a)] = (l, le, p.cpu_hours + fl.point.cpu_hours)
-                    rows.append([c.label(), f"{v.mean:.4f} ± {v.error:.4f}",
+                    lag[(c.key.channel(), c.key.mg, c.key.a)] = (l, le, p.cpu_hours + fl.point.cpu_hours)
+                    rows.append([c.label(), c.key.size(), f"{v.mean:.4f} ± {v.error:.4f}",
                                  f"{fl.u_max.mean:.4f} ± {fl.u_max.error:.4f}", f"{l:.4f} ± {le:.4f}"])
             ax.errorbar(c.r, ratio, err, fmt="o-" if c.key.mg else "s--", ms=3, lw=1, capsize=2,
-                        label=f"{c.label()} ({c.key.size()})")
+                        label=c.name())
             drawn = True
-            self.cost_rows.append((f"Fig. 11 {c.label()}", c.cpu_hours + fl.point.cpu_hours))
+            self.cost_rows.append((f"Fig. 11 {c.name()}", c.cpu_hours + fl.point.cpu_hours))
         if drawn:
             ax.axhline(1, color="k", lw=0.6)
             ax.set_xlabel("r / R")
             ax.set_ylabel("v̄_z / u(r)   (u: Poiseuille run, ± σ_mean)")
             ax.set_title("Axial velocity of the held sphere over the measured flow", fontsize=9)
-            ax.legend(fontsize=7)
+            legend_below(ax)
             fig.tight_layout()
             self.save(fig, "fig11_axial", "Axial velocity over the local flow")
         else:
@@ -811,18 +826,19 @@ class _Report:
                       if 0.0 not in [r for r, _, _ in vals] else "") + ".")
         self.w()
         if rows:
-            self.table(["curve", "v̄_z(0)", "u_max (Poiseuille fit)", "lag 1 − v̄_z(0)/u_max"], rows)
+            self.table(["curve", "size", "v̄_z(0)", "u_max (Poiseuille fit)", "lag 1 − v̄_z(0)/u_max"], rows)
 
         done = False
-        for (re, mg) in sorted({(k[0], k[1]) for k in lag}):
-            items = sorted((k[2], v) for k, v in lag.items() if k[0] == re and k[1] == mg and v[0] > 0)
+        for (ch, mg) in sorted({(k[0], k[1]) for k in lag}):
+            items = sorted((k[2], v) for k, v in lag.items() if k[0] == ch and k[1] == mg and v[0] > 0)
             if len(items) >= 2:
                 a = np.array([x[0] for x in items])
                 y = np.array([x[1][0] for x in items])
                 ye = np.array([x[1][1] for x in items])
                 fit = fit_power_law(y, a, y_err=ye, absolute_sigma=True)
                 ex, exe = fit.exponents[0], fit.exponents_err[0]
-                self.w(f"- Re = {re:g}, {'with M g' if mg else 'force-free'}: 1 − v̄_z(0)/u_max ∝ (a/R)^"
+                self.w(f"- Re = {ch[3]:g}, {'with M g' if mg else 'force-free'}, {size_text(*ch[:3])}: "
+                       f"1 − v̄_z(0)/u_max ∝ (a/R)^"
                        f"{ex:.2f} ± {exe:.2f} from {len(items)} sizes; paper 1.68: "
                        f"{'agrees' if abs(ex - 1.68) < 2 * exe else 'disagrees'} ({(ex - 1.68) / exe:+.1f} σ).")
                 done = True
@@ -864,13 +880,13 @@ class _Report:
             self.boltzmann[c.key.curve()] = unc
             rr = unc.r_eval
             W = unc.pdf * R**2
-            line, = ax.plot(rr / R, W, "-" if c.key.mg else "--", lw=1.2, label=f"Boltzmann, {c.label()}")
-            ax.fill_between(rr / R, (unc.pdf - unc.pdf_error) * R**2, (unc.pdf + unc.pdf_error) * R**2,
+            line, = ax.plot(rr / R, W, "-" if c.key.mg else "--", lw=1.2, label=f"Boltzmann, {c.name()}")
+            ax.fill_between(rr / R, np.maximum(unc.pdf - unc.pdf_error, 0) * R**2, (unc.pdf + unc.pdf_error) * R**2,
                             color=line.get_color(), alpha=0.2, lw=0)
             rows.append([c.label(), c.key.size(), f"{unc.r_max / R:.3f} ± {unc.r_max_error / R:.3f}",
                          f"{unc.fwhm / R:.3f} ± {unc.fwhm_error / R:.3f}" if math.isfinite(unc.fwhm) else "—",
                          f"{c.cpu_hours:.2f}"])
-            self.cost_rows.append((f"Fig. 12 Boltzmann {c.label()}", c.cpu_hours))
+            self.cost_rows.append((f"Fig. 12 Boltzmann {c.name()}", c.cpu_hours))
         # the free runs next to them
         comp_rows = []
         for p in self.free:
@@ -894,20 +910,20 @@ class _Report:
                         f"{cmp.l1_null_mean:.3f} ± {cmp.l1_null_std:.3f}: "
                         + ("agree" if cmp.l1 <= cmp.l1_null_mean + 3 * cmp.l1_null_std + 2 * cmp.l1_error
                            else "disagree"))
-            comp_rows.append([f"Re = {p.key.re:g}, a/R = {p.key.a:g}, {p.key.force()}", p.n,
+            comp_rows.append([f"Re = {p.key.re:g}, a/R = {p.key.a:g}, {p.key.force()}", p.key.size(), p.n,
                               f"{rm.mean:.3f} (σ eq. 11 {_g(rm.spread, 2)})", f"{b.mean:.3f} (σ eq. 11 {_g(b.spread, 2)})",
                               dist, f"{p.cpu_hours:.2f}"])
             self.cost_rows.append((f"Fig. 12 free Re = {p.key.re:g} a/R = {p.key.a:g} {p.key.force()}", p.cpu_hours))
         ax.set_xlabel("r / R")
         ax.set_ylabel("P(r) R²  (per unit cross-section area)")
         ax.set_title("Boltzmann P(r) of the lift force (band: ± σ from σ_mean of the lift)", fontsize=9)
-        ax.legend(fontsize=7)
+        legend_below(ax)
         ax.set_xlim(0, 1)
         fig.tight_layout()
         self.save(fig, "fig12_boltzmann", "Boltzmann P(r) and free runs")
         self.table(["lift curve", "size", "r_max/R (Boltzmann)", "b/R (Boltzmann FWHM)", "CPU h"], rows)
         if comp_rows:
-            self.table(["free point", "runs", "r_max/R (KDE)", "b/R (KDE)", "distance to Boltzmann", "CPU h"],
+            self.table(["free point", "size", "runs", "r_max/R (KDE)", "b/R (KDE)", "distance to Boltzmann", "CPU h"],
                        comp_rows)
         else:
             self.w("No free runs yet: the Boltzmann-versus-free comparison (paper Fig. 12) **cannot tell**.")
@@ -972,7 +988,7 @@ class _Report:
         for c in self.curves:
             for p in c.points:
                 if p.key.r in (0.0, 0.3):
-                    series.append((f"{c.label()}, r/R = {p.key.r:g}: f/(ρν²)", p, "lift_force",
+                    series.append((f"{c.name()}, r/R = {p.key.r:g}: f/(ρν²)", p, "lift_force",
                                    1.0 / (float(p.rows[0]["density"]) * float(p.rows[0]["nu"]) ** 2)))
         for p in self.free:
             series.append((f"free Re = {p.key.re:g}, a/R = {p.key.a:g}, {p.key.force()}: ⟨r⟩/R", p, "r", 1.0 / p.key.R))
@@ -1019,20 +1035,63 @@ class _Report:
                     "CPU h to reach it (fit)"], rows)
 
     def same_point_pairs(self, differ: str):
-        """Pairs of held-sphere points that differ only in `differ` ("L" or "size": R and lc)."""
+        """Pairs of held-sphere points that differ only in `differ` ("L", "size": R and lc, or "re"),
+        the smaller value first."""
         held = [p for p in self.points if p.key.kind == "constrained"]
         out = []
         for i, p in enumerate(held):
             for q in held[i + 1:]:
                 a, b = p.key, q.key
-                same = (a.re, a.a, a.r, a.mg) == (b.re, b.a, b.r, b.mg)
-                if not same:
+                if (a.a, a.r, a.mg) != (b.a, b.r, b.mg):
                     continue
-                if differ == "L" and (a.R, a.lc) == (b.R, b.lc) and a.L / a.R != b.L / b.R:
+                if differ == "L" and (a.re, a.R, a.lc) == (b.re, b.R, b.lc) and a.L / a.R != b.L / b.R:
                     out.append((p, q) if a.L < b.L else (q, p))
-                if differ == "size" and (a.R, a.lc) != (b.R, b.lc):
+                if differ == "size" and a.re == b.re and (a.R, a.lc) != (b.R, b.lc):
                     out.append((p, q) if a.R < b.R else (q, p))
+                if differ == "re" and (a.R, a.L, a.lc) == (b.R, b.L, b.lc) and a.re != b.re:
+                    out.append((p, q) if a.re < b.re else (q, p))
         return out
+
+    def re_collapse(self):
+        """The Re² scaling of Fig. 10: f(Re₂)/f(Re₁) = (Re₂/Re₁)^n with n = 2 expected, per point
+        whose lift is resolved at both Re."""
+        pairs = [(lo, hi) for lo, hi in self.same_point_pairs("re") if lo.key.r > 0]  # f(0) = 0 by symmetry
+        if not pairs:
+            self.w("**Verdict (Re² collapse): cannot tell** — it needs one a/R at two Re (the campaign's "
+                   "Re = 10 sweeps).")
+            return
+        rows, ns = [], []
+        for lo, hi in pairs:
+            fl, fh = lo.est("lift_force_scaled"), hi.est("lift_force_scaled")
+            resolved = abs(fl.mean) > 2 * fl.error and abs(fh.mean) > 2 * fh.error and fl.mean * fh.mean > 0
+            q = fh.mean / fl.mean if fl.mean else math.nan
+            if resolved:
+                # n = ln(f_hi/f_lo)/ln(Re_hi/Re_lo); its error from the relative errors of both lifts
+                n = math.log(q) / math.log(hi.key.re / lo.key.re)
+                ne = math.hypot(fl.error / fl.mean, fh.error / fh.mean) / math.log(hi.key.re / lo.key.re)
+                ns.append((n, ne))
+                n_txt = f"{n:.2f} ± {ne:.2f} ({(n - 2) / ne:+.1f} σ from 2)"
+            else:
+                n_txt = "lift not resolved at both Re (or of opposite sign): cannot tell"
+            rows.append([f"a/R = {lo.key.a:g}, r/R = {lo.key.r:g}, {lo.key.force()}", lo.key.size(),
+                         f"Re = {lo.key.re:g}: {fl.fmt()}", f"Re = {hi.key.re:g}: {fh.fmt()}",
+                         f"{q:.2f} (Re² gives {(hi.key.re / lo.key.re) ** 2:.2f})", n_txt,
+                         f"{lo.cpu_hours + hi.cpu_hours:.2f}"])
+        used = {id(p): p for pair in pairs for p in pair}
+        self.cost_rows.append(("Fig. 10 Re² collapse", sum(p.cpu_hours for p in used.values())))
+        self.table(["point", "size", "f/(ρν²) at the lower Re", "f/(ρν²) at the higher Re", "ratio",
+                    "n of f ∝ Re^n", "CPU h"], rows)
+        if ns:
+            w = np.array([1 / e**2 for _, e in ns])
+            n = float(np.sum(w * np.array([x for x, _ in ns])) / np.sum(w))
+            ne = float(1 / math.sqrt(np.sum(w)))
+            self.w(f"**Verdict (Re² collapse):** n = {n:.2f} ± {ne:.2f} (weighted mean of {len(ns)} resolved "
+                   f"point{'s' if len(ns) > 1 else ''}; paper: f ∝ Re², n = 2): "
+                   + (f"agrees ({(n - 2) / ne:+.1f} σ)." if abs(n - 2) < 2 * ne else
+                      f"disagrees by {(n - 2) / ne:+.1f} σ."))
+        else:
+            self.w("**Verdict (Re² collapse): cannot tell** — no point has its lift resolved (> 2 σ) at both Re; "
+                   "more runs at the Re = 10 points would tell.")
 
     def length_check(self):
         self.w("## Channel length: L = 4 R against 10 R")
@@ -1101,7 +1160,8 @@ class _Report:
                ("The bias is measured where both lifts are resolved."
                 if any("of the paper-size" in s for s in said) else
                 "**Cannot tell** the bias yet: it needs a point where the lift is resolved at both sizes "
-                "(the anchors also run r/R = 0.5 and 0.6, nearer the wall, where the lift is stronger)."))
+                "(nearer the wall, where the lift is stronger, or more runs; paper-size points so far: r/R = "
+                + ", ".join(f"{big.key.r:g}" for _, big in pairs) + ")."))
         self.w()
 
     def costs(self):
