@@ -44,6 +44,53 @@ def test_point_estimates_pool_the_runs_blocking_errors_and_give_the_eq11_spread(
     assert e.chi2 < 1 and e.error == pytest.approx(0.5 / 2)
 
 
+def test_the_pool_of_a_kind_and_size_scales_every_point_by_one_factor():
+    def point(x2):
+        rows = [{"kind": "constrained", "x": 1.0, "x_error": 0.1, "cpu_seconds": 1.0},
+                {"kind": "constrained", "x": x2, "x_error": 0.1, "cpu_seconds": 1.0}]
+        return rp.Point(key=None, rows=rows, results_dir={0: "", 1: ""})
+
+    honest, scattered, single = point(1.1), point(1.5), point(1.0)
+    single.rows.pop()
+    pool = [honest, scattered, single]
+    for p in pool:
+        p.pool = pool
+    # each point of two runs d apart: Σ ((x - x̄)/ε)² = 2 (d/2 / 0.1)²; the single run adds nothing
+    chi2 = 2 * (0.05 / 0.1) ** 2 + 2 * (0.25 / 0.1) ** 2
+    assert honest.pooled_chi2("x") == pytest.approx((chi2, 2))
+    k = math.sqrt(chi2 / 2)
+    for p in pool:   # the single run, which has no χ² of its own, gets the pool's factor too
+        assert p.inflation("x") == pytest.approx(k)
+        assert p.est("x").error == pytest.approx(math.sqrt(sum(0.1**2 for _ in p.rows)) / p.n * k)
+    # a pool whose runs agree within their errors scales nothing
+    honest.pool = scattered.pool = single.pool = [honest, single]
+    assert honest.inflation("x") == 1.0 and honest.est("x").error == pytest.approx(0.1 * math.sqrt(2) / 2)
+
+
+def test_the_resampled_crossing_error_grows_past_first_order_where_the_lifts_are_weak():
+    r = np.array([0.0, 0.2, 0.4, 0.6])
+    e = np.array([0.0, 0.1, 0.1, 0.1])
+    strong = np.array([0.0, 2.0, -2.0, -6.0])
+    s_lin = rp.zero_crossing(r, strong, e)[1]
+    s_mc, frac = rp.resampled_crossing(r, strong, e, draws=20000)
+    assert frac == 1.0 and s_mc == pytest.approx(s_lin, rel=0.1)   # resolved: first order holds
+    weak = np.array([0.0, 0.1, -0.1, -0.6])
+    s_lin = rp.zero_crossing(r, weak, e)[1]
+    s_mc, frac = rp.resampled_crossing(r, weak, e, draws=20000)
+    assert frac < 0.9 and s_mc > 0                                  # draws without a crossing exist
+    # deterministic: the same seed gives the same error
+    assert rp.resampled_crossing(r, weak, e) == rp.resampled_crossing(r, weak, e)
+
+
+def test_numbers_are_printed_to_the_precision_of_their_error():
+    assert rp.pm(0.0198, 0.22) == "0.02 ± 0.22"
+    assert rp.pm(-1.966, 0.2) == "-1.97 ± 0.20"
+    assert rp.pm(0.2954, 0.0011) == "0.2954 ± 0.0011"
+    assert rp.pm(1234.0, 56.0) == "1234 ± 56"
+    assert rp.pm(12362.0, 560.0) == "12360 ± 560"
+    assert rp.sigmas(1.997) == "+1.99 σ" and rp.sigmas(-1.997) == "-1.99 σ" and rp.sigmas(2.04) == "+2.0 σ"
+
+
 @pytest.mark.skipif(not rp.find_results([RESULTS]), reason="no committed campaign results")
 def test_the_committed_reproduction_report_is_what_the_committed_results_give(tmp_path):
     pytest.importorskip("matplotlib")

@@ -19,7 +19,9 @@ sphere or not), whatever sweep or campaign they came from. For a quantity x of a
   the Jonsson blocking error of the run's committed series (:func:`mpcflow.campaign.run_error`);
 * the paper's **eq. (11) spread** σ = [Σ (x̂ᵢ − x̄)² / (N − 1)]^½, the spread of single runs
   (written "σ eq. 11", N ≥ 2), and the χ² of the runs about their mean against their own errors,
-  which says whether the blocking errors are honest.
+  which says whether the blocking errors are honest. A point has N − 1 dof (one, for two runs), so
+  χ² is summed over the pool of all points of one kind and size (:meth:`Point.pooled_chi2`); where
+  the pool's χ²/dof is above 1, σ_x̄ of each of its points is scaled by √(χ²/dof).
 
 Figures use σ_x̄ for error bars unless a label says otherwise. The CPU hours of a number are those
 of the runs behind it (calibration of ν included).
@@ -27,13 +29,16 @@ of the runs behind it (calibration of ν included).
 Derived numbers
 ---------------
 * r_eq: the first sign change of f_lift from + to − at r > 0, by linear interpolation between the
-  two bracketing points; σ(r_eq) from their errors (first-order propagation). A curve without such a
-  change is reported as "no off-axis zero" with the largest f/σ found.
+  two bracketing points, with f(0) = 0 exact by symmetry (the measured f(0) is the check of it);
+  σ(r_eq) from drawing every lift of the curve from N(f, σ_x̄) (:func:`resampled_crossing`, which
+  also gives the fraction of draws that cross at all), the first-order σ of the two points beside
+  it. A curve without such a change is reported as "no off-axis zero" with the largest f/σ found.
 * the exponent m of f ∝ (a/R)^m: weighted fit of log f against log(a/R) at each r/R ≤ 0.2 that has
   a positive lift at two sizes or more (:func:`mpcflow.stats.fit_power_law`).
 * v̄_z/u(r): u(r) = A − B r² from the parabola fits of the Poiseuille runs of the same channel and Re
   (slip included), not the design formula; the lag exponent from 1 − v̄_z(0)/u_max against a/R.
-* Boltzmann P(r): U(r) = −∫ f, P ∝ exp(−U/kBT), kBT = 1, linear interpolation (the paper's choice),
+* Boltzmann P(r): U(r) = −∫ f, P ∝ exp(−U/kBT), kBT = 1, linear interpolation (the paper's choice)
+  of the lift with f(0) = 0,
   errors by sampling the lift table (:func:`mpcflow.boltzmann.boltzmann_uncertainty`); r_max, b.
 * free runs: the weighted KDE P(r) of the pooled r series (:func:`mpcflow.kde.radial_kde`); r_max, b
   per run and their spread; the L1 distance to the Boltzmann P(r) with its block-bootstrap error
@@ -51,6 +56,7 @@ import warnings
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
+from scipy.stats import chi2 as chi2_dist
 
 from .campaign import RUNS_CSV, read_runs, read_series, run_error, series_path
 from .plotting import pyplot
@@ -147,9 +153,10 @@ class Est:
     n: int
     chi2: float
     cpu_hours: float
+    inflation: float = 1.0   # the factor σ_mean was scaled by (the pool's √(χ²/dof) where above 1)
 
-    def fmt(self, digits: int = 3) -> str:
-        return f"{_g(self.mean, digits)} ± {_g(self.error, 2)}"
+    def fmt(self) -> str:
+        return pm(self.mean, self.error)
 
 
 @dataclasses.dataclass
@@ -157,6 +164,9 @@ class Point:
     key: Key
     rows: List[Dict[str, Any]]
     results_dir: Dict[int, str]
+    #: the points whose runs test the blocking errors together with this one's (same kind and size);
+    #: empty: this point alone
+    pool: List["Point"] = dataclasses.field(default_factory=list, repr=False, compare=False)
 
     @property
     def cpu_hours(self) -> float:
@@ -167,23 +177,46 @@ class Point:
     def n(self) -> int:
         return len(self.rows)
 
-    def est(self, name: str, scale: float = 1.0) -> Est:
+    def _runs(self, name: str, scale: float = 1.0) -> Tuple[np.ndarray, np.ndarray]:
         vals = np.array([float(r.get(name, math.nan)) for r in self.rows]) * scale
         errs = np.array([run_error(self.results_dir[i], r, name) for i, r in enumerate(self.rows)]) * abs(scale)
         ok = np.isfinite(vals)
-        vals, errs = vals[ok], errs[ok]
+        return vals[ok], errs[ok]
+
+    def chi2(self, name: str) -> Tuple[float, int]:
+        """χ² of the runs about their mean against their blocking errors, and its N − 1 dof."""
+        vals, errs = self._runs(name)
+        if vals.size < 2 or not np.all(np.isfinite(errs) & (errs > 0)):
+            return math.nan, 0
+        return float(np.sum(((vals - vals.mean()) / errs) ** 2)), int(vals.size - 1)
+
+    def pooled_chi2(self, name: str) -> Tuple[float, int]:
+        """χ² and dof summed over the pool: with 2 runs a point has one dof, the pool has many."""
+        total, dof = 0.0, 0
+        for p in self.pool or [self]:
+            c, d = p.chi2(name)
+            if d:
+                total, dof = total + c, dof + d
+        return total, dof
+
+    def inflation(self, name: str) -> float:
+        chi2, dof = self.pooled_chi2(name)
+        # the runs scatter more than their blocking errors say (a correlation longer than the blocks):
+        # σ_mean of every point in the pool is scaled by √(χ²/dof) (PDG practice); one factor per pool,
+        # as one dof per point would scale errors up at random
+        return math.sqrt(chi2 / dof) if dof and chi2 > dof else 1.0
+
+    def est(self, name: str, scale: float = 1.0) -> Est:
+        vals, errs = self._runs(name, scale)
         n = vals.size
         if n == 0:
             return Est(math.nan, math.nan, math.nan, 0, math.nan, self.cpu_hours)
         mean = float(vals.mean())
         err = float(math.sqrt(np.sum(errs**2)) / n) if np.all(np.isfinite(errs)) else math.nan
         spread = float(vals.std(ddof=1)) if n >= 2 else math.nan
-        chi2 = float(np.sum(((vals - mean) / errs) ** 2)) if n >= 2 and np.all(errs > 0) else math.nan
-        if math.isfinite(chi2) and chi2 / (n - 1) > 1.0:
-            # the runs scatter more than their blocking errors say (a correlation longer than the
-            # blocks): the error of the mean is scaled by sqrt(chi2/(N-1)) (PDG practice)
-            err *= math.sqrt(chi2 / (n - 1))
-        return Est(mean, err, spread, n, chi2, self.cpu_hours)
+        chi2 = self.chi2(name)[0]
+        k = self.inflation(name)
+        return Est(mean, err * k, spread, n, chi2, self.cpu_hours, k)
 
     def series(self, i: int) -> Dict[str, np.ndarray]:
         row = self.rows[i]
@@ -199,6 +232,12 @@ def load_points(inputs: Sequence[str]) -> List[Point]:
             p = groups.setdefault(k, Point(k, [], {}))
             p.results_dir[len(p.rows)] = d
             p.rows.append(row)
+    pools: Dict[Tuple, List[Point]] = {}
+    for p in groups.values():
+        pools.setdefault((p.key.kind,) + p.key.channel()[:3], []).append(p)
+    for pool in pools.values():
+        for p in pool:
+            p.pool = pool
     return sorted(groups.values(), key=lambda p: (p.key.kind, p.key.R, p.key.lc, p.key.L, p.key.re,
                                                   p.key.mg, _nan_last(p.key.a), _nan_last(p.key.r)))
 
@@ -215,17 +254,62 @@ def _g(x, digits=3) -> str:
     return f"{x:.{digits}g}"
 
 
+def pm(mean: float, err: float) -> str:
+    """mean ± err, the error to two significant digits and the mean to the same decimal place."""
+    if not (math.isfinite(err) and err > 0 and math.isfinite(mean)):
+        return f"{_g(mean)} ± {_g(err, 2)}"
+    d = 1 - math.floor(math.log10(err))
+    if d <= 0:
+        return f"{round(mean, d):.0f} ± {round(err, d):.0f}"
+    return f"{mean:.{d}f} ± {err:.{d}f}"
+
+
+def sigmas(z: float, signed: bool = True) -> str:
+    """A σ count; just below the 2 σ line, two decimals cut (not rounded) so it stays below it."""
+    sign = "+" if signed else ""
+    if 1.95 <= abs(z) < 2.0:
+        return f"{math.copysign(math.floor(abs(z) * 100) / 100, z):{sign}.2f} σ"
+    return f"{z:{sign}.1f} σ"
+
+
 # ----------------------------------------------------------------------------------------------
 # derived numbers
 
 
-def legend_below(ax) -> None:
-    """The legend under the axes, where it covers no data; the figure grows to hold it."""
-    n = len(ax.get_legend_handles_labels()[1])
+def legend_below(ax, handles=None) -> None:
+    """The legend under the axes, where it covers no data; the figure grows to hold it. `handles`
+    (artists with labels) fixes the order, else the axes' own."""
+    n = len(handles) if handles is not None else len(ax.get_legend_handles_labels()[1])
     fig = ax.figure
     w, h = fig.get_size_inches()
     fig.set_size_inches(w, h + 0.17 * n + 0.2)
-    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), frameon=False)
+    kw = {} if handles is None else {"handles": handles}
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), frameon=False, **kw)
+
+
+CROSSING_DRAWS = 4000
+CROSSING_SEED = 20120081
+
+
+def resampled_crossing(r, f, err, draws: int = CROSSING_DRAWS, seed: int = CROSSING_SEED
+                       ) -> Tuple[float, float]:
+    """(σ of r_eq, fraction of draws with a crossing) when every lift is drawn from N(f, err).
+
+    First-order propagation (:func:`zero_crossing`) holds only where both bracketing lifts are
+    resolved; drawing the whole curve also counts draws whose crossing moves to another interval
+    or vanishes (the fraction)."""
+    r, f, err = (np.asarray(x, dtype=float) for x in (r, f, err))
+    rng = np.random.default_rng(seed)
+    F = f + rng.standard_normal((draws, f.size)) * err
+    r0 = np.full(draws, np.nan)
+    for i in range(r.size - 1):
+        if r[i + 1] <= 0:
+            continue
+        a, b = F[:, i], F[:, i + 1]
+        hit = np.isnan(r0) & (a > 0) & (b <= 0)
+        r0[hit] = r[i] + a[hit] * (r[i + 1] - r[i]) / (a[hit] - b[hit])
+    ok = np.isfinite(r0)
+    return (float(np.std(r0[ok])) if ok.sum() > 1 else math.nan), float(ok.mean())
 
 
 def zero_crossing(r, f, err) -> Optional[Tuple[float, float, int]]:
@@ -295,8 +379,25 @@ class Curve:
         return np.array([p.key.r for p in self.points])
 
     def lift(self):
+        """The measured lift of every point: means, errors, estimates."""
         e = [p.est("lift_force_scaled") for p in self.points]
         return np.array([x.mean for x in e]), np.array([x.error for x in e]), e
+
+    def symmetric_lift(self):
+        """The lift with f(0) = 0 ± 0 on the axis, exact by symmetry (the measured f(0) is the check of
+        that, not an input): what r_eq and the Boltzmann route use."""
+        f, e, _ = self.lift()
+        on_axis = self.r == 0
+        return np.where(on_axis, 0.0, f), np.where(on_axis, 0.0, e)
+
+    def crossing(self) -> Optional["Crossing"]:
+        """r_eq of the symmetric lift, its first-order and its resampled error."""
+        f, e = self.symmetric_lift()
+        zc = zero_crossing(self.r, f, e)
+        if zc is None:
+            return None
+        sigma, fraction = resampled_crossing(self.r, f, e)
+        return Crossing(zc[0], sigma, zc[2], zc[1], fraction)
 
     @property
     def cpu_hours(self):
@@ -310,6 +411,21 @@ class Curve:
     def name(self) -> str:
         """The curve among all sizes (for verdicts, legends and costs)."""
         return f"{self.label()} at {self.key.size()}"
+
+
+@dataclasses.dataclass
+class Crossing:
+    """r_eq/R of a lift curve: linear interpolation of the means; σ from drawing every lift from
+    N(f, σ_mean) (the error quoted), beside the first-order σ of the two bracketing points."""
+
+    r: float
+    error: float
+    i: int             # the left bracketing point
+    linear_error: float
+    fraction: float    # of the draws that have a + → − crossing at all
+
+    def fmt(self) -> str:
+        return f"{self.r:.3f} ± {self.error:.3f}"
 
 
 def curves(points: List[Point]) -> List[Curve]:
@@ -417,10 +533,35 @@ class _Report:
                "runs' own blocking errors pooled, (Σ εᵢ²)^½/N (for the held sphere: blocking with Jonsson's "
                "criterion of each run's series of 1000-step block means); **σ eq. 11** is the paper's eq. (11), the "
                "spread of single runs about their mean (σ, not σ/√N); it is what the paper's error bars "
-               "show. χ²/(N−1) of the runs about their mean, near 1, says the blocking errors are honest; where it is "
-               "above 1, σ_mean is scaled up by √(χ²/(N−1)) (the runs scatter more than their errors say). With "
-               "N = 2 runs, χ² has one degree of freedom and says little.")
+               "show. The χ² of the runs about their mean against their blocking errors says whether those "
+               "errors are honest; a point of 2 runs has one degree of freedom, so χ² is summed over every "
+               "point of one kind and size (the pool below), and where χ²/dof of the pool is above 1 the "
+               "σ_mean of each of its points is scaled up by √(χ²/dof) (the runs scatter more than their "
+               "errors say).")
         self.w()
+        self.honesty()
+
+    #: the observables whose run-to-run scatter tests the blocking errors, per kind of run
+    POOLED = {"constrained": (("lift_force_scaled", "f/(ρν²)"), ("axial_velocity", "v̄_z")),
+              "poiseuille": (("fit.max_velocity", "u_max"), ("fit.slip_fraction", "slip"))}
+
+    def honesty(self):
+        rows, seen = [], set()
+        for p in self.points:
+            pool_key = (p.key.kind,) + p.key.channel()[:3]
+            if pool_key in seen or p.key.kind not in self.POOLED:
+                continue
+            seen.add(pool_key)
+            for name, label in self.POOLED[p.key.kind]:
+                c, dof = p.pooled_chi2(name)
+                if not dof:
+                    continue
+                kind = {"constrained": "held sphere", "poiseuille": "Poiseuille"}[p.key.kind]
+                rows.append([kind, p.key.size(), label, len(p.pool or [p]), f"{c:.1f}", dof,
+                             f"{c / dof:.2f}", f"{chi2_dist.sf(c, dof):.3f}", f"{p.inflation(name):.2f}"])
+        if rows:
+            self.table(["runs of", "size", "observable", "points", "χ² of the runs", "dof", "χ²/dof",
+                        "p (χ² this large by chance)", "σ_mean scaled by"], rows)
 
     def units(self):
         self.w("## Units and conventions (SPEC §8)")
@@ -429,14 +570,15 @@ class _Report:
                "viscosity of the fluid (Kolmogorov-flow calibration, `flow.viscosity = \"calibrate\"`), "
                "not the kinetic-theory formula the paper used; the realised Re from the Poiseuille runs' "
                "u_max is given beside the nominal one (Fig. 2). With the formula ν, as in the paper, the "
-               "realised Re would be (ν_formula/ν)² − 1 above nominal: SPEC §8 estimates 6–10 % for the "
+               "realised Re would exceed the nominal one by the fraction (ν_formula/ν)² − 1: SPEC §8 estimates 6–10 % for the "
                "paper's runs (an estimate, not the paper's statement)" + self._nu_ratio_note() + ".")
         self.w("- **Lift force unit** ρν² with the same measured ν (the paper's unit uses the formula ν, "
-               "which makes its ρν² larger by (ν_formula/ν)², about 6 % at lc = 1 and 10 % at lc = 1.25; "
-               "magnitudes are compared after that factor); kBT = 1 for the Boltzmann route. "
+               "which makes its ρν² larger by the factor (ν_formula/ν)² given above: a force read off the "
+               "paper's Fig. 9 is to be multiplied by it before it is set beside one here); kBT = 1 for the "
+               "Boltzmann route. "
                "Positive f points away from the axis.")
-        self.w("- **Resolution.** The paper's sphere at a/R = 0.3 has a = 7.5 R/25 = 6 cells (lc = 1.25, "
-               "R = 25); here " + self._resolution_note() + ". SPEC §8 expects a lift about 10 % low at the "
+        self.w("- **Resolution.** The paper's sphere at a/R = 0.3 has a = 0.3 × 25 = 7.5, i.e. 6 cells of "
+               "lc = 1.25; here " + self._resolution_note() + ". SPEC §8 expects a lift about 10 % low at the "
                "coarser resolution; the paper-size anchors measure the bias (section below).")
         self.w("- **Lag** v̄_z/u(r) is normalised by the flow the channel really carries (parabola fit "
                "of the Poiseuille runs of the same channel and Re, slip included).")
@@ -503,7 +645,7 @@ class _Report:
             u = np.mean([s["velocity"] for s in prof], axis=0)
             ue = np.sqrt(np.sum([s["velocity_error"] ** 2 for s in prof], axis=0)) / len(prof)
             um = fl.u_max.mean
-            lab = f"Re = {p.key.re:g}, {p.key.size()} ({p.n} runs)"
+            lab = f"Re = {p.key.re:g}, {p.key.size()} ({p.n} run{'s' if p.n != 1 else ''})"
             line = ax.errorbar(r_rms / R, u / um, ue / um, fmt="o", ms=3, label=lab + ": bins ± σ_mean")
             rr = np.linspace(0, r_rms.max(), 100)
             ax.plot(rr / R, fl.u(rr) / um, "-", color=line[0].get_color(), lw=1,
@@ -570,10 +712,15 @@ class _Report:
             paper = PAPER_MACH.get(p.key.re)
             if paper is None or (p.key.R, p.key.lc) == (25.0, 1.25):
                 continue
-            notes.append(f"At {p.key.size()}, Re = {p.key.re:g}, Ma = {fl.mach:.3f} is {fl.mach / paper:.2f} times "
-                         f"the paper's {paper:g} (Ma = Re ν / (2 R c_s): smaller R, and the ν of lc = "
-                         f"{p.key.lc:g})")
-        return ("; ".join(notes) + ".") if notes else ""
+            nu_paper = [row[6] for row in PAPER["table1"] if row[3] == p.key.re][0]
+            notes.append(f"at {p.key.size()}, Re = {p.key.re:g}, Ma = {fl.mach:.3f} is {fl.mach / paper:.2f} times "
+                         f"the paper's {paper:g} (Ma = Re ν / (2 R c_s): R is {p.key.R / 25:.2f} of the paper's "
+                         f"25, which raises Ma, and ν is {fl.nu / nu_paper:.2f} of its {nu_paper:g}, which "
+                         "lowers it)")
+        if not notes:
+            return ""
+        text = "; ".join(notes) + "."
+        return text[0].upper() + text[1:]
 
     def fig09(self):
         self.w("## Fig. 9: lift force f_lift/(ρν²) against r/R; r_eq")
@@ -591,14 +738,15 @@ class _Report:
             ls = "-" if c.key.mg else "--"
             bars = ax.errorbar(r, f, e, fmt="o" + ls, ms=4, capsize=2, lw=1,
                                label=c.name())
-            zc = zero_crossing(r, f, e)
+            zc = c.crossing()
             axis = [x for x, rr in zip(ests, r) if rr == 0]
-            axis_txt = (f"{axis[0].mean:.3g} ± {axis[0].error:.2g} ({abs(axis[0].mean) / axis[0].error:.1f} σ from 0)"
+            axis_txt = (f"{pm(axis[0].mean, axis[0].error)} ({abs(axis[0].mean) / axis[0].error:.1f} σ from 0)"
                         if axis and axis[0].error > 0 else "not run")
             if zc is not None:
-                r_eq = f"{zc[0]:.3f} ± {zc[1]:.3f}"
-                ax.axvspan(zc[0] - zc[1], zc[0] + zc[1], color=bars[0].get_color(), alpha=0.15, lw=0,
-                           label=f"r_eq ± σ (linear interpolation), {c.key.force()}, R = {c.key.R:g}")
+                r_eq = f"{zc.fmt()} (a crossing in {100 * zc.fraction:.0f} % of the draws)"
+                ax.errorbar([zc.r], [0.0], xerr=[zc.error], fmt="D", ms=6, mfc="white",
+                            color=bars[0].get_color(), capsize=3, lw=1.5, zorder=5,
+                            label=f"r_eq ± σ, {c.key.force()}, R = {c.key.R:g}")
             else:
                 off = [(x.mean / x.error) for x, rr in zip(ests, r) if rr > 0 and x.error > 0]
                 best = max(off) if off else math.nan
@@ -624,26 +772,29 @@ class _Report:
         self.w()
         for c in self.curves:
             f, e, ests = c.lift()
-            zc = zero_crossing(c.r, f, e)
+            zc = c.crossing()
             if zc is not None:
-                i = zc[2]
+                i = zc.i
                 inner, outer = f[i] / e[i], -f[i + 1] / e[i + 1]
-                v = (f"{c.name()}: the lift changes sign from + to − between r/R = {c.r[i]:g} "
-                     f"({inner:+.1f} σ) and {c.r[i + 1]:g} ({-outer:+.1f} σ); linear interpolation puts r_eq/R "
-                     f"at {zc[0]:.3f} ± {zc[1]:.3f} (the error of the two points only, not of the straight line)")
-                weak = [f"the {'outward' if s == 'in' else 'inward'} lift at r/R = {x:g} is only {z:.1f} σ from zero"
+                v = (f"{c.name()}: the mean lift crosses zero from + to − between r/R = {c.r[i]:g} "
+                     f"({sigmas(inner)}) and {c.r[i + 1]:g} ({sigmas(-outer)}); linear interpolation puts r_eq/R "
+                     f"at {zc.fmt()} (σ from drawing every lift within its error; {100 * zc.fraction:.0f} % of "
+                     f"the draws cross; first-order σ of the two points alone {zc.linear_error:.3f})")
+                weak = [f"the {'outward' if s == 'in' else 'inward'} lift at r/R = {x:g} is {sigmas(z, False)} from zero"
                         for s, x, z in (("in", c.r[i], inner), ("out", c.r[i + 1], outer)) if z < 2.0]
                 if weak:
                     text = "; ".join(weak)
-                    v += (". " + text[0].upper() + text[1:] + ", so the sign change is not established: more "
-                          "runs at these radii would tell")
-                if len(c.r) < 4 or 0.0 not in c.r:
+                    v += (". " + text[0].upper() + text[1:] + ", below 2 σ, so the sign change is not "
+                          "established and the shape of the paper's Fig. 9 is not yet tested: more runs at these "
+                          "radii would tell")
+                elif len(c.r) < 4 or 0.0 not in c.r:
                     need = [x for x in (0.0, 0.15, 0.4, 0.6) if x not in c.r]
                     v += (f". The shape of the paper's Fig. 9 (zero on the axis, outward inside r_eq, steeply "
-                          f"inward near the wall) cannot be told from {len(c.r)} points; the campaign's radii "
+                          f"inward near the wall) cannot be told from {len(c.r)} points; the radii "
                           f"{', '.join(f'{x:g}' for x in need)} would tell")
                 else:
-                    v += ": with points on both sides and the axis, the shape of the paper's Fig. 9"
+                    v += (": a resolved outward lift inside r_eq and inward lift outside it, with the axis "
+                          "point: the shape of the paper's Fig. 9")
             else:
                 pos = [x.mean / x.error for x, rr in zip(ests, c.r) if rr > 0 and x.error > 0]
                 v = (f"{c.name()}: no sign change from + to − at r > 0 in {len(c.r)} points; largest "
@@ -669,33 +820,34 @@ class _Report:
             ff, mg = d[False], d[True]
             common = sorted(set(ff.r) & set(mg.r))
             for rr in common:
-                pf = [p for p in ff.points if p.key.r == rr][0].est("lift_force_scaled")
-                pm = [p for p in mg.points if p.key.r == rr][0].est("lift_force_scaled")
-                vf = [p for p in ff.points if p.key.r == rr][0].est("axial_velocity")
-                vm = [p for p in mg.points if p.key.r == rr][0].est("axial_velocity")
-                diff = pm.mean - pf.mean
-                de = math.hypot(pm.error, pf.error)
-                rows.append([f"{re:g}", f"{a:g}", f"{rr:g}", pf.fmt(), pm.fmt(),
-                             f"{diff:+.3g} ± {de:.2g} ({abs(diff) / de:.1f} σ)", vf.fmt(4), vm.fmt(4)])
-        self.table(["Re", "a/R", "r/R", "f/(ρν²) force-free", "f/(ρν²) with M g", "difference",
-                    "v̄_z force-free", "v̄_z with M g"], rows)
-        self.w("The two conventions run with the same seeds at each radius, so their noise is partly "
-               "shared: the error of a difference, which assumes independent runs, is an upper bound.")
+                qf = [p for p in ff.points if p.key.r == rr][0]
+                qg = [p for p in mg.points if p.key.r == rr][0]
+                pf, pg = qf.est("lift_force_scaled"), qg.est("lift_force_scaled")
+                vf, vg = qf.est("axial_velocity"), qg.est("axial_velocity")
+                diff = pg.mean - pf.mean
+                de = math.hypot(pg.error, pf.error)
+                rows.append([size_text(R, L, lc), f"{re:g}", f"{a:g}", f"{rr:g}", f"{pf.fmt()} ({pf.n})",
+                             f"{pg.fmt()} ({pg.n})", f"{pm(diff, de)} ({sigmas(diff / de)})", vf.fmt(), vg.fmt(),
+                             f"{qf.cpu_hours + qg.cpu_hours:.2f}"])
+        self.table(["size", "Re", "a/R", "r/R", "f/(ρν²) force-free (runs)", "f/(ρν²) with M g (runs)",
+                    "with M g − force-free", "v̄_z force-free", "v̄_z with M g", "CPU h"], rows)
+        self.w("Errors are σ_mean; v̄_z in lattice units (lc per MPCD time unit). The two conventions run "
+               "with the same seeds at each radius; the error of a difference assumes independent runs "
+               "(their correlation is not measured).")
         self.w()
         for (R, L, lc, re, a), d in sorted(both.items()):
             zcs = {}
             txt = []
             for mg in (False, True):
                 c = d[mg]
-                f, e, _ = c.lift()
-                zcs[mg] = zero_crossing(c.r, f, e)
+                zcs[mg] = c.crossing()
                 zc = zcs[mg]
-                txt.append(f"{c.key.force()}: " + (f"a + → − sign change at r_eq/R = {zc[0]:.3f} ± {zc[1]:.3f}"
+                txt.append(f"{c.key.force()}: " + (f"the mean lift crosses from + to − at r_eq/R = {zc.fmt()}"
                                                     if zc else "no + → − sign change at r > 0"))
-            line = f"- Re = {re:g}, a/R = {a:g}: " + "; ".join(txt) + "."
+            line = f"- Re = {re:g}, a/R = {a:g}, {size_text(R, L, lc)}: " + "; ".join(txt) + "."
             if zcs[False] and zcs[True]:
-                dz = zcs[True][0] - zcs[False][0]
-                dze = math.hypot(zcs[True][1], zcs[False][1])
+                dz = zcs[True].r - zcs[False].r
+                dze = math.hypot(zcs[True].error, zcs[False].error)
                 line += (f" The two r_eq differ by {dz:+.3f} ± {dze:.3f} ({abs(dz) / dze:.1f} σ)"
                          + (": not resolved." if abs(dz) < 2 * dze else "."))
             ff, mg = d[False], d[True]
@@ -703,10 +855,13 @@ class _Report:
             for rr in sorted(set(ff.r) & set(mg.r)):
                 vf = [p for p in ff.points if p.key.r == rr][0].est("axial_velocity")
                 vm = [p for p in mg.points if p.key.r == rr][0].est("axial_velocity")
-                dv.append(f"{100 * (vm.mean / vf.mean - 1):+.1f} % at r/R = {rr:g} "
-                          f"({abs(vm.mean - vf.mean) / math.hypot(vm.error, vf.error):.0f} σ)")
+                dv.append((vm.mean / vf.mean - 1, f"{100 * (vm.mean / vf.mean - 1):+.1f} % at r/R = {rr:g} "
+                           f"({abs(vm.mean - vf.mean) / math.hypot(vm.error, vf.error):.0f} σ)"))
             if dv:
-                line += " With M g the held sphere moves faster along the channel: v̄_z " + ", ".join(dv) + "."
+                how = ("faster" if all(x > 0 for x, _ in dv) else "slower" if all(x < 0 for x, _ in dv)
+                       else "at a different speed")
+                line += (f" With M g the held sphere moves {how} along the channel: v̄_z "
+                         + ", ".join(t for _, t in dv) + ".")
             line += (" Whether either convention gives the paper's annulus is a question for P(r) of the free "
                      "sphere (Figs. 5–7 and 12), not for the held sphere's r_eq alone.")
             self.w(line)
@@ -783,18 +938,21 @@ class _Report:
             for p in c.points:
                 v = p.est("axial_velocity")
                 u = float(fl.u(p.key.r * R))
-                ratio.append(v.mean / u)
-                err.append(v.error / u)
-                self.ratio_rows.append([c.label(), c.key.size(), f"{p.key.r:g}", f"{v.mean / u:.4f} ± {v.error / u:.4f}",
-                                        f"{v.n}", f"{(v.chi2 / (v.n - 1)) if v.n > 1 else math.nan:.2f}",
+                # the error of u(r) taken as that of u_max, relative (the intercept dominates A − B r²)
+                du = u * fl.u_max.error / fl.u_max.mean
+                q, qe = v.mean / u, math.hypot(v.error / u, v.mean * du / u**2)
+                ratio.append(q)
+                err.append(qe)
+                self.ratio_rows.append([c.label(), c.key.size(), f"{p.key.r:g}", pm(q, qe), f"{v.n}",
+                                        _g(v.chi2 / (v.n - 1) if v.n > 1 else math.nan, 2),
                                         f"{p.cpu_hours + fl.point.cpu_hours:.2f}"])
-                self.ratio_values.setdefault(c.name(), []).append((p.key.r, v.mean / u, v.error / u))
+                self.ratio_values.setdefault(c.name(), []).append((p.key.r, q, qe))
                 if p.key.r == 0:
                     l = 1 - v.mean / fl.u_max.mean
                     le = math.hypot(v.error / fl.u_max.mean, v.mean * fl.u_max.error / fl.u_max.mean**2)
-                    lag[(c.key.channel(), c.key.mg, c.key.a)] = (l, le, p.cpu_hours + fl.point.cpu_hours)
-                    rows.append([c.label(), c.key.size(), f"{v.mean:.4f} ± {v.error:.4f}",
-                                 f"{fl.u_max.mean:.4f} ± {fl.u_max.error:.4f}", f"{l:.4f} ± {le:.4f}"])
+                    h = p.cpu_hours + fl.point.cpu_hours
+                    lag[(c.key.channel(), c.key.mg, c.key.a)] = (l, le, h)
+                    rows.append([c.label(), c.key.size(), v.fmt(), fl.u_max.fmt(), pm(l, le), f"{h:.2f}"])
             ax.errorbar(c.r, ratio, err, fmt="o-" if c.key.mg else "s--", ms=3, lw=1, capsize=2,
                         label=c.name())
             drawn = True
@@ -812,21 +970,33 @@ class _Report:
             self.w("No held sphere with a Poiseuille run of the same channel and Re yet: **cannot tell**.")
             self.w()
             return
-        self.table(["curve", "size", "r/R", "v̄_z/u(r) (σ_mean)", "runs", "χ²/(N−1) of the runs",
+        self.table(["curve", "size", "r/R", "v̄_z/u(r) (σ_mean of both)", "runs", "χ²/(N−1) of the runs",
                     "CPU h (with its Poiseuille run)"], self.ratio_rows)
         for label, vals in self.ratio_values.items():
             vals.sort()
-            below = all(v + 2 * e < 1 for _, v, e in vals)
+            z_min = min((1 - v) / e for _, v, e in vals)
+            below = z_min > 2
             falling = len(vals) >= 2 and all(vals[i][1] - vals[i + 1][1] > 0 for i in range(len(vals) - 1))
-            self.w(f"- **Verdict:** {label}: v̄_z/u(r) = " + ", ".join(f"{v:.3f} ± {e:.3f} at r/R = {r:g}"
-                                                                         for r, v, e in vals)
-                   + (": below 1 by more than 2 σ everywhere" if below else ": not below 1 everywhere")
-                   + (" and falling towards the wall, as in the paper's Fig. 11" if falling and below else "")
-                   + (f" (from {len(vals)} radii; the flat part near the axis needs r/R = 0 and 0.15)"
-                      if 0.0 not in [r for r, _, _ in vals] else "") + ".")
+            text = (f"- **Verdict:** {label}: v̄_z/u(r) = " + ", ".join(f"{pm(v, e)} at r/R = {r:g}" for r, v, e in vals)
+                    + (f": below 1 everywhere (by {z_min:.0f} σ or more)" if below else ": not below 1 everywhere")
+                    + (" and falling towards the wall, as in the paper's Fig. 11" if falling and below else ""))
+            near = [x for x in vals if x[0] <= 0.3 + 1e-9]
+            if len(near) >= 2 and near[0][0] == 0:
+                (r0, v0, e0), (r1, v1, e1) = near[0], near[-1]
+                d, de = v0 - v1, math.hypot(e0, e1)
+                text += (f"; near the axis it falls by {pm(d, de)} from r/R = 0 to {r1:g} "
+                         + ("(flat within 2 σ, as the paper's Fig. 11 near the axis)" if abs(d) < 2 * de else
+                            f"({d / v0 * 100:.1f} % of its axis value, {sigmas(d / de)}: not flat at this "
+                            "precision; the paper's curves, read by eye, are flat to a few %)"))
+            elif 0.0 not in [r for r, _, _ in vals]:
+                text += f" (from {len(vals)} radii; the flat part near the axis needs r/R = 0 and 0.15)"
+            self.w(text + ".")
         self.w()
         if rows:
-            self.table(["curve", "size", "v̄_z(0)", "u_max (Poiseuille fit)", "lag 1 − v̄_z(0)/u_max"], rows)
+            self.table(["curve", "size", "v̄_z(0) (σ_mean)", "u_max of the Poiseuille fit (σ_mean)",
+                        "lag 1 − v̄_z(0)/u_max", "CPU h (with its Poiseuille run)"], rows)
+            self.w("Velocities in lattice units (lc per MPCD time unit).")
+            self.w()
 
         done = False
         for (ch, mg) in sorted({(k[0], k[1]) for k in lag}):
@@ -857,7 +1027,7 @@ class _Report:
         self.w()
         usable = []
         for c in self.curves:
-            f, e, _ = c.lift()
+            _, e, _ = c.lift()
             if c.r[0] != 0 or len(c.r) < 3 or not np.all(np.isfinite(e)):
                 continue
             usable.append(c)
@@ -871,7 +1041,7 @@ class _Report:
         for c in usable:
             R, a = c.key.R, c.key.a * c.key.R
             scale = np.array([float(p.rows[0]["density"]) * float(p.rows[0]["nu"]) ** 2 for p in c.points])
-            f, e, _ = c.lift()
+            f, e = c.symmetric_lift()
             table = bz.LiftForceTable(c.r * R, f * scale, e * scale)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
@@ -883,6 +1053,8 @@ class _Report:
             line, = ax.plot(rr / R, W, "-" if c.key.mg else "--", lw=1.2, label=f"Boltzmann, {c.name()}")
             ax.fill_between(rr / R, np.maximum(unc.pdf - unc.pdf_error, 0) * R**2, (unc.pdf + unc.pdf_error) * R**2,
                             color=line.get_color(), alpha=0.2, lw=0)
+            # the radii the lift was measured at: the curve between them is the linear interpolation
+            ax.plot(c.r, np.zeros_like(c.r), "|", ms=12, mew=1.5, color=line.get_color())
             rows.append([c.label(), c.key.size(), f"{unc.r_max / R:.3f} ± {unc.r_max_error / R:.3f}",
                          f"{unc.fwhm / R:.3f} ± {unc.fwhm_error / R:.3f}" if math.isfinite(unc.fwhm) else "—",
                          f"{c.cpu_hours:.2f}"])
@@ -896,7 +1068,7 @@ class _Report:
 
             P = kde.radial_kde(r[r > 0], r_outer=R - a)
             ax.plot(P.r / R, P.P * R**2, ":", lw=1.5, label=f"free runs, Re = {p.key.re:g}, a/R = {p.key.a:g}, "
-                    f"{p.key.force()} ({p.n} runs)")
+                    f"{p.key.force()} ({p.n} run{'s' if p.n != 1 else ''})")
             rm, b = p.est("r_max", 1.0 / R), p.est("b", 1.0 / R)
             match = [c for c in usable if c.key.curve()[1:] == p.key.curve()[1:]]
             dist = "no lift curve of the same point"
@@ -916,7 +1088,8 @@ class _Report:
             self.cost_rows.append((f"Fig. 12 free Re = {p.key.re:g} a/R = {p.key.a:g} {p.key.force()}", p.cpu_hours))
         ax.set_xlabel("r / R")
         ax.set_ylabel("P(r) R²  (per unit cross-section area)")
-        ax.set_title("Boltzmann P(r) of the lift force (band: ± σ from σ_mean of the lift)", fontsize=9)
+        ax.set_title("Boltzmann P(r) of the lift force, ∫ P 2πr dr = 1 (band: ± σ from σ_mean of the lift,\n"
+                     "cut at 0; ticks: the radii the lift was measured at; P = 0 beyond R − a)", fontsize=9)
         legend_below(ax)
         ax.set_xlim(0, 1)
         fig.tight_layout()
@@ -930,7 +1103,7 @@ class _Report:
             self.w()
         self.w("Paper: the Boltzmann P(r) of the interpolated lift force reproduces the simulated P(r) "
                "(Fig. 12); b/R = 0.314 (a/R)^−1.75 Re^−0.92 at R = 25 (the printed 7.84 read as b in "
-               "lattice units, see above).")
+               "the paper's length unit, R = 25, see the conventions above).")
         self.w()
         self.width_exponents(usable)
 
@@ -979,8 +1152,9 @@ class _Report:
         self.w()
         self.w("For a point with N runs of S samples, the first n samples of each of its first k runs give the "
                "error of the mean (Σ εᵢ(n)²)^½/k (blocking) at the CPU time k·(n/S)·(CPU seconds of a run), for "
-               "k = 1 … N and four n from 32 to S (the parts overlap, so the points are correlated; the blocking "
-               "errors are those of the tables before their scaling by √(χ²/(N−1))). The fit "
+               "k = 1 … N and four n from 32 to S (the parts overlap, so the points are correlated), times the "
+               "factor the point's pool scales σ_mean by (header), so that the last point is the tables' "
+               "σ_mean. The fit "
                "σ = A t^−½ predicts the CPU time a target error needs; the free exponent checks that the point "
                "is in the t^−½ regime (−0.5 within its error).")
         self.w()
@@ -989,35 +1163,45 @@ class _Report:
             for p in c.points:
                 if p.key.r in (0.0, 0.3):
                     series.append((f"{c.name()}, r/R = {p.key.r:g}: f/(ρν²)", p, "lift_force",
-                                   1.0 / (float(p.rows[0]["density"]) * float(p.rows[0]["nu"]) ** 2)))
+                                   1.0 / (float(p.rows[0]["density"]) * float(p.rows[0]["nu"]) ** 2),
+                                   p.inflation("lift_force_scaled")))
         for p in self.free:
-            series.append((f"free Re = {p.key.re:g}, a/R = {p.key.a:g}, {p.key.force()}: ⟨r⟩/R", p, "r", 1.0 / p.key.R))
-        rows = []
+            series.append((f"free Re = {p.key.re:g}, a/R = {p.key.a:g}, {p.key.force()}, {p.key.size()}: ⟨r⟩/R",
+                           p, "r", 1.0 / p.key.R, 1.0))
+        rows, handles = [], []
         plt = self.plt()
         fig, ax = plt.subplots(figsize=(6.4, 4.2))
-        for label, p, col, scale in series:
+        for label, p, col, scale, k in series:
             sw = _error_against_time(p, col, scale)
             if sw is None:
                 continue
             t, err, A, expo, expo_err, err_e = sw
+            err, err_e, A = err * k, err_e * k, A * k
             pts = ax.errorbar(t / 3600, err, err_e, fmt="o", ms=4, capsize=2, label=label)
+            handles.append(pts)
             color = pts[0].get_color()
             ok = math.isfinite(expo) and abs(expo + 0.5) <= max(2 * expo_err, 0.1)
             tt = np.geomspace(t.min(), t.max(), 20)
             # A in units of the observable × CPU h^½ (t is plotted in CPU hours)
-            ax.plot(tt / 3600, A / np.sqrt(tt), "-", lw=0.8, color=color,
-                    label=f"  σ = A t^−½, A = {A / 60:.3g} CPU h^½; free exponent {expo:.2f} ± {expo_err:.2f}"
-                          + ("" if ok else " (not −½: the prediction is unreliable)"))
+            handles += ax.plot(tt / 3600, A / np.sqrt(tt), "-", lw=0.8, color=color,
+                               label=f"    its fit σ = A t^−½, A = {A / 60:.3g} CPU h^½; free exponent "
+                                     f"{expo:.2f} ± {expo_err:.2f}"
+                                     + ("" if ok else " (not −½: the prediction is unreliable)"))
             tx = np.geomspace(t.max(), t.max() * 8, 10)
             ax.plot(tx / 3600, A / np.sqrt(tx), ":", lw=0.8, color=color)
+            preds = []
             for target in (0.1, 0.05) if col == "lift_force" else (0.01, 0.005):
-                pred = f"{(A / target) ** 2 / 3600:.2f}"
+                pred = f"{target:g} in {(A / target) ** 2 / 3600:.2f}"
                 if not ok and math.isfinite(expo) and expo < 0:
                     # the free fit's prediction beside it: err ∝ t^expo through the last point
                     t_free = t[-1] * (target / err[-1]) ** (1.0 / expo)
-                    pred += f" (free exponent: {t_free / 3600:.2f})"
-                rows.append([label, f"{err[-1]:.3g} after {t[-1] / 3600:.2f} CPU h",
-                             f"{expo:.2f} ± {expo_err:.2f}", f"{target:g}", pred])
+                    pred += f" (with the free exponent: {t_free / 3600:.2f})"
+                preds.append(pred)
+            if not ok:
+                preds[-1] += ("; the error has not settled into t^−½ on these few blocks, so the blocking "
+                              "error of this point may itself be low")
+            rows.append([label, f"{_g(err[-1], 2)} after {t[-1] / 3600:.2f} CPU h",
+                         f"{expo:.2f} ± {expo_err:.2f}"] + preds)
         if not rows:
             plt.close(fig)
             self.w("No series long enough yet (32 samples a run at least).")
@@ -1026,13 +1210,19 @@ class _Report:
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("CPU hours spent on the point")
-        ax.set_ylabel("error of the mean (f in ρν², r in R)")
+        ax.set_ylabel("σ_mean (f in ρν², ⟨r⟩ in R)")
+        ticks = [x for x in (0.02, 0.05, 0.1, 0.2, 0.5, 1, 2, 5, 10, 20, 50)
+                 if ax.get_xlim()[0] <= x <= ax.get_xlim()[1]]
+        ax.set_xticks(ticks, [f"{x:g}" for x in ticks])
+        ax.yaxis.set_major_formatter(lambda y, _: f"{y:g}")
+        ax.yaxis.set_minor_formatter(lambda y, _: f"{y:g}" if round(y / 10 ** math.floor(math.log10(y))) in (2, 5)
+                                     else "")
         ax.set_title("Error of the main observables against CPU time (dotted: extrapolation)", fontsize=9)
-        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.2), frameon=False)
+        legend_below(ax, handles)
         fig.tight_layout()
         self.save(fig, "error_vs_time", "Error against CPU time")
-        self.table(["observable", "error now", "free exponent (−0.5 expected)", "target error",
-                    "CPU h to reach it (fit)"], rows)
+        self.table(["observable", "σ_mean now", "free exponent (−0.5 expected)",
+                    "CPU h to a target error (fit σ = A t^−½)", "CPU h to half that target"], rows)
 
     def same_point_pairs(self, differ: str):
         """Pairs of held-sphere points that differ only in `differ` ("L", "size": R and lc, or "re"),
@@ -1128,16 +1318,18 @@ class _Report:
         rows = []
         for small, big in pairs:
             fs, fb = small.est("lift_force_scaled"), big.est("lift_force_scaled")
-            ratio = fs.mean / fb.mean if fb.mean else math.nan
-            rerr = abs(ratio) * math.hypot(fs.error / fs.mean if fs.mean else math.inf, fb.error / fb.mean) \
-                if fb.mean and fs.mean else math.nan
+            if abs(fb.mean) > 2.0 * fb.error and abs(fs.mean) > 2.0 * fs.error:
+                ratio = fs.mean / fb.mean
+                ratio_txt = pm(ratio, abs(ratio) * math.hypot(fs.error / fs.mean, fb.error / fb.mean))
+            else:
+                ratio_txt = "— (a lift below 2 σ)"
             rows.append([f"Re = {small.key.re:g}, a/R = {small.key.a:g}, r/R = {small.key.r:g}, {small.key.force()}",
                          f"{small.key.size()}: {fs.fmt()}", f"{big.key.size()}: {fb.fmt()}",
-                         f"{fs.mean - fb.mean:+.3g} ± {math.hypot(fs.error, fb.error):.2g}",
-                         f"{ratio:.2f} ± {rerr:.2f}", f"{small.cpu_hours + big.cpu_hours:.2f}"])
+                         pm(fs.mean - fb.mean, math.hypot(fs.error, fb.error)),
+                         ratio_txt, f"{small.cpu_hours + big.cpu_hours:.2f}"])
             self.cost_rows.append((f"resolution a/R = {small.key.a:g} r/R = {small.key.r:g}",
                                    small.cpu_hours + big.cpu_hours))
-        self.table(["point", "f/(ρν²) reduced", "f/(ρν²) paper size", "reduced − paper size",
+        self.table(["point", "f/(ρν²) reduced (σ_mean)", "f/(ρν²) paper size (σ_mean)", "reduced − paper size",
                     "ratio reduced / paper size", "CPU h"], rows)
         # A ratio is a measured bias only where the paper-size lift itself is resolved (> 2 σ);
         # elsewhere the difference says whether the two sizes agree, not by how much they differ.
@@ -1154,8 +1346,10 @@ class _Report:
                             f"({'differs by' if z > 2 else 'within'} {z:.1f} σ; SPEC §8 expects 0.8–0.9)")
             else:
                 weak = fb if abs(fb.mean) <= 2.0 * fb.error else fs
-                said.append(f"{where}: the sizes agree within {z:.1f} σ (difference {diff:+.2g} ± {err:.2g}), "
-                            f"but the lift there ({weak.fmt()}) is not resolved, so no ratio is measured")
+                said.append(f"{where}: the sizes are consistent ({z:.1f} σ apart, difference {pm(diff, err)}), "
+                            f"but the lift there ({weak.fmt()}) is not resolved, so no ratio is measured; a "
+                            f"10–20 % bias would be {0.1 * abs(fb.mean):.2g}–{0.2 * abs(fb.mean):.2g} here, "
+                            f"below the difference's error: this point has no power to see it yet")
         self.w("- **Verdict (resolution):** " + "; ".join(said) + ". " +
                ("The bias is measured where both lifts are resolved."
                 if any("of the paper-size" in s for s in said) else
