@@ -635,6 +635,8 @@ class _Report:
             return
         plt = self.plt()
         fig, (ax, axr) = plt.subplots(2, 1, figsize=(6, 5), sharex=True, gridspec_kw={"height_ratios": [3, 1]})
+        # the wall, where the slip is: an inset in the corner the profile leaves empty
+        axw = ax.inset_axes([0.63, 0.6, 0.35, 0.36])
         rows, verdicts = [], []
         for key, fl in sorted(self.flows.items()):
             p = fl.point
@@ -653,6 +655,13 @@ class _Report:
             rw = np.linspace(r_rms.max(), R, 20)
             ax.plot(rw / R, fl.u(rw) / um, "--", color=line[0].get_color(), lw=1)
             axr.errorbar(r_rms / R, (u - fl.u(r_rms)) / ue, 1.0 + 0 * u, fmt="o", ms=3, color=line[0].get_color())
+            color = line[0].get_color()
+            near = r_rms / R > 0.9
+            axw.errorbar(r_rms[near] / R, u[near] / um, ue[near] / um, fmt="o", ms=3, color=color)
+            rz = np.linspace(0.9 * R, R, 30)
+            axw.plot(rz / R, fl.u(rz) / um, "-", lw=1, color=color)
+            axw.errorbar([1.0], [fl.slip.mean], [fl.slip.error], fmt="D", ms=4, mfc="white", color=color,
+                         capsize=2)
             design_mach = float(p.rows[0].get("mach", math.nan))
             slip_len = 0.5 * R * fl.slip.mean / p.key.lc
             slip_len_err = 0.5 * R * fl.slip.error / p.key.lc
@@ -682,6 +691,11 @@ class _Report:
                                   f"λ/lc = {0.1 / p.key.lc:.2f} here, 0.08 there)"
                                 + ("" if any(k.R == 25 for k in (q.key for q in self.points)) else
                                    "; the campaign `anchors` measures it at the paper's size"))
+        axw.axhline(0, color="k", lw=0.6)
+        axw.set_xlim(0.9, 1.008)
+        axw.set_ylim(-0.005, 0.14)
+        axw.tick_params(labelsize=6)
+        axw.text(0.04, 0.06, "at the wall\n◇: slip u(R)/u_max", transform=axw.transAxes, fontsize=6)
         ax.set_ylabel("u_z(r) / u_max (fit)")
         ax.set_title("Poiseuille profile of the campaign's channels", fontsize=10)
         ax.legend(fontsize=7, loc="lower left")
@@ -701,6 +715,15 @@ class _Report:
                "slip (u_max includes it); with the formula ν, as in the paper, it would be a further "
                "(ν_formula/ν)² − 1 higher.")
         self.w()
+        low = [f"{r[1]}, Re = {r[0]}" for r in rows if float(r[8]) < 0.5]
+        if low:
+            self.w("The parabola's χ²/dof (mean over the runs) is well below 1 at " + "; ".join(low) + ": the "
+                   "profile bins scatter less about the parabola than their errors say. With the run-to-run χ² "
+                   "of u_max above its dof (header), this is what a fluctuating total flow does: it shifts "
+                   "all bins together, which the fit of the shape does not see but the fit's u_max error, "
+                   "from independent bins, leaves out. The pool's factor in the header scales the errors "
+                   "of u_max and of the slip for it.")
+            self.w()
         for v in verdicts:
             self.w(f"- **Verdict (slip):** {v}.")
         self.w()
