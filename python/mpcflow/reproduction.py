@@ -673,24 +673,8 @@ class _Report:
                          f"{np.mean([r['fit.reduced_chi2'] for r in p.rows]):.2f}", f"{p.cpu_hours:.2f}"])
             self.cost_rows.append((f"Fig. 2 Re = {p.key.re:g}, {p.key.size()}", p.cpu_hours))
             pct, err = 100 * fl.slip.mean, 100 * fl.slip.error
-            if p.key.R == 25 and p.key.lc == 1.25:
-                ok = 0.5 - 2 * err <= pct <= 1.5 + 2 * err
-                verdicts.append(f"at the paper's size (Re = {p.key.re:g}) the slip is {pct:.2f} ± {err:.2f} %: "
-                                + ("agrees with the paper's ≈ 1 % (read as 0.5–1.5 %)" if ok else
-                                   "disagrees with the paper's ≈ 1 % (read as 0.5–1.5 %)"))
-            else:
-                # the slip length b_s = R u_s / (2 u_max) in cells carries the slip to another R and lc
-                pred = 100 * 2 * slip_len * 1.25 / 25.0
-                pred_err = 100 * 2 * slip_len_err * 1.25 / 25.0
-                verdicts.append(f"at {p.key.size()} (Re = {p.key.re:g}) the slip is {pct:.2f} ± {err:.2f} %, a slip "
-                                f"length of {slip_len:.3f} ± {slip_len_err:.3f} cells; the same slip length in the "
-                                f"paper's channel (R = 25, lc = 1.25) gives {pred:.2f} ± {pred_err:.2f} %: "
-                                + ("consistent with the paper's ≈ 1 %" if 0.5 <= pred <= 1.5 else
-                                   "not the paper's ≈ 1 %")
-                                + ", if the slip length is fixed in cells (the mean free path differs: "
-                                  f"λ/lc = {0.1 / p.key.lc:.2f} here, 0.08 there)"
-                                + ("" if any(k.R == 25 for k in (q.key for q in self.points)) else
-                                   "; the campaign `anchors` measures it at the paper's size"))
+            paper_size = p.key.R == 25 and p.key.lc == 1.25
+            verdicts.append((paper_size, p.key, pct, err, slip_len, slip_len_err))
         axw.axhline(0, color="k", lw=0.6)
         axw.set_xlim(0.9, 1.008)
         axw.set_ylim(-0.005, 0.14)
@@ -724,9 +708,32 @@ class _Report:
                    "from independent bins, leaves out. The pool's factor in the header scales the errors "
                    "of u_max and of the slip for it.")
             self.w()
-        for v in verdicts:
-            self.w(f"- **Verdict (slip):** {v}.")
+        self.w(self._slip_verdict(verdicts))
         self.w()
+
+    @staticmethod
+    def _slip_verdict(items) -> str:
+        """One verdict for all channels: the slip length in cells, and the slip at the paper's size
+        (measured there, or carried there from the reduced size by a slip length fixed in cells)."""
+        lengths = ", ".join(f"{pm(ls, lse)} ({k.size()}, Re = {k.re:g})" for _, k, _, _, ls, lse in items)
+        text = f"- **Verdict (slip):** slip length u(R) R / (2 u_max lc) = {lengths} cells. "
+        at_paper = [(k, pct, err) for paper, k, pct, err, _, _ in items if paper]
+        if at_paper:
+            parts = []
+            for k, pct, err in at_paper:
+                ok = 0.5 - 2 * err <= pct <= 1.5 + 2 * err
+                parts.append(f"at the paper's size (Re = {k.re:g}) the slip is {pm(pct, err)} % of u_max: "
+                             + ("agrees with the paper's ≈ 1 % (read as 0.5–1.5 %)" if ok else
+                                "disagrees with the paper's ≈ 1 % (read as 0.5–1.5 %)"))
+            return text + "; ".join(parts)[0].upper() + "; ".join(parts)[1:] + "."
+        # the slip length in cells carries the slip to the paper's R = 25, lc = 1.25 (mean free paths
+        # differ: λ/lc = 0.1/lc)
+        _, k, _, _, ls, lse = items[0]
+        pred, pred_err = 100 * 2 * ls * 1.25 / 25.0, 100 * 2 * lse * 1.25 / 25.0
+        return (text + f"The same slip length in the paper's channel (R = 25, lc = 1.25) gives "
+                f"{pm(pred, pred_err)} %: " + ("consistent with" if 0.5 <= pred <= 1.5 else "not") +
+                " the paper's ≈ 1 %, if the slip length is fixed in cells; the campaign `anchors` measures "
+                "it at the paper's size.")
 
     def _mach_note(self) -> str:
         notes = []
@@ -920,7 +927,8 @@ class _Report:
             self.table(["size", "Re", "force", "r/R", "sizes", "m (fit, σ from σ_mean)", "paper m", "difference",
                         "CPU h"], rows)
         else:
-            self.w("No r/R ≤ 0.2 with a positive lift at two sphere sizes or more yet: **cannot tell**. "
+            self.w("No held-sphere radius 0 < r/R ≤ 0.2 has a positive mean lift at two sphere sizes or more yet: "
+                   "**cannot tell**. "
                    "It needs the held sphere at r/R = 0.1–0.2 for a/R = 0.3, 0.4, 0.5 at one Re "
                    "(paper: m = 3.13 from r/R ≤ 0.2; finite elements 3.28, Asmolov's asymptotics 4).")
             self.w()
