@@ -1364,7 +1364,7 @@ class _Report:
                     "ratio reduced / paper size", "CPU h"], rows)
         # A ratio is a measured bias only where the paper-size lift itself is resolved (> 2 σ);
         # elsewhere the difference says whether the two sizes agree, not by how much they differ.
-        said = []
+        said, ratios = [], []
         for small, big in pairs:
             fs, fb = small.est("lift_force_scaled"), big.est("lift_force_scaled")
             diff, err = fs.mean - fb.mean, math.hypot(fs.error, fb.error)
@@ -1373,20 +1373,37 @@ class _Report:
             if abs(fb.mean) > 2.0 * fb.error and abs(fs.mean) > 2.0 * fs.error:
                 ratio = fs.mean / fb.mean
                 rerr = abs(ratio) * math.hypot(fs.error / fs.mean, fb.error / fb.mean)
-                said.append(f"{where}: the reduced lift is {ratio:.2f} ± {rerr:.2f} of the paper-size one "
-                            f"({'differs by' if z > 2 else 'within'} {z:.1f} σ; SPEC §8 expects 0.8–0.9)")
+                ratios.append((ratio, rerr))
+                said.append(f"{where}: the reduced lift is {pm(ratio, rerr)} times the paper-size one (the sizes "
+                            f"differ by {z:.1f} σ)")
             else:
                 weak = fb if abs(fb.mean) <= 2.0 * fb.error else fs
+                blind = 0.2 * abs(fb.mean) < err
                 said.append(f"{where}: the sizes are consistent ({z:.1f} σ apart, difference {pm(diff, err)}), "
-                            f"but the lift there ({weak.fmt()}) is not resolved, so no ratio is measured; a "
-                            f"10–20 % bias would be {0.1 * abs(fb.mean):.2g}–{0.2 * abs(fb.mean):.2g} here, "
-                            f"below the difference's error: this point has no power to see it yet")
-        self.w("- **Verdict (resolution):** " + "; ".join(said) + ". " +
-               ("The bias is measured where both lifts are resolved."
-                if any("of the paper-size" in s for s in said) else
-                "**Cannot tell** the bias yet: it needs a point where the lift is resolved at both sizes "
-                "(nearer the wall, where the lift is stronger, or more runs; paper-size points so far: r/R = "
-                + ", ".join(f"{big.key.r:g}" for _, big in pairs) + ")."))
+                            f"but the lift there ({weak.fmt()}) is not resolved, so no ratio is measured"
+                            + (f"; a 10–20 % bias would be {0.1 * abs(fb.mean):.2g}–{0.2 * abs(fb.mean):.2g} "
+                               "here, below the difference's error: this point cannot see it yet" if blind else ""))
+        text = "- **Verdict (resolution):** " + "; ".join(said) + ". "
+        if ratios:
+            w = np.array([1 / e**2 for _, e in ratios])
+            q = float(np.sum(w * np.array([x for x, _ in ratios])) / np.sum(w))
+            qe = float(1 / math.sqrt(np.sum(w)))
+            from_one, from_spec = (q - 1) / qe, (q - 0.85) / qe
+            text += (f"**Measured** ratio reduced / paper size: {pm(q, qe)} ({len(ratios)} point"
+                     f"{'s' if len(ratios) > 1 else ''} with both lifts resolved), {sigmas(from_one)} from 1 "
+                     f"(no bias) and {sigmas(from_spec)} from the 0.85 that SPEC §8 expects (lift 10–20 % low "
+                     "at the coarser sphere): "
+                     + ("a bias, " + ("the reduced lift stronger" if q > 1 else "the reduced lift weaker")
+                        if abs(from_one) >= 2 else
+                        "no bias resolved; " + ("SPEC's expectation is excluded at 2 σ"
+                                                 if abs(from_spec) >= 2 else
+                                                 f"SPEC's expectation is not excluded either: an error of "
+                                                 f"{0.15 / 2:.3g} on the ratio would tell the two apart")) + ".")
+        else:
+            text += ("**Cannot tell** the bias yet: it needs a point where the lift is resolved at both sizes "
+                     "(nearer the wall, where the lift is stronger, or more runs; paper-size points so far: "
+                     "r/R = " + ", ".join(f"{big.key.r:g}" for _, big in pairs) + ").")
+        self.w(text)
         self.w()
 
     def costs(self):
