@@ -119,6 +119,8 @@ from scipy import optimize as _optimize
 from scipy import signal as _signal
 from scipy import special as _special
 
+from .stats import moving_block_indices
+
 __all__ = [
     "SJ_EXACT_MAX_N",
     "effective_sample_size",
@@ -134,6 +136,7 @@ __all__ = [
     "BinnedKDE",
     "radial_weights",
     "radial_kde",
+    "radial_kde_band",
     "radial_histogram",
     "RadialDistribution",
     "RadialHistogram",
@@ -975,6 +978,31 @@ class RadialHistogram:
     P_err: np.ndarray
     W: np.ndarray
     W_err: np.ndarray
+
+
+
+def radial_kde_band(series: Sequence, r_outer: float, bandwidth: float, block: int, r_eval,
+                    n_boot: int = 100, seed: int = 0) -> Tuple[np.ndarray, np.ndarray, int]:
+    """Pointwise 16–84 % band of the radial KDE of correlated runs: a moving-block bootstrap of each
+    run's r series (blocks of `block` samples, say 2 τ_int), the bandwidth kept fixed, each
+    replicate's P(r) read at `r_eval`. Returns (lower, upper, replicates used); with no usable
+    replicate the band is empty (NaN)."""
+    r_eval = np.asarray(r_eval, dtype=float)
+    series = [np.clip(np.asarray(x, dtype=float), None, r_outer) for x in series]
+    series = [x[x > 0] for x in series if np.any(x > 0)]
+    rng = np.random.default_rng(seed)
+    reps = []
+    for _ in range(n_boot):
+        rs = np.concatenate([x[moving_block_indices(x.size, min(block, x.size), rng)] for x in series])
+        if rs.size < 2 or np.ptp(rs) == 0:
+            continue
+        Q = radial_kde(rs, r_outer, bandwidth=bandwidth)
+        reps.append(np.interp(r_eval, Q.r, Q.P))
+    if not reps:
+        nan = np.full(r_eval.shape, np.nan)
+        return nan, nan, 0
+    lo, hi = np.percentile(np.asarray(reps), [16, 84], axis=0)
+    return lo, hi, len(reps)
 
 
 def radial_histogram(r, r_outer: float, bin_width: Optional[float] = None, bins: Optional[int] = None):

@@ -115,7 +115,7 @@ from .plotting import pyplot
 from .sweep import SUMMARY_FORMAT, Point, _h5open, find_run_files, group_runs, point_estimates
 from .profile import fit_parabolic_profile
 from .reproduction import is_results_input, make_reproduction
-from .stats import autocorrelation_time, blocking_analysis, fit_power_law, moving_block_indices
+from .stats import autocorrelation_time, blocking_analysis, fit_power_law
 
 MIN_PREFIX = 32
 #: the observables of the error-against-time analysis per kind: name → how to get the series
@@ -664,21 +664,12 @@ class _Builder:
         if key in self.bands:  # fig06 and fig12 draw the same point's band
             return self.bands[key]
         ro = self.r_outer(p)
-        series = [np.clip(np.asarray(d.samples["r"], float), None, ro) for d in p.runs]
-        series = [x[x > 0] for x in series if np.any(x > 0)]
-        total = sum(x.size for x in series)
+        series = [np.asarray(d.samples["r"], float) for d in p.runs]
+        total = sum(int(np.sum(np.clip(x, None, ro) > 0)) for x in series)
         block = _block_length(p, total)
-        rng = np.random.default_rng(0)
-        reps = []
-        for _ in range(n_boot):
-            rs = np.concatenate([x[moving_block_indices(x.size, min(block, x.size), rng)] for x in series])
-            if np.ptp(rs) == 0:
-                continue
-            Q = kde.radial_kde(rs, ro, bandwidth=P.bandwidth)
-            reps.append(np.interp(P.r, Q.r, Q.P))
-        if not reps:
+        lo, hi, used = kde.radial_kde_band(series, ro, P.bandwidth, block, P.r, n_boot=n_boot, seed=0)
+        if not used:
             return P.P, P.P, block, 0
-        lo, hi = np.percentile(np.asarray(reps), [16, 84], axis=0)
         self.bands[key] = (lo, hi, block, total // block)
         return self.bands[key]
 

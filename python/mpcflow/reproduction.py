@@ -58,6 +58,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 from scipy.stats import chi2 as chi2_dist
 
+from . import kde
 from .campaign import RUNS_CSV, read_runs, read_series, run_error, series_path
 from .plotting import pyplot
 from .errors import ParameterError
@@ -1094,20 +1095,23 @@ class _Report:
         comp_rows = []
         for p in self.free:
             R, a = p.key.R, p.key.a * p.key.R
-            r = np.concatenate([p.series(i)["r"] for i in range(p.n)])
-            from . import kde
-
+            runs = [p.series(i)["r"] for i in range(p.n)]
+            r = np.concatenate(runs)
             P = kde.radial_kde(r[r > 0], r_outer=R - a)
-            ax.plot(P.r / R, P.P * R**2, ":", lw=1.5, label=f"free runs, Re = {p.key.re:g}, a/R = {p.key.a:g}, "
-                    f"{p.key.force()} ({p.n} run{'s' if p.n != 1 else ''})")
+            taus = [autocorrelation_time(x).tau_int for x in runs]
+            block = max(1, int(math.ceil(2 * max(taus))))
+            lo, hi, _ = kde.radial_kde_band(runs, R - a, P.bandwidth, block, P.r, seed=BOLTZMANN_SEED)
+            line, = ax.plot(P.r / R, P.P * R**2, ":", lw=1.5,
+                            label=f"free runs, Re = {p.key.re:g}, a/R = {p.key.a:g}, {p.key.force()}, "
+                                  f"{p.key.size()} ({p.n} run{'s' if p.n != 1 else ''}; KDE, band: block "
+                                  f"bootstrap, {r.size // block} blocks of 2 τ_int)")
+            ax.fill_between(P.r / R, lo * R**2, hi * R**2, color=line.get_color(), alpha=0.12, lw=0,
+                            hatch="..")
             rm, b = p.est("r_max", 1.0 / R), p.est("b", 1.0 / R)
             match = [c for c in usable if c.key.curve()[1:] == p.key.curve()[1:]]
             dist = "no lift curve of the same point"
             if match:
                 unc = self.boltzmann[match[0].key.curve()]
-
-                taus = [autocorrelation_time(p.series(i)["r"]).tau_int for i in range(p.n)]
-                block = max(1, int(math.ceil(2 * max(taus))))
                 cmp = bz.compare_with_samples(unc.distribution, r[r > 0], block_size=block, rng=BOLTZMANN_SEED)
                 dist = (f"L1 = {cmp.l1:.3f} ± {cmp.l1_error:.3f}; from noise alone "
                         f"{cmp.l1_null_mean:.3f} ± {cmp.l1_null_std:.3f}: "
