@@ -893,8 +893,8 @@ class _Report:
                        else "at a different speed")
                 line += (f" With M g the held sphere moves {how} along the channel: v̄_z "
                          + ", ".join(t for _, t in dv) + ".")
-            line += (" Whether either convention gives the paper's annulus is a question for P(r) of the free "
-                     "sphere (Figs. 5–7 and 12), not for the held sphere's r_eq alone.")
+            line += (" Whether each convention gives the paper's annulus is read off the free sphere's P(r) "
+                     "(the annulus verdicts under Fig. 12), not off the held sphere's r_eq alone.")
             self.w(line)
         self.w()
 
@@ -1092,7 +1092,7 @@ class _Report:
                          f"{c.cpu_hours:.2f}"])
             self.cost_rows.append((f"Fig. 12 Boltzmann {c.name()}", c.cpu_hours))
         # the free runs next to them
-        comp_rows = []
+        comp_rows, annuli = [], []
         for p in self.free:
             R, a = p.key.R, p.key.a * p.key.R
             runs = [p.series(i)["r"] for i in range(p.n)]
@@ -1108,6 +1108,10 @@ class _Report:
             ax.fill_between(P.r / R, lo * R**2, hi * R**2, color=line.get_color(), alpha=0.12, lw=0,
                             hatch="..")
             rm, b = p.est("r_max", 1.0 / R), p.est("b", 1.0 / R)
+            # an annulus: the pooled P(r) peaks off the axis, the band's lower edge at the peak above
+            # its upper edge on the axis (Figs. 5-7 show one for every size and Re)
+            k = int(np.argmax(P.P))
+            annuli.append((p, P.r[k] / R, bool(P.r[k] > 0 and lo[k] > hi[0]), lo[k] * R**2, hi[0] * R**2))
             match = [c for c in usable if c.key.curve()[1:] == p.key.curve()[1:]]
             dist = "no lift curve of the same point"
             if match:
@@ -1140,7 +1144,38 @@ class _Report:
                "(Fig. 12); b/R = 0.314 (a/R)^−1.75 Re^−0.92 at R = 25 (the printed 7.84 read as b in "
                "the paper's length unit, R = 25, see the conventions above).")
         self.w()
+        self.annulus_verdict(annuli)
         self.width_exponents(usable)
+
+    def annulus_verdict(self, annuli):
+        """Item 5 of issue 30: does each force convention give the paper's annulus (Figs. 5-7)?"""
+        if not annuli:
+            self.w("- **Annulus: cannot tell** — no free runs yet. The paper's Figs. 5–7 show the free sphere "
+                   "on an annulus (P(r) peaked off the axis) at every size and Re; the campaign's free points "
+                   "tell which force convention gives one.")
+            self.w()
+            return
+        found = {}
+        for p, r_pk, ring, lo_pk, hi_0 in annuli:
+            found.setdefault(p.key.mg, []).append(ring)
+            self.w(f"- **Annulus** (free sphere, Re = {p.key.re:g}, a/R = {p.key.a:g}, {p.key.force()}, "
+                   f"{p.key.size()}): the pooled P(r) peaks at r/R = {r_pk:.2f}; "
+                   + (f"the lower edge of its band there ({lo_pk:.2f}) is above the upper edge on the axis "
+                      f"({hi_0:.2f}): **an annulus**, as in the paper's Figs. 5–7." if ring else
+                      f"the band at the peak (lower edge {lo_pk:.2f}) overlaps the band on the axis (upper "
+                      f"edge {hi_0:.2f}): **no annulus resolved**" +
+                      (" (P(r) is largest on the axis)." if r_pk == 0 else "; longer runs would tell.")))
+        said = []
+        for mg in sorted(found):
+            name = "with M g" if mg else "force-free"
+            rings = found[mg]
+            said.append(f"{name}: " + ("an annulus at every free point run" if all(rings) else
+                                       "no annulus at any free point run" if not any(rings) else
+                                       f"an annulus at {sum(rings)} of {len(rings)} free points"))
+        self.w("- **Which convention gives the paper's picture** (an annulus in Figs. 5–7, an off-axis "
+               "r_eq in Fig. 9): " + "; ".join(said) + ". The r_eq of each convention is in the force "
+               "section above.")
+        self.w()
 
     def width_exponents(self, usable: List["Curve"]):
         """Fig. 7 from the Boltzmann route: b/R = A (a/R)^α Re^β per force convention and size."""
