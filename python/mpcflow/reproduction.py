@@ -969,10 +969,8 @@ class _Report:
             ratio, err = [], []
             for p in c.points:
                 v = p.est("axial_velocity")
-                u = float(fl.u(p.key.r * R))
                 # the error of u(r) taken as that of u_max, relative (the intercept dominates A − B r²)
-                du = u * fl.u_max.error / fl.u_max.mean
-                q, qe = v.mean / u, math.hypot(v.error / u, v.mean * du / u**2)
+                q, qe = self.lag_ratio(p)
                 ratio.append(q)
                 err.append(qe)
                 self.ratio_rows.append([c.label(), c.key.size(), f"{p.key.r:g}", pm(q, qe), f"{v.n}",
@@ -1294,6 +1292,21 @@ class _Report:
         self.table(["observable", "σ_mean now", "free exponent (−0.5 expected)",
                     "CPU h to a target error (fit σ = A t^−½)", "CPU h to half that target"], rows)
 
+    def lag_ratio(self, p: Point, parts: bool = False):
+        """v̄_z/u(r) of a held-sphere point with its error (u from the Poiseuille run of its channel;
+        the error of u taken as that of u_max, relative), or None without that run. With `parts`:
+        (ratio, its error from v̄_z alone, the relative error of u, which every radius of the channel
+        shares)."""
+        fl = self.flow_for(p.key)
+        if fl is None:
+            return None
+        v = p.est("axial_velocity")
+        u = float(fl.u(p.key.r * p.key.R))
+        q, rel_u = v.mean / u, fl.u_max.error / fl.u_max.mean
+        if parts:
+            return q, v.error / u, rel_u
+        return q, math.hypot(v.error / u, q * rel_u)
+
     def same_point_pairs(self, differ: str):
         """Pairs of held-sphere points that differ only in `differ` ("L", "size": R and lc, or "re"),
         the smaller value first."""
@@ -1393,14 +1406,17 @@ class _Report:
                 ratio_txt = pm(ratio, abs(ratio) * math.hypot(fs.error / fs.mean, fb.error / fb.mean))
             else:
                 ratio_txt = "— (a lift below 2 σ)"
+            qs, qb = self.lag_ratio(small), self.lag_ratio(big)
+            lag_txt = (f"{pm(*qs)} / {pm(*qb)} (difference {sigmas((qs[0] - qb[0]) / math.hypot(qs[1], qb[1]))})"
+                       if qs and qb else "— (no Poiseuille run of both channels)")
             rows.append([f"Re = {small.key.re:g}, a/R = {small.key.a:g}, r/R = {small.key.r:g}, {small.key.force()}",
                          f"{small.key.size()}: {fs.fmt()}", f"{big.key.size()}: {fb.fmt()}",
                          pm(fs.mean - fb.mean, math.hypot(fs.error, fb.error)),
-                         ratio_txt, f"{small.cpu_hours + big.cpu_hours:.2f}"])
+                         ratio_txt, lag_txt, f"{small.cpu_hours + big.cpu_hours:.2f}"])
             self.cost_rows.append((f"resolution a/R = {small.key.a:g} r/R = {small.key.r:g}",
                                    small.cpu_hours + big.cpu_hours))
         self.table(["point", "f/(ρν²) reduced (σ_mean)", "f/(ρν²) paper size (σ_mean)", "reduced − paper size",
-                    "ratio reduced / paper size", "CPU h"], rows)
+                    "ratio reduced / paper size", "v̄_z/u(r) reduced / paper size", "CPU h"], rows)
         # A ratio is a measured bias only where the paper-size lift itself is resolved (> 2 σ);
         # elsewhere the difference says whether the two sizes agree, not by how much they differ.
         said, ratios = [], []
@@ -1443,6 +1459,22 @@ class _Report:
                      "(nearer the wall, where the lift is stronger, or more runs; paper-size points so far: "
                      "r/R = " + ", ".join(f"{big.key.r:g}" for _, big in pairs) + ").")
         self.w(text)
+        lags = [(self.lag_ratio(a, parts=True), self.lag_ratio(b, parts=True)) for a, b in pairs]
+        lags = [(qs, qb) for qs, qb in lags if qs and qb]
+        if lags:
+            # the v̄_z errors average down over the radii; the two channels' u errors are common to all
+            # radii, so they enter once, not averaged
+            w = np.array([1 / (qs[1] ** 2 + qb[1] ** 2) for qs, qb in lags])
+            d = float(np.sum(w * np.array([qs[0] - qb[0] for qs, qb in lags])) / np.sum(w))
+            common = math.hypot(np.mean([qs[0] for qs, _ in lags]) * lags[0][0][2],
+                                np.mean([qb[0] for _, qb in lags]) * lags[0][1][2])
+            de = float(math.hypot(1 / math.sqrt(np.sum(w)), common))
+            self.w(f"- **Verdict (resolution, axial velocity):** v̄_z/u(r) reduced − paper size = {pm(d, de)} "
+                   f"(weighted over {len(lags)} radii, {sigmas(d / de)}): "
+                   + ("the coarser sphere lags the flow " + ("less" if d > 0 else "more") + ", by "
+                      f"{abs(d) * 100:.1f} % of u(r)" + (" — as a hydrodynamic radius a fraction of a cell "
+                                                         "below a would make it (SPEC §8)" if d > 0 else "")
+                      if abs(d) >= 2 * de else "no difference resolved") + ".")
         self.w()
 
     def costs(self):
