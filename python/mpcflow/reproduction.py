@@ -70,10 +70,13 @@ PAPER = {
     "m": 3.13, "m_fe": 3.28, "m_asymptotic": 4.0,
     "lag_exponent": 1.68,
     "b_exponent_a": -1.75, "b_exponent_re": -0.92, "b_prefactor_printed": 7.84,
+    "b_prefactor_read": 0.314,   # 7.84 / 25: the printed b read in the paper's length unit (SPEC §8)
     "table1": [  # dt, lc, n, Re, Ma, Sc, nu (formula ν)
         (0.1, 1.25, 10, 10, 0.10, 8.3, 0.62), (0.1, 1.25, 10, 20, 0.19, 8.3, 0.62),
         (0.1, 1.25, 10, 30, 0.29, 8.3, 0.62), (0.1, 1.00, 10, 40, 0.26, 5.6, 0.42)],
 }
+#: the paper's fluid at Re = 10-30 (Table 1): cell size, particles per cell, channel radius, formula ν
+PAPER_FLUID = {"lc": 1.25, "n": 10.0, "R": 25.0, "nu_formula": 0.62}
 #: the paper's Ma per Re (Table 1)
 PAPER_MACH = {float(row[3]): row[4] for row in PAPER["table1"]}
 FIG_DIR = "reproduction"
@@ -1085,9 +1088,17 @@ class _Report:
                             color=line.get_color(), alpha=0.2, lw=0)
             # the radii the lift was measured at: the curve between them is the linear interpolation
             ax.plot(c.r, np.zeros_like(c.r), "|", ms=12, mew=1.5, color=line.get_color())
-            rows.append([c.label(), c.key.size(), f"{unc.r_max / R:.3f} ± {unc.r_max_error / R:.3f}",
-                         f"{unc.fwhm / R:.3f} ± {unc.fwhm_error / R:.3f}" if math.isfinite(unc.fwhm) else "—",
-                         f"{c.cpu_hours:.2f}"])
+            law = self.paper_width(c)
+            law_txt = "—"
+            if math.isfinite(unc.fwhm) and unc.fwhm_error > 0:
+                z = (unc.fwhm / R - law) / (unc.fwhm_error / R)
+                rel = unc.fwhm_error / unc.fwhm
+                law_txt = f"{law:.3f} ({sigmas(z)}: " + (
+                    "disagrees" if abs(z) >= 2 else "agrees" if rel < 0.25 else
+                    f"consistent, but b is known only to ± {100 * rel:.0f} %") + ")"
+            rows.append([c.label(), c.key.size(), pm(unc.r_max / R, unc.r_max_error / R),
+                         pm(unc.fwhm / R, unc.fwhm_error / R) if math.isfinite(unc.fwhm) else "—",
+                         law_txt, f"{c.cpu_hours:.2f}"])
             self.cost_rows.append((f"Fig. 12 Boltzmann {c.name()}", c.cpu_hours))
         # the free runs next to them
         comp_rows, annuli = [], []
@@ -1131,7 +1142,16 @@ class _Report:
         ax.set_xlim(0, 1)
         fig.tight_layout()
         self.save(fig, "fig12_boltzmann", "Boltzmann P(r) and free runs")
-        self.table(["lift curve", "size", "r_max/R (Boltzmann)", "b/R (Boltzmann FWHM)", "CPU h"], rows)
+        self.table(["lift curve", "size", "r_max/R (Boltzmann; σ: sampled lift errors)",
+                    "b/R (Boltzmann FWHM; σ: sampled lift errors)",
+                    "paper's b/R carried to this size", "CPU h"], rows)
+        self.w("The paper's width law, b/R = 0.314 (a/R)^−1.75 Re^−0.92 at its size, is carried to another "
+               "size by the thermal width of a well whose depth scales as ρν²R: b/R ∝ (kBT/(ρν²R))^½ "
+               f"(SPEC §8), with the paper's ρ = n/lc³ = {PAPER_FLUID['n']:g}/{PAPER_FLUID['lc']:g}³, "
+               f"R = {PAPER_FLUID['R']:g} and ν = {self.paper_nu():.4g} ("
+               + ("measured at its resolution by the anchors" if self.paper_nu_measured() else
+                  "Table 1's formula value; no anchor has measured it") + ").")
+        self.w()
         if comp_rows:
             self.table(["free point", "size", "runs", "r_max/R (KDE)", "b/R (KDE)", "distance to Boltzmann", "CPU h"],
                        comp_rows)
@@ -1144,6 +1164,25 @@ class _Report:
         self.w()
         self.annulus_verdict(annuli)
         self.width_exponents(usable)
+
+    def paper_nu_measured(self) -> bool:
+        return any(p.key.R == PAPER_FLUID["R"] and p.key.lc == PAPER_FLUID["lc"] for p in self.points)
+
+    def paper_nu(self) -> float:
+        """ν of the paper's fluid: measured where an anchor ran it, else Table 1's formula value."""
+        for p in self.points:
+            if p.key.R == PAPER_FLUID["R"] and p.key.lc == PAPER_FLUID["lc"]:
+                return float(p.rows[0]["nu"])
+        return PAPER_FLUID["nu_formula"]
+
+    def paper_width(self, c: "Curve") -> float:
+        """b/R of the paper's law (R = 25) carried to the size of curve `c` (SPEC §8)."""
+        lc, n, R = PAPER_FLUID["lc"], PAPER_FLUID["n"], PAPER_FLUID["R"]
+        depth_paper = n / lc**3 * self.paper_nu() ** 2 * R
+        row = c.points[0].rows[0]
+        depth_here = float(row["density"]) * float(row["nu"]) ** 2 * c.key.R
+        law = PAPER["b_prefactor_read"] * c.key.a ** PAPER["b_exponent_a"] * c.key.re ** PAPER["b_exponent_re"]
+        return law * math.sqrt(depth_paper / depth_here)
 
     def annulus_verdict(self, annuli):
         """Item 5 of issue 30: does each force convention give the paper's annulus (Figs. 5-7)?"""
