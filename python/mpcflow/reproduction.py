@@ -785,11 +785,10 @@ class _Report:
                 off = [(x.mean / x.error) for x, rr in zip(ests, r) if rr > 0 and x.error > 0]
                 best = max(off) if off else math.nan
                 r_eq = f"no off-axis zero (largest f/σ at r > 0: {best:+.1f})"
-            chis = [x.chi2 / (x.n - 1) for x in ests if x.n >= 2 and math.isfinite(x.chi2)]
-            few = max(x.n for x in ests) <= 2
-            chi_txt = (f"{np.median(chis):.2f}" + (" (N = 2: one dof, uninformative)" if few else "")) if chis else "—"
-            rows.append([c.label(), c.key.size(), len(r), f"{r.min():g}–{r.max():g}", axis_txt, r_eq,
-                         chi_txt, f"{c.cpu_hours:.2f}"])
+            ns = [x.n for x in ests]
+            runs_txt = f"{min(ns)}" if min(ns) == max(ns) else f"{min(ns)}–{max(ns)}"
+            rows.append([c.label(), c.key.size(), len(r), f"{r.min():g}–{r.max():g}", runs_txt, axis_txt, r_eq,
+                         f"{c.cpu_hours:.2f}"])
             self.cost_rows.append((f"Fig. 9 {c.name()}", c.cpu_hours))
         ax.axhline(0, color="k", lw=0.6)
         ax.set_xlabel("r / R")
@@ -798,8 +797,8 @@ class _Report:
         legend_below(ax)
         fig.tight_layout()
         self.save(fig, "fig09_lift", "Lift force against r/R")
-        self.table(["curve", "size", "points", "r/R range", "f(0)/(ρν²) (must be 0)", "r_eq/R (σ)",
-                    "median χ²/(N−1) of runs", "CPU h"], rows)
+        self.table(["curve", "size", "points", "r/R range", "runs per point", "f(0)/(ρν²) (must be 0; σ_mean)",
+                    "r_eq/R (σ: the lifts drawn within their σ_mean)", "CPU h"], rows)
         self.w("Paper (Fig. 9, R = 25): f > 0 near the axis, one stable zero r_eq, negative and diverging "
                "towards the wall; magnitude grows with Re and a/R; r_eq agrees with r_max of P(r). The paper "
                "gives no number for r_eq in its text (only the curves).")
