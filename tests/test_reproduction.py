@@ -88,7 +88,7 @@ def test_numbers_are_printed_to_the_precision_of_their_error():
     assert rp.pm(0.2954, 0.0011) == "0.2954 ± 0.0011"
     assert rp.pm(1234.0, 56.0) == "1234 ± 56"
     assert rp.pm(12362.0, 560.0) == "12360 ± 560"
-    assert rp.sigmas(1.997) == "+1.99 σ" and rp.sigmas(-1.997) == "-1.99 σ" and rp.sigmas(2.04) == "+2.0 σ"
+    assert rp.sigmas(1.97) == "+2.0 σ" and rp.sigmas(-0.84, signed=False) == "-0.8 σ"
 
 
 @pytest.mark.skipif(not rp.find_results([RESULTS]), reason="no committed campaign results")
@@ -178,7 +178,7 @@ def test_the_report_recovers_the_equilibrium_and_the_exponents_of_synthetic_resu
     assert "| R = 10, L = 4 R, lc = 1 | 20 | with M g | 0.1 | 3 | 3.13 ± 0.00 |" in text        # m from three sizes at r/R = 0.1
     assert "(a/R)^1.68 ± 0.09 from 3 sizes" in text                 # the lag exponent (u_max error)
     assert "**Verdict (Re² collapse):** n = 2.00 ± " in text and "agrees" in text   # f ∝ Re² by construction
-    assert "slip u(R)/u_max" in text and "1.00 ± 0.07 %" in text
+    assert "slip u(R)/u_max" in text and "1.000 ± 0.071 %" in text
     for fig in ("fig02_poiseuille", "fig09_lift", "fig10_collapse", "fig11_axial", "fig12_boltzmann",
                 "error_vs_time"):
         assert os.path.isfile(tmp_path / "docs" / rp.FIG_DIR / f"{fig}.png"), fig

@@ -268,12 +268,13 @@ def pm(mean: float, err: float) -> str:
     return f"{mean:.{d}f} ± {err:.{d}f}"
 
 
+def _p_value(p: float) -> str:
+    return f"{p:.3f}" if p >= 0.001 else f"{p:.1e}"
+
+
 def sigmas(z: float, signed: bool = True) -> str:
-    """A σ count; just below the 2 σ line, two decimals cut (not rounded) so it stays below it."""
-    sign = "+" if signed else ""
-    if 1.95 <= abs(z) < 2.0:
-        return f"{math.copysign(math.floor(abs(z) * 100) / 100, z):{sign}.2f} σ"
-    return f"{z:{sign}.1f} σ"
+    """A σ count to one decimal (verdicts that turn on the 2 σ line say so in words)."""
+    return f"{z:{'+' if signed else ''}.1f} σ"
 
 
 # ----------------------------------------------------------------------------------------------
@@ -550,22 +551,31 @@ class _Report:
               "poiseuille": (("fit.max_velocity", "u_max"), ("fit.slip_fraction", "slip"))}
 
     def honesty(self):
-        rows, seen = [], set()
+        rows, seen, seen_all, seen_tested = [], set(), set(), set()
         for p in self.points:
             pool_key = (p.key.kind,) + p.key.channel()[:3]
             if pool_key in seen or p.key.kind not in self.POOLED:
                 continue
             seen.add(pool_key)
+            seen_all.add(pool_key)
             for name, label in self.POOLED[p.key.kind]:
                 c, dof = p.pooled_chi2(name)
                 if not dof:
                     continue
+                seen_tested.add(pool_key)
                 kind = {"constrained": "held sphere", "poiseuille": "Poiseuille"}[p.key.kind]
                 rows.append([kind, p.key.size(), label, len(p.pool or [p]), f"{c:.1f}", dof,
-                             f"{c / dof:.2f}", f"{chi2_dist.sf(c, dof):.3f}", f"{p.inflation(name):.2f}"])
+                             f"{c / dof:.2f}", _p_value(chi2_dist.sf(c, dof)), f"{p.inflation(name):.2f}"])
         if rows:
             self.table(["runs of", "size", "observable", "points", "χ² of the runs", "dof", "χ²/dof",
                         "p (χ² this large by chance)", "σ_mean scaled by"], rows)
+        alone = sorted({f"{ {'constrained': 'held sphere', 'poiseuille': 'Poiseuille'}[k[0]] } at {size_text(*k[1:])}"
+                        for k in seen_all - seen_tested})
+        if alone:
+            self.w("Pools with one run per point have no χ² and keep their blocking errors unscaled: "
+                   + "; ".join(alone) + ". A factor from a pool of few dof is itself uncertain (one dof: "
+                   "√(χ²/dof) is known to about ±70 %).")
+            self.w()
 
     def units(self):
         self.w("## Units and conventions (SPEC §8)")
@@ -576,11 +586,11 @@ class _Report:
                "u_max is given beside the nominal one (Fig. 2). With the formula ν, as in the paper, the "
                "realised Re would exceed the nominal one by the fraction (ν_formula/ν)² − 1: SPEC §8 estimates 6–10 % for the "
                "paper's runs (an estimate, not the paper's statement)" + self._nu_ratio_note() + ".")
-        self.w("- **Lift force unit** ρν² with the same measured ν (the paper's unit uses the formula ν, "
-               "which makes its ρν² larger by the factor (ν_formula/ν)² given above: a force read off the "
-               "paper's Fig. 9 is to be multiplied by it before it is set beside one here); kBT = 1 for the "
-               "Boltzmann route. "
-               "Positive f points away from the axis.")
+        self.w("- **Lift force unit** ρν² with the same measured ν. The paper's unit uses the formula ν, "
+               "larger by the factor (ν_formula/ν)² above, but its flow also ran at a realised Re higher "
+               "by that factor, and f ∝ Re² in ρν²: like with like (SPEC §8), the paper's Fig. 9 at a "
+               "nominal Re is expected (ν_formula/ν)² above a curve here at the same nominal Re. kBT = 1 "
+               "for the Boltzmann route. Positive f points away from the axis.")
         self.w("- **Resolution.** The paper's sphere at a/R = 0.3 has a = 0.3 × 25 = 7.5, i.e. 6 cells of "
                "lc = 1.25; here " + self._resolution_note() + ". SPEC §8 expects a lift about 10 % low at the "
                "coarser resolution; the paper-size anchors measure the bias (section below).")
@@ -604,8 +614,10 @@ class _Report:
         by_lc = {}
         for r in rows:
             lc = float(r.get("scene.fluid.lc", math.nan))
-            by_lc.setdefault(lc, (float(r["nu_formula"]), float(r["nu"])))
-        parts = [f"{100 * ((nf / nu) ** 2 - 1):.1f} % at lc = {lc:g}" for lc, (nf, nu) in sorted(by_lc.items())]
+            by_lc.setdefault(lc, (float(r["nu_formula"]), float(r["nu"]), float(r.get("nu_error", math.nan))))
+        # δ[(ν_f/ν)²] = 2 (ν_f/ν)² δν/ν
+        parts = [f"{pm(100 * ((nf / nu) ** 2 - 1), 200 * (nf / nu) ** 2 * ne / nu)} % at lc = {lc:g}"
+                 for lc, (nf, nu, ne) in sorted(by_lc.items())]
         return "; for this campaign's measured ν: " + ", ".join(parts)
 
     def _resolution_note(self) -> str:
@@ -655,7 +667,8 @@ class _Report:
             line = ax.errorbar(r_rms / R, u / um, ue / um, fmt="o", ms=3, label=lab + ": bins ± σ_mean")
             rr = np.linspace(0, r_rms.max(), 100)
             ax.plot(rr / R, fl.u(rr) / um, "-", color=line[0].get_color(), lw=1,
-                    label=f"fit A − B r²: slip {100 * fl.slip.mean:.2f} % of u_max (dashed: to the wall)")
+                    label=f"fit A − B r², Re = {p.key.re:g}, R = {R:g}: slip {100 * fl.slip.mean:.2f} % of u_max "
+                          "(dashed: to the wall)")
             rw = np.linspace(r_rms.max(), R, 20)
             ax.plot(rw / R, fl.u(rw) / um, "--", color=line[0].get_color(), lw=1)
             axr.errorbar(r_rms / R, (u - fl.u(r_rms)) / ue, 1.0 + 0 * u, fmt="o", ms=3, color=line[0].get_color())
@@ -669,9 +682,8 @@ class _Report:
             design_mach = float(p.rows[0].get("mach", math.nan))
             slip_len = 0.5 * R * fl.slip.mean / p.key.lc
             slip_len_err = 0.5 * R * fl.slip.error / p.key.lc
-            rows.append([f"{p.key.re:g}", p.key.size(), f"{100 * fl.slip.mean:.2f} ± {100 * fl.slip.error:.2f} %",
-                         f"{slip_len:.3f} ± {slip_len_err:.3f}",
-                         f"{fl.reynolds_realised:.2f} ± {fl.reynolds_realised_error:.2f}",
+            rows.append([f"{p.key.re:g}", p.key.size(), f"{pm(100 * fl.slip.mean, 100 * fl.slip.error)} %",
+                         pm(slip_len, slip_len_err), pm(fl.reynolds_realised, fl.reynolds_realised_error),
                          f"{fl.mach:.3f} (design {design_mach:.3f})", f"{fl.nu:.4f} ± {fl.nu_error:.4f}",
                          f"{float(p.rows[0].get('nu_formula', math.nan)):.4f}",
                          f"{np.mean([r['fit.reduced_chi2'] for r in p.rows]):.2f}", f"{p.cpu_hours:.2f}"])
@@ -706,11 +718,11 @@ class _Report:
         low = [f"{r[1]}, Re = {r[0]}" for r in rows if float(r[8]) < 0.5]
         if low:
             self.w("The parabola's χ²/dof (mean over the runs) is well below 1 at " + "; ".join(low) + ": the "
-                   "profile bins scatter less about the parabola than their errors say. With the run-to-run χ² "
-                   "of u_max above its dof (header), this is what a fluctuating total flow does: it shifts "
-                   "all bins together, which the fit of the shape does not see but the fit's u_max error, "
-                   "from independent bins, leaves out. The pool's factor in the header scales the errors "
-                   "of u_max and of the slip for it.")
+                   "profile bins scatter less about the parabola than their errors say, while the run-to-run "
+                   "χ² of u_max is above its dof (header). A fluctuating total flow does both: it moves all "
+                   "bins together, so the residuals about the fitted shape do not show it, and the fit's "
+                   "u_max error, which treats the bins as independent, misses it; the header's factor "
+                   "restores it in the errors of u_max and of the slip.")
             self.w()
         self.w(self._slip_verdict(verdicts))
         self.w()
@@ -740,7 +752,7 @@ class _Report:
                 "it at the paper's size.")
 
     def _mach_note(self) -> str:
-        notes = []
+        notes, why = [], {}
         for key, fl in sorted(self.flows.items()):
             p = fl.point
             paper = PAPER_MACH.get(p.key.re)
@@ -748,12 +760,13 @@ class _Report:
                 continue
             nu_paper = [row[6] for row in PAPER["table1"] if row[3] == p.key.re][0]
             notes.append(f"at {p.key.size()}, Re = {p.key.re:g}, Ma = {fl.mach:.3f} is {fl.mach / paper:.2f} times "
-                         f"the paper's {paper:g} (Ma = Re ν / (2 R c_s): R is {p.key.R / 25:.2f} of the paper's "
-                         f"25, which raises Ma, and ν is {fl.nu / nu_paper:.2f} of its {nu_paper:g}, which "
-                         "lowers it)")
+                         f"the paper's {paper:g}")
+            why[(p.key.R, round(fl.nu / nu_paper, 2))] = nu_paper
         if not notes:
             return ""
-        text = "; ".join(notes) + "."
+        reasons = "; ".join(f"at R = {R:g}, R is {R / 25:.2f} of the paper's 25, which raises Ma, and ν is "
+                            f"{r:.2f} of its {nu:g}, which lowers it" for (R, r), nu in sorted(why.items()))
+        text = "; ".join(notes) + f" (Ma = Re ν / (2 R c_s): {reasons})."
         return text[0].upper() + text[1:]
 
     def fig09(self):
@@ -770,8 +783,14 @@ class _Report:
             f, e, ests = c.lift()
             r = c.r
             ls = "-" if c.key.mg else "--"
-            bars = ax.errorbar(r, f, e, fmt="o" + ls, ms=4, capsize=2, lw=1,
-                               label=c.name())
+            # the line is the symmetric lift (f(0) = 0) that r_eq and the Boltzmann route use; the
+            # markers are the measured points, hollow where a single run has no run-to-run check
+            fs, _ = c.symmetric_lift()
+            line, = ax.plot(r, fs, ls, lw=1, label=c.name())
+            bars = ax.errorbar(r, f, e, fmt="o", ms=4, capsize=2, lw=1, color=line.get_color())
+            single = np.array([x.n == 1 for x in ests])
+            if single.any():
+                ax.plot(r[single], f[single], "o", ms=4, mfc="white", color=line.get_color(), zorder=4)
             zc = c.crossing()
             axis = [x for x, rr in zip(ests, r) if rr == 0]
             axis_txt = (f"{pm(axis[0].mean, axis[0].error)} ({abs(axis[0].mean) / axis[0].error:.1f} σ from 0)"
@@ -787,17 +806,21 @@ class _Report:
                 r_eq = f"no off-axis zero (largest f/σ at r > 0: {best:+.1f})"
             ns = [x.n for x in ests]
             runs_txt = f"{min(ns)}" if min(ns) == max(ns) else f"{min(ns)}–{max(ns)}"
-            rows.append([c.label(), c.key.size(), len(r), f"{r.min():g}–{r.max():g}", runs_txt, axis_txt, r_eq,
-                         f"{c.cpu_hours:.2f}"])
+            spreads = [x.spread for x in ests if x.n >= 2 and math.isfinite(x.spread)]
+            spread_txt = _g(float(np.median(spreads)), 2) if spreads else "— (single runs)"
+            rows.append([c.label(), c.key.size(), len(r), f"{r.min():g}–{r.max():g}", runs_txt, spread_txt,
+                         axis_txt, r_eq, f"{c.cpu_hours:.2f}"])
             self.cost_rows.append((f"Fig. 9 {c.name()}", c.cpu_hours))
         ax.axhline(0, color="k", lw=0.6)
         ax.set_xlabel("r / R")
         ax.set_ylabel("f_lift / (ρ ν²)   (> 0: away from the axis; ± σ_mean)")
-        ax.set_title("Lift force on the held sphere (solid: with M g, dashed: force-free)", fontsize=9)
+        ax.set_title("Lift force on the held sphere (solid: with M g, dashed: force-free; lines through\n"
+                     "f(0) = 0, the symmetry value; hollow: a single run)", fontsize=9)
         legend_below(ax)
         fig.tight_layout()
         self.save(fig, "fig09_lift", "Lift force against r/R")
-        self.table(["curve", "size", "points", "r/R range", "runs per point", "f(0)/(ρν²) (must be 0; σ_mean)",
+        self.table(["curve", "size", "points", "r/R range", "runs per point",
+                    "σ eq. 11 of f/(ρν²), median over points (the paper's error bars)", "f(0)/(ρν²) (must be 0; σ_mean)",
                     "r_eq/R (σ: the lifts drawn within their σ_mean)", "CPU h"], rows)
         self.w("Paper (Fig. 9, R = 25): f > 0 near the axis, one stable zero r_eq, negative and diverging "
                "towards the wall; magnitude grows with Re and a/R; r_eq agrees with r_max of P(r). The paper "
@@ -813,13 +836,24 @@ class _Report:
                      f"({sigmas(inner)}) and {c.r[i + 1]:g} ({sigmas(-outer)}); linear interpolation puts r_eq/R "
                      f"at {zc.fmt()} (σ from drawing every lift within its error; {100 * zc.fraction:.0f} % of "
                      f"the draws cross; first-order σ of the two points alone {zc.linear_error:.3f})")
-                weak = [f"the {'outward' if s == 'in' else 'inward'} lift at r/R = {x:g} is {sigmas(z, False)} from zero"
-                        for s, x, z in (("in", c.r[i], inner), ("out", c.r[i + 1], outer)) if z < 2.0]
-                if weak:
-                    text = "; ".join(weak)
-                    v += (". " + text[0].upper() + text[1:] + ", below 2 σ, so the sign change is not "
-                          "established and the shape of the paper's Fig. 9 is not yet tested: more runs at these "
-                          "radii would tell")
+                # each branch on its own: the outward lift inside r_eq (which makes r_eq an off-axis zero)
+                # and the inward lift outside it, by their strongest point
+                z = np.where(e > 0, f / np.where(e > 0, e, 1), 0.0)
+                out_z = [(zz, rr) for zz, rr in zip(z, c.r) if rr > 0 and zz > 0]
+                in_z = [(-zz, rr) for zz, rr in zip(z, c.r) if rr > 0 and zz < 0]
+                branch = []
+                for name, items in (("outward", out_z), ("inward", in_z)):
+                    zb, rb = max(items)
+                    branch.append((zb >= 2.0, f"the {name} branch is " + (
+                        f"established ({zb:.1f} σ at r/R = {rb:g})" if zb >= 2.0 else
+                        f"not yet resolved (at most {zb:.1f} σ, at r/R = {rb:g}"
+                        + (", just under 2 σ)" if zb >= 1.95 else ")"))))
+                v += ". " + "; ".join(t for _, t in branch)[0].upper() + "; ".join(t for _, t in branch)[1:]
+                if not branch[0][0]:
+                    v += (", so the off-axis zero, which needs a resolved outward lift near the axis, is not "
+                          "established: more runs at the outward radii would tell")
+                elif not branch[1][0]:
+                    v += ", so the sign change is not established: more runs outside r_eq would tell"
                 elif len(c.r) < 4 or 0.0 not in c.r:
                     need = [x for x in (0.0, 0.15, 0.4, 0.6) if x not in c.r]
                     v += (f". The shape of the paper's Fig. 9 (zero on the axis, outward inside r_eq, steeply "
@@ -930,7 +964,7 @@ class _Report:
             self.table(["size", "Re", "force", "r/R", "sizes", "m (fit, σ from σ_mean)", "paper m", "difference",
                         "CPU h"], rows)
         else:
-            self.w("No held-sphere radius 0 < r/R ≤ 0.2 has a positive mean lift at two sphere sizes or more yet: "
+            self.w("No held sphere has been run at 0 < r/R ≤ 0.2 with a positive mean lift at two a/R or more yet: "
                    "**cannot tell**. "
                    "It needs the held sphere at r/R = 0.1–0.2 for a/R = 0.3, 0.4, 0.5 at one Re "
                    "(paper: m = 3.13 from r/R ≤ 0.2; finite elements 3.28, Asmolov's asymptotics 4).")
@@ -973,12 +1007,13 @@ class _Report:
                 v = p.est("axial_velocity")
                 # the error of u(r) taken as that of u_max, relative (the intercept dominates A − B r²)
                 q, qe = self.lag_ratio(p)
+                qe_v = self.lag_ratio(p, parts=True)[1]
                 ratio.append(q)
                 err.append(qe)
                 self.ratio_rows.append([c.label(), c.key.size(), f"{p.key.r:g}", pm(q, qe), f"{v.n}",
                                         _g(v.chi2 / (v.n - 1) if v.n > 1 else math.nan, 2),
                                         f"{p.cpu_hours + fl.point.cpu_hours:.2f}"])
-                self.ratio_values.setdefault(c.name(), []).append((p.key.r, q, qe))
+                self.ratio_values.setdefault(c.name(), []).append((p.key.r, q, qe, qe_v))
                 if p.key.r == 0:
                     l = 1 - v.mean / fl.u_max.mean
                     le = math.hypot(v.error / fl.u_max.mean, v.mean * fl.u_max.error / fl.u_max.mean**2)
@@ -1006,21 +1041,24 @@ class _Report:
                     "CPU h (with its Poiseuille run)"], self.ratio_rows)
         for label, vals in self.ratio_values.items():
             vals.sort()
-            z_min = min((1 - v) / e for _, v, e in vals)
+            z_min = min((1 - v) / e for _, v, e, _ in vals)
             below = z_min > 2
             falling = len(vals) >= 2 and all(vals[i][1] - vals[i + 1][1] > 0 for i in range(len(vals) - 1))
-            text = (f"- **Verdict:** {label}: v̄_z/u(r) = " + ", ".join(f"{pm(v, e)} at r/R = {r:g}" for r, v, e in vals)
+            text = (f"- **Verdict:** {label}: v̄_z/u(r) = " + ", ".join(f"{pm(v, e)} at r/R = {r:g}" for r, v, e, _ in vals)
                     + (f": below 1 everywhere (by {z_min:.0f} σ or more)" if below else ": not below 1 everywhere")
                     + (" and falling towards the wall, as in the paper's Fig. 11" if falling and below else ""))
             near = [x for x in vals if x[0] <= 0.3 + 1e-9]
             if len(near) >= 2 and near[0][0] == 0:
-                (r0, v0, e0), (r1, v1, e1) = near[0], near[-1]
+                # the error of u is common to both radii (one Poiseuille run) and cancels in the difference
+                (r0, v0, _, e0), (r1, v1, _, e1) = near[0], near[-1]
                 d, de = v0 - v1, math.hypot(e0, e1)
-                text += (f"; near the axis it falls by {pm(d, de)} from r/R = 0 to {r1:g} "
-                         + ("(flat within 2 σ, as the paper's Fig. 11 near the axis)" if abs(d) < 2 * de else
-                            f"({d / v0 * 100:.1f} % of its axis value, {sigmas(d / de)}: not flat at this "
-                            "precision; the paper's curves, read by eye, are flat to a few %)"))
-            elif 0.0 not in [r for r, _, _ in vals]:
+                text += (f"; near the axis it falls by {pm(d, de)} from r/R = 0 to {r1:g} (the error of v̄_z "
+                         "alone: that of u cancels) "
+                         + ("— flat within 2 σ, as the paper's Fig. 11 near the axis" if abs(d) < 2 * de else
+                            f"— {d / v0 * 100:.1f} % of its axis value, {sigmas(d / de)}: resolved, and "
+                            + ("small, as the paper's nearly horizontal curves near the axis" if d / v0 < 0.05
+                               else "larger than the paper's nearly horizontal curves near the axis")))
+            elif 0.0 not in [x[0] for x in vals]:
                 text += f" (from {len(vals)} radii; the flat part near the axis needs r/R = 0 and 0.15)"
             self.w(text + ".")
         self.w()
@@ -1041,11 +1079,11 @@ class _Report:
                 ex, exe = fit.exponents[0], fit.exponents_err[0]
                 self.w(f"- Re = {ch[3]:g}, {'with M g' if mg else 'force-free'}, {size_text(*ch[:3])}: "
                        f"1 − v̄_z(0)/u_max ∝ (a/R)^"
-                       f"{ex:.2f} ± {exe:.2f} from {len(items)} sizes; paper 1.68: "
+                       f"{ex:.2f} ± {exe:.2f} from {len(items)} sizes a/R; paper 1.68: "
                        f"{'agrees' if abs(ex - 1.68) < 2 * exe else 'disagrees'} ({(ex - 1.68) / exe:+.1f} σ).")
                 done = True
         if not done:
-            self.w("**Lag exponent: cannot tell** — it needs the held sphere on the axis at two sizes or more "
+            self.w("**Lag exponent: cannot tell** — it needs the held sphere on the axis at two a/R or more "
                    "(paper: 1 − v̄_z(0)/u_max ∝ (a/R)^1.68).")
         self.w()
         self.w("Paper: v̄_z/u(r) < 1 everywhere, flat near the axis, falling towards the wall, more for larger "
@@ -1073,8 +1111,9 @@ class _Report:
         for c in usable:
             R, a = c.key.R, c.key.a * c.key.R
             scale = np.array([float(p.rows[0]["density"]) * float(p.rows[0]["nu"]) ** 2 for p in c.points])
-            f, e = c.symmetric_lift()
-            table = bz.LiftForceTable(c.r * R, f * scale, e * scale)
+            f, e, _ = c.lift()
+            # f(0) = 0 by symmetry (usable curves start on the axis)
+            table = bz.LiftForceTable(c.r * R, f * scale, e * scale).with_zero_axis_force()
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 unc = bz.boltzmann_uncertainty(table, 1.0, bz.accessible_radius(R, a), method="linear",
@@ -1086,7 +1125,9 @@ class _Report:
             ax.fill_between(rr / R, np.maximum(unc.pdf - unc.pdf_error, 0) * R**2, (unc.pdf + unc.pdf_error) * R**2,
                             color=line.get_color(), alpha=0.2, lw=0)
             # the radii the lift was measured at: the curve between them is the linear interpolation
-            ax.plot(c.r, np.zeros_like(c.r), "|", ms=12, mew=1.5, color=line.get_color())
+            # (one row of ticks per curve, so that none hides another's)
+            ax.plot(c.r, np.full(c.r.shape, 0.03 + 0.045 * len(rows)), "|", ms=9, mew=1.5, color=line.get_color(),
+                    transform=ax.get_xaxis_transform(), clip_on=False)
             law = self.paper_width(c)
             law_txt = "—"
             if math.isfinite(unc.fwhm) and unc.fwhm_error > 0:
@@ -1144,11 +1185,17 @@ class _Report:
         self.table(["lift curve", "size", "r_max/R (Boltzmann; σ: sampled lift errors)",
                     "b/R (Boltzmann FWHM; σ: sampled lift errors)",
                     "paper's b/R carried to this size", "CPU h"], rows)
+        self.w("r_max of the Boltzmann P(r) is r_eq of Fig. 9 where the well is off the axis; its σ is "
+               "larger because the draws whose lift has no off-axis zero (the fraction Fig. 9 gives) put the "
+               "maximum on the axis, while the σ of r_eq is taken over the draws that cross. Beyond the last "
+               "measured radius the lift is extrapolated linearly to R − a.")
+        self.w()
         self.w("The paper's width law, b/R = 0.314 (a/R)^−1.75 Re^−0.92 at its size, is carried to another "
                "size by the thermal width of a well whose depth scales as ρν²R: b/R ∝ (kBT/(ρν²R))^½ "
                f"(SPEC §8), with the paper's ρ = n/lc³ = {PAPER_FLUID['n']:g}/{PAPER_FLUID['lc']:g}³, "
                f"R = {PAPER_FLUID['R']:g} and ν = {self.paper_nu():.4g} ("
-               + ("measured at its resolution by the anchors" if self.paper_nu_measured() else
+               + ("measured at its resolution by the anchors; and, like with like, at the paper's nominal "
+                  "Re = Re / (ν_formula/ν)², the Re its flow really had here" if self.paper_nu_measured() else
                   "Table 1's formula value; no anchor has measured it") + ").")
         self.w()
         if comp_rows:
@@ -1167,11 +1214,12 @@ class _Report:
     def paper_nu_measured(self) -> bool:
         return any(p.key.R == PAPER_FLUID["R"] and p.key.lc == PAPER_FLUID["lc"] for p in self.points)
 
-    def paper_nu(self) -> float:
-        """ν of the paper's fluid: measured where an anchor ran it, else Table 1's formula value."""
+    def paper_nu(self, formula: bool = False) -> float:
+        """ν of the paper's fluid: measured where an anchor ran it, else Table 1's formula value
+        (`formula`: the kinetic-theory value the anchors' runs give, else Table 1's)."""
         for p in self.points:
             if p.key.R == PAPER_FLUID["R"] and p.key.lc == PAPER_FLUID["lc"]:
-                return float(p.rows[0]["nu"])
+                return float(p.rows[0]["nu_formula" if formula else "nu"])
         return PAPER_FLUID["nu_formula"]
 
     def paper_width(self, c: "Curve") -> float:
@@ -1180,15 +1228,19 @@ class _Report:
         depth_paper = n / lc**3 * self.paper_nu() ** 2 * R
         row = c.points[0].rows[0]
         depth_here = float(row["density"]) * float(row["nu"]) ** 2 * c.key.R
-        law = PAPER["b_prefactor_read"] * c.key.a ** PAPER["b_exponent_a"] * c.key.re ** PAPER["b_exponent_re"]
+        # like with like: the paper's nominal Re ran at the realised Re × (ν_formula/ν)²; a curve here at
+        # realised Re is set beside the paper's law at nominal Re / (ν_formula/ν)²
+        re_paper = c.key.re / (self.paper_nu(formula=True) / self.paper_nu()) ** 2 \
+            if self.paper_nu_measured() else c.key.re
+        law = PAPER["b_prefactor_read"] * c.key.a ** PAPER["b_exponent_a"] * re_paper ** PAPER["b_exponent_re"]
         return law * math.sqrt(depth_paper / depth_here)
 
     def annulus_verdict(self, annuli):
         """Item 5 of issue 30: does each force convention give the paper's annulus (Figs. 5-7)?"""
         if not annuli:
             self.w("- **Annulus: cannot tell** — no free runs yet. The paper's Figs. 5–7 show the free sphere "
-                   "on an annulus (P(r) peaked off the axis) at every size and Re; the campaign's free points "
-                   "tell which force convention gives one.")
+                   "on an annulus (P(r) peaked off the axis) at the sizes and Re they show (a/R = 0.2–0.5, "
+                   "Re = 20 and 40); the campaign's free points tell which force convention gives one.")
             self.w()
             return
         found = {}
@@ -1257,7 +1309,8 @@ class _Report:
         self.w("## Error against run time")
         self.w()
         self.w("For a point with N runs of S samples, the first n samples of each of its first k runs give the "
-               "error of the mean (Σ εᵢ(n)²)^½/k (blocking) at the CPU time k·(n/S)·(CPU seconds of a run), for "
+               "error of the mean (Σ εᵢ(n)²)^½/k (blocking) at the CPU time k·(n/S)·(CPU seconds of a run; the ν "
+               "calibration, paid once per fluid and not per error, is left out), for "
                "k = 1 … N and four n from 32 to S (the parts overlap, so the points are correlated), times the "
                "factor the point's pool scales σ_mean by (header), so that the last point is the tables' "
                "σ_mean. The fit "
@@ -1290,7 +1343,7 @@ class _Report:
             tt = np.geomspace(t.min(), t.max(), 20)
             # A in units of the observable × CPU h^½ (t is plotted in CPU hours)
             handles += ax.plot(tt / 3600, A / np.sqrt(tt), "-", lw=0.8, color=color,
-                               label=f"    its fit σ = A t^−½, A = {A / 60:.3g} CPU h^½; free exponent "
+                               label=f"    its fit σ = A t^−½, A = {A / 60:.3f} CPU h^½; free exponent "
                                      f"{expo:.2f} ± {expo_err:.2f}"
                                      + ("" if ok else " (not −½: the prediction is unreliable)"))
             tx = np.geomspace(t.max(), t.max() * 8, 10)
@@ -1301,7 +1354,7 @@ class _Report:
                 if not ok and math.isfinite(expo) and expo < 0:
                     # the free fit's prediction beside it: err ∝ t^expo through the last point
                     t_free = t[-1] * (target / err[-1]) ** (1.0 / expo)
-                    pred += f" (with the free exponent: {t_free / 3600:.2f})"
+                    pred += f" (with the free exponent: {_g(t_free / 3600, 2)})"
                 preds.append(pred)
             if not ok:
                 preds[-1] += ("; the error has not settled into t^−½ on these few blocks, so the blocking "
@@ -1316,7 +1369,8 @@ class _Report:
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("CPU hours spent on the point")
-        ax.set_ylabel("σ_mean (f in ρν², ⟨r⟩ in R)")
+        ax.set_ylabel("σ_mean of f/(ρν²)" + (" or ⟨r⟩/R" if self.free else "")
+                      + "  (bars: error of the blocking error)")
         ticks = [x for x in (0.02, 0.05, 0.1, 0.2, 0.5, 1, 2, 5, 10, 20, 50)
                  if ax.get_xlim()[0] <= x <= ax.get_xlim()[1]]
         ax.set_xticks(ticks, [f"{x:g}" for x in ticks])
@@ -1329,6 +1383,33 @@ class _Report:
         self.save(fig, "error_vs_time", "Error against CPU time")
         self.table(["observable", "σ_mean now", "free exponent (−0.5 expected)",
                     "CPU h to a target error (fit σ = A t^−½)", "CPU h to half that target"], rows)
+
+    @staticmethod
+    def spec_ratio(a_cells: float) -> float:
+        """The lift ratio SPEC §8 expects of a sphere of `a_cells` cells against the paper's 6: 10 % low
+        at 3.6 cells, 20 % at 2.4 (linear between, held at the ends)."""
+        return float(np.clip(0.8 + (a_cells - 2.4) / 1.2 * 0.1, 0.8, 0.9))
+
+    def _resolution_confounds(self, pairs) -> str:
+        """What else differs between the two sizes of each pair than the cells per sphere."""
+        small, big = pairs[0]
+        parts = [f"the anchors ({big.key.size()}) differ from the reduced campaign ({small.key.size()}) in more "
+                 f"than the cells per sphere (a = {small.key.a * small.key.R / small.key.lc:.1f} against "
+                 f"{big.key.a * big.key.R / big.key.lc:.1f} lc)"]
+        if small.key.L / small.key.R != big.key.L / big.key.R:
+            parts.append(f"the channel is {small.key.L / small.key.R:g} R against {big.key.L / big.key.R:g} R long "
+                         "(the paper's is 10 R)")
+        fs, fb = self.flow_for(small.key), self.flow_for(big.key)
+        if fs and fb:
+            parts.append(f"Ma is {fs.mach:.2f} against {fb.mach:.2f}")
+        gaps = sorted({(b.key.r, (1 - b.key.r - b.key.a) * s.key.R / s.key.lc,
+                        (1 - b.key.r - b.key.a) * b.key.R / b.key.lc) for s, b in pairs})
+        near = [g for g in gaps if g[1] < 2.0]
+        if near:
+            parts.append("near the wall the gap R − r − a is " + ", ".join(
+                f"{gs:.1f} against {gb:.1f} cells at r/R = {r:g}" for r, gs, gb in near)
+                + ", so a ratio there also measures how the thin gap is resolved, not only the a³ of SPEC §8")
+        return "; ".join(parts)[0].upper() + "; ".join(parts)[1:] + ". A ratio is a measured bias only where both lifts are resolved (> 2 σ)."
 
     def lag_ratio(self, p: Point, parts: bool = False):
         """v̄_z/u(r) of a held-sphere point with its error (u from the Poiseuille run of its channel;
@@ -1427,7 +1508,7 @@ class _Report:
         self.table(["point", "f/(ρν²) short", "f/(ρν²) long", "long − short", "verdict", "CPU h"], rows)
 
     def resolution(self):
-        self.w("## Resolution bias: the reduced size against the paper's")
+        self.w("## Resolution bias: the reduced size against the paper's resolution")
         self.w()
         pairs = self.same_point_pairs("size")
         if not pairs:
@@ -1436,6 +1517,8 @@ class _Report:
                    "runs a/R = 0.3 at R = 25, lc = 1.25 at three radii around r_eq.")
             self.w()
             return
+        self.w(self._resolution_confounds(pairs))
+        self.w()
         rows = []
         for small, big in pairs:
             fs, fb = small.est("lift_force_scaled"), big.est("lift_force_scaled")
@@ -1453,8 +1536,9 @@ class _Report:
                          ratio_txt, lag_txt, f"{small.cpu_hours + big.cpu_hours:.2f}"])
             self.cost_rows.append((f"resolution a/R = {small.key.a:g} r/R = {small.key.r:g}",
                                    small.cpu_hours + big.cpu_hours))
-        self.table(["point", "f/(ρν²) reduced (σ_mean)", "f/(ρν²) paper size (σ_mean)", "reduced − paper size",
-                    "ratio reduced / paper size", "v̄_z/u(r) reduced / paper size", "CPU h"], rows)
+        self.table(["point", "f/(ρν²) reduced (σ_mean)", "f/(ρν²) paper resolution (σ_mean)",
+                    "reduced − paper resolution", "ratio reduced / paper resolution",
+                    "v̄_z/u(r) reduced / paper resolution", "CPU h"], rows)
         # A ratio is a measured bias only where the paper-size lift itself is resolved (> 2 σ);
         # elsewhere the difference says whether the two sizes agree, not by how much they differ.
         said, ratios = [], []
@@ -1467,7 +1551,7 @@ class _Report:
                 ratio = fs.mean / fb.mean
                 rerr = abs(ratio) * math.hypot(fs.error / fs.mean, fb.error / fb.mean)
                 ratios.append((ratio, rerr))
-                said.append(f"{where}: the reduced lift is {pm(ratio, rerr)} times the paper-size one (the sizes "
+                said.append(f"{where}: the reduced lift is {pm(ratio, rerr)} times the one at the paper's resolution (the sizes "
                             f"differ by {z:.1f} σ)")
             else:
                 weak = fb if abs(fb.mean) <= 2.0 * fb.error else fs
@@ -1481,17 +1565,20 @@ class _Report:
             w = np.array([1 / e**2 for _, e in ratios])
             q = float(np.sum(w * np.array([x for x, _ in ratios])) / np.sum(w))
             qe = float(1 / math.sqrt(np.sum(w)))
-            from_one, from_spec = (q - 1) / qe, (q - 0.85) / qe
-            text += (f"**Measured** ratio reduced / paper size: {pm(q, qe)} ({len(ratios)} point"
+            small = pairs[0][0]
+            expect = self.spec_ratio(small.key.a * small.key.R / small.key.lc)
+            from_one, from_spec = (q - 1) / qe, (q - expect) / qe
+            text += (f"**Measured** ratio reduced / paper resolution: {pm(q, qe)} ({len(ratios)} point"
                      f"{'s' if len(ratios) > 1 else ''} with both lifts resolved), {sigmas(from_one)} from 1 "
-                     f"(no bias) and {sigmas(from_spec)} from the 0.85 that SPEC §8 expects (lift 10–20 % low "
-                     "at the coarser sphere): "
+                     f"(no bias) and {sigmas(from_spec)} from the {expect:.2f} that SPEC §8 expects at "
+                     f"a = {small.key.a * small.key.R / small.key.lc:.1f} lc: "
                      + ("a bias, " + ("the reduced lift stronger" if q > 1 else "the reduced lift weaker")
                         if abs(from_one) >= 2 else
                         "no bias resolved; " + ("SPEC's expectation is excluded at 2 σ"
                                                  if abs(from_spec) >= 2 else
                                                  f"SPEC's expectation is not excluded either: an error of "
-                                                 f"{0.15 / 2:.3g} on the ratio would tell the two apart")) + ".")
+                                                 f"{(1 - expect) / 2:.2g} on the ratio would tell the two apart"))
+                     + ".")
         else:
             text += ("**Cannot tell** the bias yet: it needs a point where the lift is resolved at both sizes "
                      "(nearer the wall, where the lift is stronger, or more runs; paper-size points so far: "
@@ -1507,7 +1594,7 @@ class _Report:
             common = math.hypot(np.mean([qs[0] for qs, _ in lags]) * lags[0][0][2],
                                 np.mean([qb[0] for _, qb in lags]) * lags[0][1][2])
             de = float(math.hypot(1 / math.sqrt(np.sum(w)), common))
-            self.w(f"- **Verdict (resolution, axial velocity):** v̄_z/u(r) reduced − paper size = {pm(d, de)} "
+            self.w(f"- **Verdict (resolution, axial velocity):** v̄_z/u(r) reduced − paper resolution = {pm(d, de)} "
                    f"(weighted over {len(lags)} radii, {sigmas(d / de)}): "
                    + ("the coarser sphere lags the flow " + ("less" if d > 0 else "more") + ", by "
                       f"{abs(d) * 100:.1f} % of u(r)" + (" — as a hydrodynamic radius a fraction of a cell "
