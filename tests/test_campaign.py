@@ -143,6 +143,48 @@ def test_campaign_file_errors_name_the_key(tmp_path):
         load_campaign(str(bad))
 
 
+def test_free_and_poiseuille_runs_are_recorded_and_reported(tmp_path):
+    """The kinds the reduced campaign runs besides the held sphere: each free run's row has r_max, b and
+    ⟨r⟩/R, its series r, φ and v_z; a Poiseuille row its fit; and the reproduction report reads them."""
+    from mpcflow.reproduction import make_reproduction
+
+    free = SCENE.format(steps=600).replace('kind = "constrained"', 'kind = "free"')
+    (tmp_path / "free.toml").write_text(free)
+    pois = "\n".join(line for line in SCENE.format(steps=600).splitlines()
+                     if not line.startswith(("a_over_R", "r_over_R", "[colloid]")))
+    (tmp_path / "pois.toml").write_text(pois.replace('kind = "constrained"', 'kind = "poiseuille"'))
+    (tmp_path / "camp.toml").write_text(textwrap.dedent("""
+        name = "kinds"
+        description = "test"
+        [[sweep]]
+        name = "free"
+        scene = "free.toml"
+        runs = 2
+        [[sweep]]
+        name = "flow"
+        scene = "pois.toml"
+        runs = 2
+        """))
+    res = str(tmp_path / "results")
+    rep = run_campaign(str(tmp_path / "camp.toml"), str(tmp_path / "scratch"), res, workers=1, log=None)
+    assert rep.failed == {}
+    rows = read_runs(res)
+    kinds = sorted(r["kind"] for r in rows)
+    assert kinds == ["free", "free", "poiseuille", "poiseuille"]
+    for r in rows:
+        s = read_series(series_path(res, r["sweep"], r["label"], r["run"]))
+        if r["kind"] == "free":
+            # b may have no half-maximum inside [0, R − a] in a run this short: NaN, not a number made up
+            assert 0 < r["r_max"] < 4.0 * 0.7 + 1e-9 and not r["b"] <= 0 and 0 < r["mean_r_over_R"] < 0.7
+            assert set(s) >= {"step", "r", "phi", "v_z"} and s["r"].size == r["samples"]
+            assert s["r"].max() <= 4.0 * 0.7 + 1e-9
+        else:
+            assert r["fit.max_velocity"] > 0 and "fit.slip_fraction" in r
+            assert set(s) >= {"r_inner", "r_outer", "velocity", "velocity_error"}
+    text = open(make_reproduction([res], str(tmp_path / "docs")), encoding="utf-8").read()
+    assert "## Fig. 2" in text and "slip u(R)/u_max" in text
+
+
 def test_shipped_reduced_campaign_loads_and_plans(tmp_path):
     c = load_campaign("reduced")
     states = plan(c, str(tmp_path / "o"), str(tmp_path / "r"))

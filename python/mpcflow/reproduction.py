@@ -1144,7 +1144,8 @@ class _Report:
         comp_rows, annuli = [], []
         for p in self.free:
             R, a = p.key.R, p.key.a * p.key.R
-            runs = [p.series(i)["r"] for i in range(p.n)]
+            # the centre cannot pass R − a; clipped as the run's own r_max and b are (sweep._free_derived)
+            runs = [np.clip(p.series(i)["r"], None, R - a) for i in range(p.n)]
             r = np.concatenate(runs)
             P = kde.radial_kde(r[r > 0], r_outer=R - a)
             taus = [autocorrelation_time(x).tau_int for x in runs]
