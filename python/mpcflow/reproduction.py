@@ -850,8 +850,13 @@ class _Report:
                         + (", just under 2 σ)" if zb >= 1.95 else ")"))))
                 v += ". " + "; ".join(t for _, t in branch)[0].upper() + "; ".join(t for _, t in branch)[1:]
                 if not branch[0][0]:
+                    zb, rb = max(out_z)
+                    pt = [q for q in c.points if q.key.r == rb][0]
+                    # σ ∝ t^-½ at the present mean: 2 σ needs (2/z)² times the CPU time spent on the point
+                    more = pt.cpu_hours * ((2.0 / zb) ** 2 - 1) if zb > 0 else math.inf
                     v += (", so the off-axis zero, which needs a resolved outward lift near the axis, is not "
-                          "established: more runs at the outward radii would tell")
+                          f"established: at the present mean, 2 σ at r/R = {rb:g} needs about {_g(more, 2)} CPU h "
+                          "more (if the mean holds)")
                 elif not branch[1][0]:
                     v += ", so the sign change is not established: more runs outside r_eq would tell"
                 elif len(c.r) < 4 or 0.0 not in c.r:
