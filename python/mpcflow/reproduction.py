@@ -1560,10 +1560,10 @@ class _Report:
                 said.append(f"{where}: the reduced lift is {pm(ratio, rerr)} times the one at the paper's resolution (the sizes "
                             f"differ by {z:.1f} σ)")
             else:
-                weak = fb if abs(fb.mean) <= 2.0 * fb.error else fs
+                weak, which = (fb, "at the paper's resolution") if abs(fb.mean) <= 2.0 * fb.error else (fs, "reduced")
                 blind = 0.2 * abs(fb.mean) < err
                 said.append(f"{where}: the sizes are consistent ({z:.1f} σ apart, difference {pm(diff, err)}), "
-                            f"but the lift there ({weak.fmt()}) is not resolved, so no ratio is measured"
+                            f"but the lift {which} ({weak.fmt()}) is not resolved, so no ratio is measured"
                             + (f"; a 10–20 % bias would be {0.1 * abs(fb.mean):.2g}–{0.2 * abs(fb.mean):.2g} "
                                "here, below the difference's error: this point cannot see it yet" if blind else ""))
         text = "- **Verdict (resolution):** " + "; ".join(said) + ". "
