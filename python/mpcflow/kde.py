@@ -980,7 +980,6 @@ class RadialHistogram:
     W_err: np.ndarray
 
 
-
 def radial_kde_band(series: Sequence, r_outer: float, bandwidth: float, block: int, r_eval,
                     n_boot: int = 100, seed: int = 0) -> Tuple[np.ndarray, np.ndarray, int]:
     """Pointwise 16–84 % band of the radial KDE of correlated runs: a moving-block bootstrap of each

@@ -665,7 +665,7 @@ class _Builder:
             return self.bands[key]
         ro = self.r_outer(p)
         series = [np.asarray(d.samples["r"], float) for d in p.runs]
-        total = sum(int(np.sum(np.clip(x, None, ro) > 0)) for x in series)
+        total = sum(int(np.sum(x > 0)) for x in series)   # the samples the band uses
         block = _block_length(p, total)
         lo, hi, used = kde.radial_kde_band(series, ro, P.bandwidth, block, P.r, n_boot=n_boot, seed=0)
         if not used:

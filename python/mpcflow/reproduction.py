@@ -268,6 +268,12 @@ def pm(mean: float, err: float) -> str:
     return f"{mean:.{d}f} ± {err:.{d}f}"
 
 
+def weighted_mean(items: Sequence[Tuple[float, float]]) -> Tuple[float, float]:
+    """The inverse-variance weighted mean of (value, error) pairs and its error."""
+    w = np.array([1 / e**2 for _, e in items])
+    return (float(np.sum(w * np.array([x for x, _ in items])) / np.sum(w)), float(1 / math.sqrt(np.sum(w))))
+
+
 def _p_value(p: float) -> str:
     return f"{p:.3f}" if p >= 0.001 else f"{p:.1e}"
 
@@ -1011,8 +1017,8 @@ class _Report:
             for p in c.points:
                 v = p.est("axial_velocity")
                 # the error of u(r) taken as that of u_max, relative (the intercept dominates A − B r²)
-                q, qe = self.lag_ratio(p)
-                qe_v = self.lag_ratio(p, parts=True)[1]
+                q, qe_v, rel_u = self.lag_ratio(p, parts=True)
+                qe = math.hypot(qe_v, q * rel_u)
                 ratio.append(q)
                 err.append(qe)
                 self.ratio_rows.append([c.label(), c.key.size(), f"{p.key.r:g}", pm(q, qe), f"{v.n}",
@@ -1480,9 +1486,7 @@ class _Report:
         self.table(["point", "size", "f/(ρν²) at the lower Re", "f/(ρν²) at the higher Re", "ratio",
                     "n of f ∝ Re^n", "CPU h"], rows)
         if ns:
-            w = np.array([1 / e**2 for _, e in ns])
-            n = float(np.sum(w * np.array([x for x, _ in ns])) / np.sum(w))
-            ne = float(1 / math.sqrt(np.sum(w)))
+            n, ne = weighted_mean(ns)
             self.w(f"**Verdict (Re² collapse):** n = {n:.2f} ± {ne:.2f} (weighted mean of {len(ns)} resolved "
                    f"point{'s' if len(ns) > 1 else ''}; paper: f ∝ Re², n = 2): "
                    + (f"agrees ({(n - 2) / ne:+.1f} σ)." if abs(n - 2) < 2 * ne else
@@ -1568,9 +1572,7 @@ class _Report:
                                "here, below the difference's error: this point cannot see it yet" if blind else ""))
         text = "- **Verdict (resolution):** " + "; ".join(said) + ". "
         if ratios:
-            w = np.array([1 / e**2 for _, e in ratios])
-            q = float(np.sum(w * np.array([x for x, _ in ratios])) / np.sum(w))
-            qe = float(1 / math.sqrt(np.sum(w)))
+            q, qe = weighted_mean(ratios)
             small = pairs[0][0]
             expect = self.spec_ratio(small.key.a * small.key.R / small.key.lc)
             from_one, from_spec = (q - 1) / qe, (q - expect) / qe
@@ -1595,11 +1597,10 @@ class _Report:
         if lags:
             # the v̄_z errors average down over the radii; the two channels' u errors are common to all
             # radii, so they enter once, not averaged
-            w = np.array([1 / (qs[1] ** 2 + qb[1] ** 2) for qs, qb in lags])
-            d = float(np.sum(w * np.array([qs[0] - qb[0] for qs, qb in lags])) / np.sum(w))
+            d, de_v = weighted_mean([(qs[0] - qb[0], math.hypot(qs[1], qb[1])) for qs, qb in lags])
             common = math.hypot(np.mean([qs[0] for qs, _ in lags]) * lags[0][0][2],
                                 np.mean([qb[0] for _, qb in lags]) * lags[0][1][2])
-            de = float(math.hypot(1 / math.sqrt(np.sum(w)), common))
+            de = float(math.hypot(de_v, common))
             self.w(f"- **Verdict (resolution, axial velocity):** v̄_z/u(r) reduced − paper resolution = {pm(d, de)} "
                    f"(weighted over {len(lags)} radii, {sigmas(d / de)}): "
                    + ("the coarser sphere lags the flow " + ("less" if d > 0 else "more") + ", by "
