@@ -2,6 +2,7 @@
 
 import math
 import os
+import re
 
 import numpy as np
 import pytest
@@ -176,7 +177,18 @@ def test_the_report_recovers_the_equilibrium_and_the_exponents_of_synthetic_resu
     r_eq = 0.4 + 0.04 * 0.15 / (0.04 + 0.0275)
     assert f"r_eq/R at {r_eq:.3f}" in text and f"| {r_eq:.3f} ± " in text
     assert "| R = 10, L = 4 R, lc = 1 | 20 | with M g | 0.1 | 3 | 3.13 ± 0.00 |" in text        # m from three sizes at r/R = 0.1
-    assert "(a/R)^1.68 ± 0.09 from 3 sizes" in text                 # the lag exponent (u_max error)
+    # the lag exponent: v̄_z is nearly exact, so its error is the shared u_max's (σ = 0.001/√2 over two
+    # runs) moving every lag together: shift u by ±σ and refit the three lags, weights 1/σ_ln l ∝ l
+    lag = re.search(r"\(a/R\)\^([-0-9.]+) ± ([0-9.]+) from 3 sizes a/R \(σ_mean: ([0-9.]+) from v̄_z, "
+                    r"([0-9.]+) from the u_max all of them share", text)
+    assert lag, "lag exponent verdict missing"
+    ex, exe, stat, shared = map(float, lag.groups())
+    a = np.array([0.2, 0.3, 0.4])
+    l0 = 0.5 * a**1.68
+    su = 1e-3 / math.sqrt(2)
+    slopes = [np.polyfit(np.log(a), np.log(1 - (1 - l0) * 0.3 / (0.3 + d)), 1, w=l0)[0] for d in (su, -su)]
+    assert abs(ex - 1.68) < 0.01 and stat < 0.01
+    assert shared == pytest.approx(abs(slopes[0] - slopes[1]) / 2, abs=0.01) and exe == pytest.approx(shared, abs=0.01)
     assert "**Verdict (Re² collapse):** n = 2.00 ± " in text and "agrees" in text   # f ∝ Re² by construction
     assert "slip u(R)/u_max" in text and "1.000 ± 0.071 %" in text
     for fig in ("fig02_poiseuille", "fig09_lift", "fig10_collapse", "fig11_axial", "fig12_boltzmann",

@@ -1029,7 +1029,7 @@ class _Report:
                     l = 1 - v.mean / fl.u_max.mean
                     le = math.hypot(v.error / fl.u_max.mean, v.mean * fl.u_max.error / fl.u_max.mean**2)
                     h = p.cpu_hours + fl.point.cpu_hours
-                    lag[(c.key.channel(), c.key.mg, c.key.a)] = (l, le, h)
+                    lag[(c.key.channel(), c.key.mg, c.key.a)] = (l, le, h, v, fl.u_max)
                     rows.append([c.label(), c.key.size(), v.fmt(), fl.u_max.fmt(), pm(l, le), f"{h:.2f}"])
             ax.errorbar(c.r, ratio, err, fmt="o-" if c.key.mg else "s--", ms=3, lw=1, capsize=2,
                         label=c.name())
@@ -1085,13 +1085,25 @@ class _Report:
             if len(items) >= 2:
                 a = np.array([x[0] for x in items])
                 y = np.array([x[1][0] for x in items])
-                ye = np.array([x[1][1] for x in items])
-                fit = fit_power_law(y, a, y_err=ye, absolute_sigma=True)
-                ex, exe = fit.exponents[0], fit.exponents_err[0]
-                self.w(f"- Re = {ch[3]:g}, {'with M g' if mg else 'force-free'}, {size_text(*ch[:3])}: "
-                       f"1 − v̄_z(0)/u_max ∝ (a/R)^"
-                       f"{ex:.2f} ± {exe:.2f} from {len(items)} sizes a/R; paper 1.68: "
-                       f"{'agrees' if abs(ex - 1.68) < 2 * exe else 'disagrees'} ({(ex - 1.68) / exe:+.1f} σ).")
+                # one Poiseuille run's u_max normalises every lag of the channel, so its error is shared:
+                # the fit takes the errors of v̄_z alone, and u_max ± σ_u moves all lags together (the
+                # exponent's shift is added as a second error, not fitted away through the power law)
+                v = np.array([x[1][3].mean for x in items])
+                sv = np.array([x[1][3].error for x in items])
+                u = items[0][1][4]
+                fit = fit_power_law(1 - v / u.mean, a, y_err=sv / u.mean, absolute_sigma=True)
+                ex, stat = fit.exponents[0], fit.exponents_err[0]
+                shifted = [fit_power_law(1 - v / (u.mean + d), a, y_err=sv / u.mean).exponents[0]
+                           for d in (u.error, -u.error)]
+                shared = abs(shifted[0] - shifted[1]) / 2
+                exe = math.hypot(stat, shared)
+                cpu = sum(x[1][2] for x in items) - (len(items) - 1) * self.flows[ch].point.cpu_hours
+                self.w(f"- **Verdict (lag exponent):** Re = {ch[3]:g}, {'with M g' if mg else 'force-free'}, "
+                       f"{size_text(*ch[:3])}: 1 − v̄_z(0)/u_max ∝ (a/R)^{ex:.2f} ± {exe:.2f} from {len(items)} "
+                       f"sizes a/R (σ_mean: {stat:.2f} from v̄_z, {shared:.2f} from the u_max all of them share"
+                       f"{f'; χ² {fit.chi2:.1f} for {fit.dof} dof' if fit.dof else ''}); paper 1.68: "
+                       f"{'agrees' if abs(ex - 1.68) < 2 * exe else 'disagrees'} ({sigmas((ex - 1.68) / exe)}); "
+                       f"{cpu:.2f} CPU h.")
                 done = True
         if not done:
             self.w("**Lag exponent: cannot tell** — it needs the held sphere on the axis at two a/R or more "
