@@ -1,0 +1,64 @@
+"""The whole report: every section in the order a reader meets them, written to ``reproduction.md``."""
+
+from __future__ import annotations
+
+import os
+import shutil
+from typing import Sequence
+
+from ..errors import ParameterError
+from .convergence import ConvergenceSection
+from .distribution import DistributionSection
+from .document import FIG_DIR, REPORT, Document
+from .flow import FlowSection
+from .lift import LiftSection
+from .overview import Overview
+from .resolution import ResolutionSection
+from .results import load_points
+from .velocity import VelocitySection
+
+
+class Reproduction(Overview, FlowSection, LiftSection, VelocitySection, DistributionSection, ResolutionSection,
+                   ConvergenceSection, Document):
+    """The report: `Document`'s state and helpers, one section class per figure (they call each
+    other's derived numbers through ``self``: the resolution section uses the axial-velocity
+    ratios of Fig. 11 and the lift pairs of Fig. 10)."""
+
+    def build(self) -> str:
+        self.header()
+        self.units()
+        self.sizes()
+        self.fig02()
+        self.fig09()
+        self.force_convention()
+        self.fig10()
+        self.fig11()
+        self.fig12()
+        self.length_check()
+        self.resolution()
+        self.error_time()
+        self.costs()
+        return "\n".join(self.lines).rstrip() + "\n"
+
+
+def make_reproduction(inputs: Sequence[str], out: str = "docs") -> str:
+    """Write ``out/reproduction.md`` and ``out/reproduction/*.png`` from the results under `inputs`.
+
+    The figure folder is emptied first, so that it holds only what this report drew.
+    Returns the path of the markdown file.
+    """
+
+    points = load_points(inputs)
+    if not points:
+        raise ParameterError(f"invalid input {', '.join(map(str, inputs))}: no campaign results (runs.csv) "
+                             "found; run `mpcflow reproduce CAMPAIGN` first")
+    fig_dir = os.path.join(out, FIG_DIR)
+    if os.path.isdir(fig_dir):
+        shutil.rmtree(fig_dir)
+    rep = Reproduction(points, out)
+    text = rep.build()
+    os.makedirs(out, exist_ok=True)
+    path = os.path.join(out, REPORT)
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(text)
+    return path

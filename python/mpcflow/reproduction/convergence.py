@@ -1,0 +1,125 @@
+"""The error of the main observables against the CPU time of the runs behind them."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+
+from ..stats import blocking_analysis, fit_power_law
+from .results import Point
+from .text import fmt_g, legend_below
+
+
+def error_against_time(p: Point, col: str, scale: float):
+    """(CPU seconds, error, A, free exponent, its error) of a point's error on growing parts of its
+    data — the first k of its N runs, each cut to its first n samples — or None when too short."""
+
+    runs = [p.series(i)[col] * scale for i in range(p.n)]
+    S = min(r.size for r in runs)
+    if S < 64:
+        return None
+    # the held sphere's errors use Jonsson's criterion, as its tables do (campaign.run_error)
+    criterion = "jonsson" if p.key.kind == "constrained" else "lee"
+    cpu_run = np.mean([float(r["cpu_seconds"]) for r in p.rows])
+    ns = np.unique(np.geomspace(32, S, 4).astype(int))
+    t, err, err_e = [], [], []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        blocked = {n: [blocking_analysis(r[:n], criterion=criterion) for r in runs] for n in ns}
+        for k in range(1, len(runs) + 1):
+            for n in ns:
+                b = blocked[n][:k]
+                e = math.sqrt(sum(x.error**2 for x in b)) / k
+                t.append(k * n / S * cpu_run)
+                err.append(e)
+                rel = float(np.mean([x.error_err / x.error for x in b if x.error > 0]))
+                err_e.append(e * rel / math.sqrt(k))
+    order = np.argsort(t)
+    t, err, err_e = np.array(t)[order], np.array(err)[order], np.array(err_e)[order]
+    fix = fit_power_law(err, t, y_err=err_e, absolute_sigma=False, fixed_exponents={0: -0.5})
+    free = fit_power_law(err, t, y_err=err_e, absolute_sigma=False) if len(t) >= 3 else None
+    return (t, err, float(fix.prefactor), float(free.exponents[0]) if free else math.nan,
+            float(free.exponents_err[0]) if free else math.nan, err_e)
+
+
+class ConvergenceSection:
+    def error_time(self):
+        self.w("## Error against run time")
+        self.w()
+        self.w("For a point with N runs of S samples, the first n samples of each of its first k runs give the "
+               "error of the mean (Σ εᵢ(n)²)^½/k (blocking) at the CPU time k·(n/S)·(CPU seconds of a run; the ν "
+               "calibration, paid once per fluid and not per error, is left out), for "
+               "k = 1 … N and four n from 32 to S (the parts overlap, so the points are correlated), times the "
+               "factor the point's pool scales σ_mean by (header), so that the last point is the tables' "
+               "σ_mean. The fit "
+               "σ = A t^−½ predicts the CPU time a target error needs; the free exponent checks that the point "
+               "is in the t^−½ regime (−0.5 within its error).")
+        self.w()
+        series = []
+        for c in self.curves:
+            for p in c.points:
+                if p.key.r in (0.0, 0.3):
+                    series.append((f"{c.name()}, r/R = {p.key.r:g}: f/(ρν²)", p, "lift_force",
+                                   1.0 / (float(p.rows[0]["density"]) * float(p.rows[0]["nu"]) ** 2),
+                                   p.inflation("lift_force_scaled")))
+        for p in self.free:
+            series.append((f"free Re = {p.key.re:g}, a/R = {p.key.a:g}, {p.key.force()}, {p.key.size()}: ⟨r⟩/R",
+                           p, "r", 1.0 / p.key.R, 1.0))
+        rows, handles = [], []
+        plt = self.plt()
+        fig, ax = plt.subplots(figsize=(6.4, 4.2))
+        for label, p, col, scale, k in series:
+            sw = error_against_time(p, col, scale)
+            if sw is None:
+                continue
+            t, err, A, expo, expo_err, err_e = sw
+            err, err_e, A = err * k, err_e * k, A * k
+            pts = ax.errorbar(t / 3600, err, err_e, fmt="o", ms=4, capsize=2, label=label)
+            handles.append(pts)
+            color = pts[0].get_color()
+            ok = math.isfinite(expo) and abs(expo + 0.5) <= max(2 * expo_err, 0.1)
+            tt = np.geomspace(t.min(), t.max(), 20)
+            # A in units of the observable × CPU h^½ (t is plotted in CPU hours)
+            handles += ax.plot(tt / 3600, A / np.sqrt(tt), "-", lw=0.8, color=color,
+                               label=f"    its fit σ = A t^−½, A = {A / 60:.3f} CPU h^½; free exponent "
+                                     f"{expo:.2f} ± {expo_err:.2f}"
+                                     + ("" if ok else " (not −½: the prediction is unreliable)"))
+            tx = np.geomspace(t.max(), t.max() * 8, 10)
+            ax.plot(tx / 3600, A / np.sqrt(tx), ":", lw=0.8, color=color)
+            preds = []
+            for target in (0.1, 0.05) if col == "lift_force" else (0.01, 0.005):
+                pred = f"{target:g} in {(A / target) ** 2 / 3600:.2f}"
+                if not ok and math.isfinite(expo) and expo < 0:
+                    # the free fit's prediction beside it: err ∝ t^expo through the last point
+                    t_free = t[-1] * (target / err[-1]) ** (1.0 / expo)
+                    pred += f" (with the free exponent: {fmt_g(t_free / 3600, 2)})"
+                preds.append(pred)
+            if not ok:
+                preds[-1] += ("; the error has not settled into t^−½ on these few blocks, so the blocking "
+                              "error of this point may itself be low")
+            rows.append([label, f"{fmt_g(err[-1], 2)} after {t[-1] / 3600:.2f} CPU h",
+                         f"{expo:.2f} ± {expo_err:.2f}"] + preds)
+        if not rows:
+            plt.close(fig)
+            self.w("No series long enough yet (32 samples a run at least).")
+            self.w()
+            return
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("CPU hours spent on the point")
+        ax.set_ylabel("σ_mean of f/(ρν²)" + (" or ⟨r⟩/R" if self.free else "")
+                      + "  (bars: error of the blocking error)")
+        ticks = [x for x in (0.02, 0.05, 0.1, 0.2, 0.5, 1, 2, 5, 10, 20, 50)
+                 if ax.get_xlim()[0] <= x <= ax.get_xlim()[1]]
+        ax.set_xticks(ticks, [f"{x:g}" for x in ticks])
+        ax.yaxis.set_major_formatter(lambda y, _: f"{y:g}")
+        ax.yaxis.set_minor_formatter(lambda y, _: f"{y:g}" if round(y / 10 ** math.floor(math.log10(y))) in (2, 5)
+                                     else "")
+        ax.set_title("Error of the main observables against CPU time (dotted: extrapolation)", fontsize=9)
+        legend_below(ax, handles)
+        fig.tight_layout()
+        self.save(fig, "error_vs_time", "Error against CPU time")
+        self.table(["observable", "σ_mean now", "free exponent (−0.5 expected)",
+                    "CPU h to a target error (fit σ = A t^−½)", "CPU h to half that target"], rows)

@@ -1,0 +1,240 @@
+"""Figs. 12 and 7: the Boltzmann P(r) of each lift curve, its r_max and width b, the free runs
+beside it, the annulus verdicts and the width exponents."""
+
+from __future__ import annotations
+
+import math
+import warnings
+from typing import Dict, List, Tuple
+
+import numpy as np
+
+from .. import kde
+from ..stats import autocorrelation_time, fit_power_law
+from .paper import PAPER, PAPER_FLUID
+from .results import Curve
+from .text import fmt_g, legend_below, pm, sigmas
+
+
+BOLTZMANN_SEED = 20120080
+
+
+BOLTZMANN_SAMPLES = 400
+
+
+class DistributionSection:
+    def fig12(self):
+        from .. import boltzmann as bz
+
+        self.w("## Figs. 12 and 7: Boltzmann P(r) from the lift force; r_max and b")
+        self.w()
+        usable = []
+        for c in self.curves:
+            _, e, _ = c.lift()
+            if c.r[0] != 0 or len(c.r) < 3 or not np.all(np.isfinite(e)):
+                continue
+            usable.append(c)
+        if not usable:
+            self.w("No lift curve that starts at the axis with three points or more yet: **cannot tell**.")
+            self.w()
+            return
+        plt = self.plt()
+        fig, ax = plt.subplots(figsize=(6, 4))
+        rows = []
+        for c in usable:
+            R, a = c.key.R, c.key.a * c.key.R
+            scale = np.array([float(p.rows[0]["density"]) * float(p.rows[0]["nu"]) ** 2 for p in c.points])
+            f, e, _ = c.lift()
+            # f(0) = 0 by symmetry (usable curves start on the axis)
+            table = bz.LiftForceTable(c.r * R, f * scale, e * scale).with_zero_axis_force()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                unc = bz.boltzmann_uncertainty(table, 1.0, bz.accessible_radius(R, a), method="linear",
+                                               n_samples=BOLTZMANN_SAMPLES, rng=BOLTZMANN_SEED)
+            self.boltzmann[c.key.curve()] = unc
+            rr = unc.r_eval
+            W = unc.pdf * R**2
+            line, = ax.plot(rr / R, W, "-" if c.key.mg else "--", lw=1.2, label=f"Boltzmann, {c.name()}")
+            ax.fill_between(rr / R, np.maximum(unc.pdf - unc.pdf_error, 0) * R**2, (unc.pdf + unc.pdf_error) * R**2,
+                            color=line.get_color(), alpha=0.2, lw=0)
+            # the radii the lift was measured at: the curve between them is the linear interpolation
+            # (one row of ticks per curve, so that none hides another's)
+            ax.plot(c.r, np.full(c.r.shape, 0.03 + 0.045 * len(rows)), "|", ms=9, mew=1.5, color=line.get_color(),
+                    transform=ax.get_xaxis_transform(), clip_on=False)
+            law = self.paper_width(c)
+            law_txt = "—"
+            if math.isfinite(unc.fwhm) and unc.fwhm_error > 0:
+                z = (unc.fwhm / R - law) / (unc.fwhm_error / R)
+                rel = unc.fwhm_error / unc.fwhm
+                law_txt = f"{law:.3f} ({sigmas(z)}: " + (
+                    "disagrees" if abs(z) >= 2 else "agrees" if rel < 0.25 else
+                    f"consistent, but b is known only to ± {100 * rel:.0f} %") + ")"
+            rows.append([c.label(), c.key.size(), pm(unc.r_max / R, unc.r_max_error / R),
+                         pm(unc.fwhm / R, unc.fwhm_error / R) if math.isfinite(unc.fwhm) else "—",
+                         law_txt, f"{c.cpu_hours:.2f}"])
+            self.cost_rows.append((f"Fig. 12 Boltzmann {c.name()}", c.cpu_hours))
+        # the free runs next to them
+        comp_rows, annuli = [], []
+        for p in self.free:
+            R, a = p.key.R, p.key.a * p.key.R
+            # the centre cannot pass R − a; clipped as the run's own r_max and b are (sweep._free_derived)
+            runs = [np.clip(p.series(i)["r"], None, R - a) for i in range(p.n)]
+            r = np.concatenate(runs)
+            P = kde.radial_kde(r[r > 0], r_outer=R - a)
+            taus = [autocorrelation_time(x).tau_int for x in runs]
+            block = max(1, int(math.ceil(2 * max(taus))))
+            lo, hi, _ = kde.radial_kde_band(runs, R - a, P.bandwidth, block, P.r, seed=BOLTZMANN_SEED)
+            line, = ax.plot(P.r / R, P.P * R**2, ":", lw=1.5,
+                            label=f"free runs, Re = {p.key.re:g}, a/R = {p.key.a:g}, {p.key.force()}, "
+                                  f"{p.key.size()} ({p.n} run{'s' if p.n != 1 else ''}; KDE, band: block "
+                                  f"bootstrap, {r.size // block} blocks of 2 τ_int)")
+            ax.fill_between(P.r / R, lo * R**2, hi * R**2, color=line.get_color(), alpha=0.12, lw=0,
+                            hatch="..")
+            rm, b = p.est("r_max", 1.0 / R), p.est("b", 1.0 / R)
+            # an annulus: the pooled P(r) peaks off the axis, the band's lower edge at the peak above
+            # its upper edge on the axis (Figs. 5-7 show one for every size and Re)
+            k = int(np.argmax(P.P))
+            annuli.append((p, P.r[k] / R, bool(P.r[k] > 0 and lo[k] > hi[0]), lo[k] * R**2, hi[0] * R**2))
+            match = [c for c in usable if c.key.curve()[1:] == p.key.curve()[1:]]
+            dist = "no lift curve of the same point"
+            if match:
+                unc = self.boltzmann[match[0].key.curve()]
+                cmp = bz.compare_with_samples(unc.distribution, r[r > 0], block_size=block, rng=BOLTZMANN_SEED)
+                dist = (f"L1 = {cmp.l1:.3f} ± {cmp.l1_error:.3f}; from noise alone "
+                        f"{cmp.l1_null_mean:.3f} ± {cmp.l1_null_std:.3f}: "
+                        + ("agree" if cmp.l1 <= cmp.l1_null_mean + 3 * cmp.l1_null_std + 2 * cmp.l1_error
+                           else "disagree"))
+            comp_rows.append([f"Re = {p.key.re:g}, a/R = {p.key.a:g}, {p.key.force()}", p.key.size(), p.n,
+                              f"{rm.mean:.3f} (σ eq. 11 {fmt_g(rm.spread, 2)})", f"{b.mean:.3f} (σ eq. 11 {fmt_g(b.spread, 2)})",
+                              dist, f"{p.cpu_hours:.2f}"])
+            self.cost_rows.append((f"Fig. 12 free Re = {p.key.re:g} a/R = {p.key.a:g} {p.key.force()}", p.cpu_hours))
+        ax.set_xlabel("r / R")
+        ax.set_ylabel("P(r) R²  (per unit cross-section area)")
+        ax.set_title("Boltzmann P(r) of the lift force, ∫ P 2πr dr = 1 (band: ± σ from σ_mean of the lift,\n"
+                     "cut at 0; ticks: the radii the lift was measured at; P = 0 beyond R − a)", fontsize=9)
+        legend_below(ax)
+        ax.set_xlim(0, 1)
+        fig.tight_layout()
+        self.save(fig, "fig12_boltzmann", "Boltzmann P(r) and free runs")
+        self.table(["lift curve", "size", "r_max/R (Boltzmann; σ: sampled lift errors)",
+                    "b/R (Boltzmann FWHM; σ: sampled lift errors)",
+                    "paper's b/R carried to this size", "CPU h"], rows)
+        self.w("r_max of the Boltzmann P(r) is r_eq of Fig. 9 where the well is off the axis; its σ is "
+               "larger because the draws whose lift has no off-axis zero (the fraction Fig. 9 gives) put the "
+               "maximum on the axis, while the σ of r_eq is taken over the draws that cross. Beyond the last "
+               "measured radius the lift is extrapolated linearly to R − a.")
+        self.w()
+        self.w("The paper's width law, b/R = 0.314 (a/R)^−1.75 Re^−0.92 at its size, is carried to another "
+               "size by the thermal width of a well whose depth scales as ρν²R: b/R ∝ (kBT/(ρν²R))^½ "
+               f"(SPEC §8), with the paper's ρ = n/lc³ = {PAPER_FLUID['n']:g}/{PAPER_FLUID['lc']:g}³, "
+               f"R = {PAPER_FLUID['R']:g} and ν = {self.paper_nu():.4g} ("
+               + ("measured at its resolution by the anchors; and, like with like, at the paper's nominal "
+                  "Re = Re / (ν_formula/ν)², the Re its flow really had here" if self.paper_nu_measured() else
+                  "Table 1's formula value; no anchor has measured it") + ").")
+        self.w()
+        if comp_rows:
+            self.table(["free point", "size", "runs", "r_max/R (KDE)", "b/R (KDE)", "distance to Boltzmann", "CPU h"],
+                       comp_rows)
+        else:
+            self.w("No free runs yet: the Boltzmann-versus-free comparison (paper Fig. 12) **cannot tell**.")
+            self.w()
+        self.w("Paper: the Boltzmann P(r) of the interpolated lift force reproduces the simulated P(r) "
+               "(Fig. 12); b/R = 0.314 (a/R)^−1.75 Re^−0.92 at R = 25 (the printed 7.84 read as b in "
+               "the paper's length unit, R = 25, see the conventions above).")
+        self.w()
+        self.annulus_verdict(annuli)
+        self.width_exponents(usable)
+
+    def paper_nu_measured(self) -> bool:
+        return any(p.key.R == PAPER_FLUID["R"] and p.key.lc == PAPER_FLUID["lc"] for p in self.points)
+
+    def paper_nu(self, formula: bool = False) -> float:
+        """ν of the paper's fluid: measured where an anchor ran it, else Table 1's formula value
+        (`formula`: the kinetic-theory value the anchors' runs give, else Table 1's)."""
+        for p in self.points:
+            if p.key.R == PAPER_FLUID["R"] and p.key.lc == PAPER_FLUID["lc"]:
+                return float(p.rows[0]["nu_formula" if formula else "nu"])
+        return PAPER_FLUID["nu_formula"]
+
+    def paper_width(self, c: "Curve") -> float:
+        """b/R of the paper's law (R = 25) carried to the size of curve `c` (SPEC §8)."""
+        lc, n, R = PAPER_FLUID["lc"], PAPER_FLUID["n"], PAPER_FLUID["R"]
+        depth_paper = n / lc**3 * self.paper_nu() ** 2 * R
+        row = c.points[0].rows[0]
+        depth_here = float(row["density"]) * float(row["nu"]) ** 2 * c.key.R
+        # like with like: the paper's nominal Re ran at the realised Re × (ν_formula/ν)²; a curve here at
+        # realised Re is set beside the paper's law at nominal Re / (ν_formula/ν)²
+        re_paper = c.key.re / (self.paper_nu(formula=True) / self.paper_nu()) ** 2 \
+            if self.paper_nu_measured() else c.key.re
+        law = PAPER["b_prefactor_read"] * c.key.a ** PAPER["b_exponent_a"] * re_paper ** PAPER["b_exponent_re"]
+        return law * math.sqrt(depth_paper / depth_here)
+
+    def annulus_verdict(self, annuli):
+        """Item 5 of issue 30: does each force convention give the paper's annulus (Figs. 5-7)?"""
+        if not annuli:
+            self.w("- **Annulus: cannot tell** — no free runs yet. The paper's Figs. 5–7 show the free sphere "
+                   "on an annulus (P(r) peaked off the axis) at the sizes and Re they show (a/R = 0.2–0.5, "
+                   "Re = 20 and 40); the campaign's free points tell which force convention gives one.")
+            self.w()
+            return
+        found = {}
+        for p, r_pk, ring, lo_pk, hi_0 in annuli:
+            found.setdefault(p.key.mg, []).append(ring)
+            self.w(f"- **Annulus** (free sphere, Re = {p.key.re:g}, a/R = {p.key.a:g}, {p.key.force()}, "
+                   f"{p.key.size()}): the pooled P(r) peaks at r/R = {r_pk:.2f}; "
+                   + (f"the lower edge of its band there ({lo_pk:.2f}) is above the upper edge on the axis "
+                      f"({hi_0:.2f}): **an annulus**, as in the paper's Figs. 5–7." if ring else
+                      f"the band at the peak (lower edge {lo_pk:.2f}) overlaps the band on the axis (upper "
+                      f"edge {hi_0:.2f}): **no annulus resolved**" +
+                      (" (P(r) is largest on the axis)." if r_pk == 0 else "; longer runs would tell.")))
+        said = []
+        for mg in sorted(found):
+            name = "with M g" if mg else "force-free"
+            rings = found[mg]
+            said.append(f"{name}: " + ("an annulus at every free point run" if all(rings) else
+                                       "no annulus at any free point run" if not any(rings) else
+                                       f"an annulus at {sum(rings)} of {len(rings)} free points"))
+        self.w("- **Which convention gives the paper's picture** (an annulus in Figs. 5–7, an off-axis "
+               "r_eq in Fig. 9): " + "; ".join(said) + ". The r_eq of each convention is in the force "
+               "section above.")
+        self.w()
+
+    def width_exponents(self, usable: List["Curve"]):
+        """Fig. 7 from the Boltzmann route: b/R = A (a/R)^α Re^β per force convention and size."""
+
+        groups: Dict[Tuple, List[Tuple[float, float, float, float]]] = {}
+        for c in usable:
+            unc = self.boltzmann[c.key.curve()]
+            if math.isfinite(unc.fwhm) and math.isfinite(unc.fwhm_error) and unc.fwhm_error > 0:
+                groups.setdefault((c.key.R, c.key.lc, c.key.mg), []).append(
+                    (c.key.a, c.key.re, unc.fwhm / c.key.R, unc.fwhm_error / c.key.R))
+        said = False
+        for (R, lc, mg), items in sorted(groups.items()):
+            a = np.array([x[0] for x in items])
+            re = np.array([x[1] for x in items])
+            b = np.array([x[2] for x in items])
+            be = np.array([x[3] for x in items])
+            n_a, n_re = len(set(a)), len(set(re))
+            force = "with M g" if mg else "force-free"
+            if n_a >= 2 and n_re >= 2 and len(items) >= 3:
+                fit = fit_power_law(b, a, re, y_err=be, absolute_sigma=True)
+                (al, be_), (ale, bee) = fit.exponents, fit.exponents_err
+                self.w(f"- **Width exponents** (Boltzmann route, R = {R:g}, {force}, {len(items)} curves): "
+                       f"b/R ∝ (a/R)^{al:.2f} ± {ale:.2f} Re^{be_:.2f} ± {bee:.2f}; paper −1.75 and −0.92: "
+                       f"{(al + 1.75) / ale:+.1f} σ and {(be_ + 0.92) / bee:+.1f} σ.")
+                said = True
+            elif n_a >= 2:
+                for r0 in sorted(set(re)):
+                    m = re == r0
+                    if len(set(a[m])) < 2:
+                        continue
+                    fit = fit_power_law(b[m], a[m], y_err=be[m], absolute_sigma=True)
+                    al, ale = fit.exponents[0], fit.exponents_err[0]
+                    self.w(f"- **Width exponent in a/R** (Boltzmann route, R = {R:g}, Re = {r0:g}, {force}, "
+                           f"{int(m.sum())} sizes): b/R ∝ (a/R)^{al:.2f} ± {ale:.2f}; paper −1.75: "
+                           f"{(al + 1.75) / ale:+.1f} σ. The Re exponent needs one size at two Re.")
+                    said = True
+        if not said:
+            self.w("- **Width exponents: cannot tell yet** — they need lift curves with a finite Boltzmann width "
+                   "at two sphere sizes or more (and two Re for the Re exponent).")
+        self.w()

@@ -1,0 +1,58 @@
+"""The report being written: its state (points, curves, flows, the rows of the cost table) and
+the helpers every section writes with (text lines, tables, figures)."""
+
+from __future__ import annotations
+
+import os
+from typing import Any, Dict, List, Optional, Sequence, Tuple
+
+from ..plotting import pyplot
+from .results import Flow, Key, Point, curves, flows
+
+
+FIG_DIR = "reproduction"
+
+
+REPORT = "reproduction.md"
+
+
+class Document:
+    def __init__(self, points: List[Point], out: str):
+        self.points = points
+        self.out = out
+        self.fig_dir = os.path.join(out, FIG_DIR)
+        self.lines: List[str] = []
+        self.figures: List[str] = []
+        self.cost_rows: List[Tuple[str, float]] = []
+        self.flows = flows(points)
+        self.curves = curves(points)
+        self.free = [p for p in points if p.key.kind == "free"]
+        self.boltzmann: Dict[Tuple, Any] = {}
+
+    def w(self, text: str = ""):
+        self.lines.append(text)
+
+    def table(self, head: Sequence[str], rows: Sequence[Sequence[str]]):
+        self.w("| " + " | ".join(head) + " |")
+        self.w("|" + "|".join("---" for _ in head) + "|")
+        for r in rows:
+            self.w("| " + " | ".join(str(x) for x in r) + " |")
+        self.w()
+
+    def save(self, fig, name: str, caption: str):
+        os.makedirs(self.fig_dir, exist_ok=True)
+        path = os.path.join(self.fig_dir, name + ".png")
+        fig.savefig(path, dpi=110, bbox_inches="tight", metadata={"Software": None})
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+        self.figures.append(name + ".png")
+        self.w(f"![{caption}]({FIG_DIR}/{name}.png)")
+        self.w()
+
+    @staticmethod
+    def plt():
+        return pyplot()
+
+    def flow_for(self, key: Key) -> Optional[Flow]:
+        return self.flows.get(key.channel())

@@ -1,0 +1,320 @@
+"""Figs. 9 and 10: the lift force of the held sphere against r/R, r_eq, the force on the sphere
+(free or with M g), the exponent m, the Re² collapse and the channel-length check."""
+
+from __future__ import annotations
+
+import math
+from typing import Dict, List, Tuple
+
+import numpy as np
+
+from ..stats import fit_power_law
+from .paper import PAPER
+from .results import Est, size_text, weighted_mean
+from .text import fmt_g, legend_below, pm, sigmas
+
+
+class LiftSection:
+    def fig09(self):
+        self.w("## Fig. 9: lift force f_lift/(ρν²) against r/R; r_eq")
+        self.w()
+        if not self.curves:
+            self.w("No held-sphere runs in the results yet: cannot tell.")
+            self.w()
+            return
+        plt = self.plt()
+        fig, ax = plt.subplots(figsize=(6.4, 4.4))
+        rows = []
+        for c in self.curves:
+            f, e, ests = c.lift()
+            r = c.r
+            ls = "-" if c.key.mg else "--"
+            # the line is the symmetric lift (f(0) = 0) that r_eq and the Boltzmann route use; the
+            # markers are the measured points, hollow where a single run has no run-to-run check
+            fs, _ = c.symmetric_lift()
+            line, = ax.plot(r, fs, ls, lw=1, label=c.name())
+            bars = ax.errorbar(r, f, e, fmt="o", ms=4, capsize=2, lw=1, color=line.get_color())
+            single = np.array([x.n == 1 for x in ests])
+            if single.any():
+                ax.plot(r[single], f[single], "o", ms=4, mfc="white", color=line.get_color(), zorder=4)
+            zc = c.crossing()
+            axis = [x for x, rr in zip(ests, r) if rr == 0]
+            axis_txt = (f"{pm(axis[0].mean, axis[0].error)} ({abs(axis[0].mean) / axis[0].error:.1f} σ from 0)"
+                        if axis and axis[0].error > 0 else "not run")
+            if zc is not None:
+                r_eq = f"{zc.fmt()} (a crossing in {100 * zc.fraction:.0f} % of the draws)"
+                ax.errorbar([zc.r], [0.0], xerr=[zc.error], fmt="D", ms=6, mfc="white",
+                            color=bars[0].get_color(), capsize=3, lw=1.5, zorder=5,
+                            label=f"r_eq ± σ, {c.key.force()}, R = {c.key.R:g}")
+            else:
+                off = [(x.mean / x.error) for x, rr in zip(ests, r) if rr > 0 and x.error > 0]
+                best = max(off) if off else math.nan
+                r_eq = f"no off-axis zero (largest f/σ at r > 0: {best:+.1f})"
+            ns = [x.n for x in ests]
+            runs_txt = f"{min(ns)}" if min(ns) == max(ns) else f"{min(ns)}–{max(ns)}"
+            spreads = [x.spread for x in ests if x.n >= 2 and math.isfinite(x.spread)]
+            spread_txt = fmt_g(float(np.median(spreads)), 2) if spreads else "— (single runs)"
+            rows.append([c.label(), c.key.size(), len(r), f"{r.min():g}–{r.max():g}", runs_txt, spread_txt,
+                         axis_txt, r_eq, f"{c.cpu_hours:.2f}"])
+            self.cost_rows.append((f"Fig. 9 {c.name()}", c.cpu_hours))
+        ax.axhline(0, color="k", lw=0.6)
+        ax.set_xlabel("r / R")
+        ax.set_ylabel("f_lift / (ρ ν²)   (> 0: away from the axis; ± σ_mean)")
+        ax.set_title("Lift force on the held sphere (solid: with M g, dashed: force-free; lines through\n"
+                     "f(0) = 0, the symmetry value; hollow: a single run)", fontsize=9)
+        legend_below(ax)
+        fig.tight_layout()
+        self.save(fig, "fig09_lift", "Lift force against r/R")
+        self.table(["curve", "size", "points", "r/R range", "runs per point",
+                    "σ eq. 11 of f/(ρν²), median over points (the paper's error bars)", "f(0)/(ρν²) (must be 0; σ_mean)",
+                    "r_eq/R (σ: the lifts drawn within their σ_mean)", "CPU h"], rows)
+        self.w("Paper (Fig. 9, R = 25): f > 0 near the axis, one stable zero r_eq, negative and diverging "
+               "towards the wall; magnitude grows with Re and a/R; r_eq agrees with r_max of P(r). The paper "
+               "gives no number for r_eq in its text (only the curves).")
+        self.w()
+        for c in self.curves:
+            f, e, ests = c.lift()
+            zc = c.crossing()
+            if zc is not None:
+                i = zc.i
+                inner, outer = f[i] / e[i], -f[i + 1] / e[i + 1]
+                v = (f"{c.name()}: the mean lift crosses zero from + to − between r/R = {c.r[i]:g} "
+                     f"({sigmas(inner)}) and {c.r[i + 1]:g} ({sigmas(-outer)}); linear interpolation puts r_eq/R "
+                     f"at {zc.fmt()} (σ from drawing every lift within its error; {100 * zc.fraction:.0f} % of "
+                     f"the draws cross; first-order σ of the two points alone {zc.linear_error:.3f})")
+                # each branch on its own: the outward lift inside r_eq (which makes r_eq an off-axis zero)
+                # and the inward lift outside it, by their strongest point
+                z = np.where(e > 0, f / np.where(e > 0, e, 1), 0.0)
+                out_z = [(zz, rr) for zz, rr in zip(z, c.r) if rr > 0 and zz > 0]
+                in_z = [(-zz, rr) for zz, rr in zip(z, c.r) if rr > 0 and zz < 0]
+                branch = []
+                for name, items in (("outward", out_z), ("inward", in_z)):
+                    zb, rb = max(items)
+                    branch.append((zb >= 2.0, f"the {name} branch is " + (
+                        f"established ({zb:.1f} σ at r/R = {rb:g})" if zb >= 2.0 else
+                        f"not yet resolved (at most {zb:.1f} σ, at r/R = {rb:g}"
+                        + (", just under 2 σ)" if zb >= 1.95 else ")"))))
+                v += ". " + "; ".join(t for _, t in branch)[0].upper() + "; ".join(t for _, t in branch)[1:]
+                if not branch[0][0]:
+                    zb, rb = max(out_z)
+                    pt = [q for q in c.points if q.key.r == rb][0]
+                    # σ ∝ t^-½ at the present mean: 2 σ needs (2/z)² times the CPU time spent on the point
+                    more = pt.cpu_hours * ((2.0 / zb) ** 2 - 1) if zb > 0 else math.inf
+                    v += (", so the off-axis zero, which needs a resolved outward lift near the axis, is not "
+                          f"established: at the present mean, 2 σ at r/R = {rb:g} needs about {fmt_g(more, 2)} CPU h "
+                          "more (if the mean holds)")
+                elif not branch[1][0]:
+                    v += ", so the sign change is not established: more runs outside r_eq would tell"
+                elif len(c.r) < 4 or 0.0 not in c.r:
+                    need = [x for x in (0.0, 0.15, 0.4, 0.6) if x not in c.r]
+                    v += (f". The shape of the paper's Fig. 9 (zero on the axis, outward inside r_eq, steeply "
+                          f"inward near the wall) cannot be told from {len(c.r)} points; the radii "
+                          f"{', '.join(f'{x:g}' for x in need)} would tell")
+                else:
+                    v += (": a resolved outward lift inside r_eq and inward lift outside it, with the axis "
+                          "point: the shape of the paper's Fig. 9")
+            else:
+                pos = [x.mean / x.error for x, rr in zip(ests, c.r) if rr > 0 and x.error > 0]
+                v = (f"{c.name()}: no sign change from + to − at r > 0 in {len(c.r)} points; largest "
+                     f"f/σ_mean at r > 0 is {max(pos):+.1f}" if pos else f"{c.name()}: too few points")
+                v += (": the lift points to the axis (or is zero within errors) everywhere measured, so "
+                      "this sphere focuses on the axis, not on an annulus" if pos and max(pos) < 2 else "")
+            self.w(f"- **Verdict:** {v}.")
+        self.w()
+
+    def force_convention(self):
+        pairs = {}
+        for c in self.curves:
+            pairs.setdefault((c.key.R, c.key.L, c.key.lc, c.key.re, c.key.a), {})[c.key.mg] = c
+        both = {k: v for k, v in pairs.items() if len(v) == 2}
+        self.w("## The force on the sphere: force-free (the paper's choice) against M g")
+        self.w()
+        if not both:
+            self.w("No curve measured both ways yet: cannot tell.")
+            self.w()
+            return
+        rows = []
+        for (R, L, lc, re, a), d in sorted(both.items()):
+            ff, mg = d[False], d[True]
+            common = sorted(set(ff.r) & set(mg.r))
+            for rr in common:
+                qf = [p for p in ff.points if p.key.r == rr][0]
+                qg = [p for p in mg.points if p.key.r == rr][0]
+                pf, pg = qf.est("lift_force_scaled"), qg.est("lift_force_scaled")
+                vf, vg = qf.est("axial_velocity"), qg.est("axial_velocity")
+                diff = pg.mean - pf.mean
+                de = math.hypot(pg.error, pf.error)
+                rows.append([size_text(R, L, lc), f"{re:g}", f"{a:g}", f"{rr:g}", f"{pf.fmt()} ({pf.n})",
+                             f"{pg.fmt()} ({pg.n})", f"{pm(diff, de)} ({sigmas(diff / de)})", vf.fmt(), vg.fmt(),
+                             f"{qf.cpu_hours + qg.cpu_hours:.2f}"])
+        self.table(["size", "Re", "a/R", "r/R", "f/(ρν²) force-free (runs)", "f/(ρν²) with M g (runs)",
+                    "with M g − force-free", "v̄_z force-free", "v̄_z with M g", "CPU h"], rows)
+        self.w("Errors are σ_mean; v̄_z in lattice units (lc per MPCD time unit). The two conventions run "
+               "with the same seeds at each radius; the error of a difference assumes independent runs "
+               "(their correlation is not measured).")
+        self.w()
+        for (R, L, lc, re, a), d in sorted(both.items()):
+            zcs = {}
+            txt = []
+            for mg in (False, True):
+                c = d[mg]
+                zcs[mg] = c.crossing()
+                zc = zcs[mg]
+                txt.append(f"{c.key.force()}: " + (f"the mean lift crosses from + to − at r_eq/R = {zc.fmt()}"
+                                                    if zc else "no + → − sign change at r > 0"))
+            line = f"- Re = {re:g}, a/R = {a:g}, {size_text(R, L, lc)}: " + "; ".join(txt) + "."
+            if zcs[False] and zcs[True]:
+                dz = zcs[True].r - zcs[False].r
+                dze = math.hypot(zcs[True].error, zcs[False].error)
+                line += (f" The two r_eq differ by {dz:+.3f} ± {dze:.3f} ({abs(dz) / dze:.1f} σ)"
+                         + (": not resolved." if abs(dz) < 2 * dze else "."))
+            ff, mg = d[False], d[True]
+            dv = []
+            for rr in sorted(set(ff.r) & set(mg.r)):
+                vf = [p for p in ff.points if p.key.r == rr][0].est("axial_velocity")
+                vm = [p for p in mg.points if p.key.r == rr][0].est("axial_velocity")
+                dv.append((vm.mean / vf.mean - 1, f"{100 * (vm.mean / vf.mean - 1):+.1f} % at r/R = {rr:g} "
+                           f"({abs(vm.mean - vf.mean) / math.hypot(vm.error, vf.error):.0f} σ)"))
+            if dv:
+                how = ("faster" if all(x > 0 for x, _ in dv) else "slower" if all(x < 0 for x, _ in dv)
+                       else "at a different speed")
+                line += (f" With M g the held sphere moves {how} along the channel: v̄_z "
+                         + ", ".join(t for _, t in dv) + ".")
+            line += (" Whether each convention gives the paper's annulus is read off the free sphere's P(r) "
+                     "(the annulus verdicts under Fig. 12), not off the held sphere's r_eq alone.")
+            self.w(line)
+        self.w()
+
+    def fig10(self):
+        self.w("## Fig. 10: the exponent m of f_lift ∝ (a/R)^m near the axis; the Re² collapse")
+        self.w()
+
+        rows, fits = [], []
+        groups: Dict[Tuple, List[Tuple[float, Est]]] = {}
+        for c in self.curves:
+            for p in c.points:
+                if 0 < p.key.r <= 0.2 + 1e-9:
+                    groups.setdefault((c.key.R, c.key.L, c.key.lc, c.key.re, c.key.mg, p.key.r), []).append(
+                        (c.key.a, p.est("lift_force_scaled"), p.cpu_hours))
+        for k, items in sorted(groups.items()):
+            items = [(a, e, h) for a, e, h in items if e.mean > 0 and e.error > 0]
+            if len({a for a, _, _ in items}) < 2:
+                continue
+            a = np.array([x[0] for x in items])
+            y = np.array([x[1].mean for x in items])
+            ye = np.array([x[1].error for x in items])
+            fit = fit_power_law(y, a, y_err=ye, absolute_sigma=True)
+            fits.append((k, fit))
+            cpu = sum(x[2] for x in items)
+            rows.append([size_text(*k[:3]), f"{k[3]:g}", "with M g" if k[4] else "force-free", f"{k[5]:g}",
+                         len(items),
+                         f"{fit.exponents[0]:.2f} ± {fit.exponents_err[0]:.2f}", f"{PAPER['m']}",
+                         f"{(fit.exponents[0] - PAPER['m']) / fit.exponents_err[0]:+.1f} σ", f"{cpu:.2f}"])
+            self.cost_rows.append((f"Fig. 10 m at r/R = {k[5]:g}, Re = {k[3]:g}, {size_text(*k[:3])}", cpu))
+        if rows:
+            self.table(["size", "Re", "force", "r/R", "sizes", "m (fit, σ from σ_mean)", "paper m", "difference",
+                        "CPU h"], rows)
+        else:
+            self.w("No held sphere has been run at 0 < r/R ≤ 0.2 with a positive mean lift at two a/R or more yet: "
+                   "**cannot tell**. "
+                   "It needs the held sphere at r/R = 0.1–0.2 for a/R = 0.3, 0.4, 0.5 at one Re "
+                   "(paper: m = 3.13 from r/R ≤ 0.2; finite elements 3.28, Asmolov's asymptotics 4).")
+            self.w()
+        m = fits[0][1].exponents[0] if fits else PAPER["m"]
+        have = [c for c in self.curves]
+        if len({c.key.re for c in have}) >= 2 or len({c.key.a for c in have}) >= 2:
+            plt = self.plt()
+            fig, ax = plt.subplots(figsize=(6, 4))
+            for c in have:
+                f, e, _ = c.lift()
+                s = c.key.re**2 * c.key.a**m
+                ax.errorbar(c.r, f / s, e / s, fmt="o-" if c.key.mg else "s--", ms=3, lw=1, capsize=2,
+                            label=c.name())
+            ax.axhline(0, color="k", lw=0.6)
+            ax.set_xlabel("r / R")
+            ax.set_ylabel(f"f_lift / (ρν² Re² (a/R)^{m:.2f})")
+            ax.set_title(f"Scaling collapse with m = {m:.2f} ({'fitted' if fits else 'paper'})", fontsize=9)
+            legend_below(ax)
+            fig.tight_layout()
+            self.save(fig, "fig10_collapse", "Lift scaled by Re² (a/R)^m")
+        self.re_collapse()
+        self.w()
+
+    def same_point_pairs(self, differ: str):
+        """Pairs of held-sphere points that differ only in `differ` ("L", "size": R and lc, or "re"),
+        the smaller value first."""
+        held = [p for p in self.points if p.key.kind == "constrained"]
+        out = []
+        for i, p in enumerate(held):
+            for q in held[i + 1:]:
+                a, b = p.key, q.key
+                if (a.a, a.r, a.mg) != (b.a, b.r, b.mg):
+                    continue
+                if differ == "L" and (a.re, a.R, a.lc) == (b.re, b.R, b.lc) and a.L / a.R != b.L / b.R:
+                    out.append((p, q) if a.L < b.L else (q, p))
+                if differ == "size" and a.re == b.re and (a.R, a.lc) != (b.R, b.lc):
+                    out.append((p, q) if a.R < b.R else (q, p))
+                if differ == "re" and (a.R, a.L, a.lc) == (b.R, b.L, b.lc) and a.re != b.re:
+                    out.append((p, q) if a.re < b.re else (q, p))
+        return out
+
+    def re_collapse(self):
+        """The Re² scaling of Fig. 10: f(Re₂)/f(Re₁) = (Re₂/Re₁)^n with n = 2 expected, per point
+        whose lift is resolved at both Re."""
+        pairs = [(lo, hi) for lo, hi in self.same_point_pairs("re") if lo.key.r > 0]  # f(0) = 0 by symmetry
+        if not pairs:
+            self.w("**Verdict (Re² collapse): cannot tell** — it needs one a/R at two Re (the campaign's "
+                   "Re = 10 sweeps).")
+            return
+        rows, ns = [], []
+        for lo, hi in pairs:
+            fl, fh = lo.est("lift_force_scaled"), hi.est("lift_force_scaled")
+            resolved = abs(fl.mean) > 2 * fl.error and abs(fh.mean) > 2 * fh.error and fl.mean * fh.mean > 0
+            q = fh.mean / fl.mean if fl.mean else math.nan
+            if resolved:
+                # n = ln(f_hi/f_lo)/ln(Re_hi/Re_lo); its error from the relative errors of both lifts
+                n = math.log(q) / math.log(hi.key.re / lo.key.re)
+                ne = math.hypot(fl.error / fl.mean, fh.error / fh.mean) / math.log(hi.key.re / lo.key.re)
+                ns.append((n, ne))
+                n_txt = f"{n:.2f} ± {ne:.2f} ({(n - 2) / ne:+.1f} σ from 2)"
+            else:
+                n_txt = "lift not resolved at both Re (or of opposite sign): cannot tell"
+            rows.append([f"a/R = {lo.key.a:g}, r/R = {lo.key.r:g}, {lo.key.force()}", lo.key.size(),
+                         f"Re = {lo.key.re:g}: {fl.fmt()}", f"Re = {hi.key.re:g}: {fh.fmt()}",
+                         f"{q:.2f} (Re² gives {(hi.key.re / lo.key.re) ** 2:.2f})", n_txt,
+                         f"{lo.cpu_hours + hi.cpu_hours:.2f}"])
+        used = {id(p): p for pair in pairs for p in pair}
+        self.cost_rows.append(("Fig. 10 Re² collapse", sum(p.cpu_hours for p in used.values())))
+        self.table(["point", "size", "f/(ρν²) at the lower Re", "f/(ρν²) at the higher Re", "ratio",
+                    "n of f ∝ Re^n", "CPU h"], rows)
+        if ns:
+            n, ne = weighted_mean(ns)
+            self.w(f"**Verdict (Re² collapse):** n = {n:.2f} ± {ne:.2f} (weighted mean of {len(ns)} resolved "
+                   f"point{'s' if len(ns) > 1 else ''}; paper: f ∝ Re², n = 2): "
+                   + (f"agrees ({(n - 2) / ne:+.1f} σ)." if abs(n - 2) < 2 * ne else
+                      f"disagrees by {(n - 2) / ne:+.1f} σ."))
+        else:
+            self.w("**Verdict (Re² collapse): cannot tell** — no point has its lift resolved (> 2 σ) at both Re; "
+                   "more runs at the Re = 10 points would tell.")
+
+    def length_check(self):
+        self.w("## Channel length: L = 4 R against 10 R")
+        self.w()
+        pairs = self.same_point_pairs("L")
+        if not pairs:
+            self.w("No point run at two channel lengths yet: **cannot tell** whether L = 4 R (the reduced "
+                   "campaign's, 2.5 times cheaper than the paper's 10 R) changes the lift. The campaign's "
+                   "`length-check` sweep runs the largest sphere at L = 10 R.")
+            self.w()
+            return
+        rows = []
+        for short, long_ in pairs:
+            fs, fl = short.est("lift_force_scaled"), long_.est("lift_force_scaled")
+            d, de = fl.mean - fs.mean, math.hypot(fl.error, fs.error)
+            rows.append([f"Re = {short.key.re:g}, a/R = {short.key.a:g}, r/R = {short.key.r:g}, {short.key.force()}",
+                         f"{short.key.L / short.key.R:g} R: {fs.fmt()}", f"{long_.key.L / long_.key.R:g} R: {fl.fmt()}",
+                         f"{d:+.3g} ± {de:.2g} ({abs(d) / de:.1f} σ)",
+                         "harmless (within 2 σ)" if abs(d) < 2 * de else "NOT harmless",
+                         f"{short.cpu_hours + long_.cpu_hours:.2f}"])
+            self.cost_rows.append((f"length check a/R = {short.key.a:g}", short.cpu_hours + long_.cpu_hours))
+        self.table(["point", "f/(ρν²) short", "f/(ρν²) long", "long − short", "verdict", "CPU h"], rows)

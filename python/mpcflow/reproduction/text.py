@@ -1,0 +1,43 @@
+"""Numbers as text (digits set by their error, σ counts, p-values) and the legends of the figures."""
+
+from __future__ import annotations
+
+import math
+
+
+def fmt_g(x, digits=3) -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "—"
+    if x == 0:
+        return "0"
+    return f"{x:.{digits}g}"
+
+
+def pm(mean: float, err: float) -> str:
+    """mean ± err, the error to two significant digits and the mean to the same decimal place."""
+    if not (math.isfinite(err) and err > 0 and math.isfinite(mean)):
+        return f"{fmt_g(mean)} ± {fmt_g(err, 2)}"
+    d = 1 - math.floor(math.log10(err))
+    if d <= 0:
+        return f"{round(mean, d):.0f} ± {round(err, d):.0f}"
+    return f"{mean:.{d}f} ± {err:.{d}f}"
+
+
+def p_text(p: float) -> str:
+    return f"{p:.3f}" if p >= 0.001 else f"{p:.1e}"
+
+
+def sigmas(z: float, signed: bool = True) -> str:
+    """A σ count to one decimal (verdicts that turn on the 2 σ line say so in words)."""
+    return f"{z:{'+' if signed else ''}.1f} σ"
+
+
+def legend_below(ax, handles=None) -> None:
+    """The legend under the axes, where it covers no data; the figure grows to hold it. `handles`
+    (artists with labels) fixes the order, else the axes' own."""
+    n = len(handles) if handles is not None else len(ax.get_legend_handles_labels()[1])
+    fig = ax.figure
+    w, h = fig.get_size_inches()
+    fig.set_size_inches(w, h + 0.17 * n + 0.2)
+    kw = {} if handles is None else {"handles": handles}
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), frameon=False, **kw)

@@ -1,0 +1,139 @@
+"""Fig. 11: the axial velocity of the held sphere over the measured flow, and the lag exponent."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..stats import fit_power_law
+from .results import Point, size_text
+from .text import fmt_g, legend_below, pm, sigmas
+
+
+class VelocitySection:
+    def fig11(self):
+        self.w("## Fig. 11: axial velocity v̄_z/u(r) and the lag exponent")
+        self.w()
+        rows, lag = [], {}
+        self.ratio_rows, self.ratio_values = [], {}
+        plt = self.plt()
+        fig, ax = plt.subplots(figsize=(6, 4))
+        drawn = False
+        for c in self.curves:
+            fl = self.flow_for(c.key)
+            if fl is None:
+                continue
+            ratio, err = [], []
+            for p in c.points:
+                v = p.est("axial_velocity")
+                # the error of u(r) taken as that of u_max, relative (the intercept dominates A − B r²)
+                q, qe_v, rel_u = self.lag_ratio(p, parts=True)
+                qe = math.hypot(qe_v, q * rel_u)
+                ratio.append(q)
+                err.append(qe)
+                self.ratio_rows.append([c.label(), c.key.size(), f"{p.key.r:g}", pm(q, qe), f"{v.n}",
+                                        fmt_g(v.chi2 / (v.n - 1) if v.n > 1 else math.nan, 2),
+                                        f"{p.cpu_hours + fl.point.cpu_hours:.2f}"])
+                self.ratio_values.setdefault(c.name(), []).append((p.key.r, q, qe, qe_v))
+                if p.key.r == 0:
+                    l = 1 - v.mean / fl.u_max.mean
+                    le = math.hypot(v.error / fl.u_max.mean, v.mean * fl.u_max.error / fl.u_max.mean**2)
+                    h = p.cpu_hours + fl.point.cpu_hours
+                    lag[(c.key.channel(), c.key.mg, c.key.a)] = (l, le, h, v, fl.u_max)
+                    rows.append([c.label(), c.key.size(), v.fmt(), fl.u_max.fmt(), pm(l, le), f"{h:.2f}"])
+            ax.errorbar(c.r, ratio, err, fmt="o-" if c.key.mg else "s--", ms=3, lw=1, capsize=2,
+                        label=c.name())
+            drawn = True
+            self.cost_rows.append((f"Fig. 11 {c.name()}", c.cpu_hours + fl.point.cpu_hours))
+        if drawn:
+            ax.axhline(1, color="k", lw=0.6)
+            ax.set_xlabel("r / R")
+            ax.set_ylabel("v̄_z / u(r)   (u: Poiseuille run, ± σ_mean)")
+            ax.set_title("Axial velocity of the held sphere over the measured flow", fontsize=9)
+            legend_below(ax)
+            fig.tight_layout()
+            self.save(fig, "fig11_axial", "Axial velocity over the local flow")
+        else:
+            plt.close(fig)
+            self.w("No held sphere with a Poiseuille run of the same channel and Re yet: **cannot tell**.")
+            self.w()
+            return
+        self.table(["curve", "size", "r/R", "v̄_z/u(r) (σ_mean of both)", "runs", "χ²/(N−1) of the runs",
+                    "CPU h (with its Poiseuille run)"], self.ratio_rows)
+        for label, vals in self.ratio_values.items():
+            vals.sort()
+            z_min = min((1 - v) / e for _, v, e, _ in vals)
+            below = z_min > 2
+            falling = len(vals) >= 2 and all(vals[i][1] - vals[i + 1][1] > 0 for i in range(len(vals) - 1))
+            text = (f"- **Verdict:** {label}: v̄_z/u(r) = " + ", ".join(f"{pm(v, e)} at r/R = {r:g}" for r, v, e, _ in vals)
+                    + (f": below 1 everywhere (by {z_min:.0f} σ or more)" if below else ": not below 1 everywhere")
+                    + (" and falling towards the wall, as in the paper's Fig. 11" if falling and below else ""))
+            near = [x for x in vals if x[0] <= 0.3 + 1e-9]
+            if len(near) >= 2 and near[0][0] == 0:
+                # the error of u is common to both radii (one Poiseuille run) and cancels in the difference
+                (_, v0, _, e0), (r1, v1, _, e1) = near[0], near[-1]
+                d, de = v0 - v1, math.hypot(e0, e1)
+                text += (f"; near the axis it falls by {pm(d, de)} from r/R = 0 to {r1:g} (the error of v̄_z "
+                         "alone: that of u cancels) "
+                         + ("— flat within 2 σ, as the paper's Fig. 11 near the axis" if abs(d) < 2 * de else
+                            f"— {d / v0 * 100:.1f} % of its axis value, {sigmas(d / de)}: resolved, and "
+                            + ("small, as the paper's nearly horizontal curves near the axis" if d / v0 < 0.05
+                               else "larger than the paper's nearly horizontal curves near the axis")))
+            elif 0.0 not in [x[0] for x in vals]:
+                text += f" (from {len(vals)} radii; the flat part near the axis needs r/R = 0 and 0.15)"
+            self.w(text + ".")
+        self.w()
+        if rows:
+            self.table(["curve", "size", "v̄_z(0) (σ_mean)", "u_max of the Poiseuille fit (σ_mean)",
+                        "lag 1 − v̄_z(0)/u_max", "CPU h (with its Poiseuille run)"], rows)
+            self.w("Velocities in lattice units (lc per MPCD time unit).")
+            self.w()
+
+        done = False
+        for (ch, mg) in sorted({(k[0], k[1]) for k in lag}):
+            items = sorted((k[2], v) for k, v in lag.items() if k[0] == ch and k[1] == mg and v[0] > 0)
+            if len(items) >= 2:
+                a = np.array([x[0] for x in items])
+                # one Poiseuille run's u_max normalises every lag of the channel, so its error is shared:
+                # the fit takes the errors of v̄_z alone, and u_max ± σ_u moves all lags together (the
+                # exponent's shift is added as a second error, not fitted away through the power law)
+                v = np.array([x[1][3].mean for x in items])
+                sv = np.array([x[1][3].error for x in items])
+                u = items[0][1][4]
+                fit = fit_power_law(1 - v / u.mean, a, y_err=sv / u.mean, absolute_sigma=True)
+                ex, stat = fit.exponents[0], fit.exponents_err[0]
+                shifted = [fit_power_law(1 - v / (u.mean + d), a, y_err=sv / u.mean).exponents[0]
+                           for d in (u.error, -u.error)]
+                shared = abs(shifted[0] - shifted[1]) / 2
+                exe = math.hypot(stat, shared)
+                cpu = sum(x[1][2] for x in items) - (len(items) - 1) * self.flows[ch].point.cpu_hours
+                self.w(f"- **Verdict (lag exponent):** Re = {ch[3]:g}, {'with M g' if mg else 'force-free'}, "
+                       f"{size_text(*ch[:3])}: 1 − v̄_z(0)/u_max ∝ (a/R)^{ex:.2f} ± {exe:.2f} from {len(items)} "
+                       f"sizes a/R (σ_mean: {stat:.2f} from v̄_z, {shared:.2f} from the u_max all of them share"
+                       f"{f'; χ² {fit.chi2:.1f} for {fit.dof} dof' if fit.dof else ''}); paper 1.68: "
+                       f"{'agrees' if abs(ex - 1.68) < 2 * exe else 'disagrees'} ({sigmas((ex - 1.68) / exe)}); "
+                       f"{cpu:.2f} CPU h.")
+                done = True
+        if not done:
+            self.w("**Lag exponent: cannot tell** — it needs the held sphere on the axis at two a/R or more "
+                   "(paper: 1 − v̄_z(0)/u_max ∝ (a/R)^1.68).")
+        self.w()
+        self.w("Paper: v̄_z/u(r) < 1 everywhere, flat near the axis, falling towards the wall, more for larger "
+               "spheres.")
+        self.w()
+
+    def lag_ratio(self, p: Point, parts: bool = False):
+        """v̄_z/u(r) of a held-sphere point with its error (u from the Poiseuille run of its channel;
+        the error of u taken as that of u_max, relative), or None without that run. With `parts`:
+        (ratio, its error from v̄_z alone, the relative error of u, which every radius of the channel
+        shares)."""
+        fl = self.flow_for(p.key)
+        if fl is None:
+            return None
+        v = p.est("axial_velocity")
+        u = float(fl.u(p.key.r * p.key.R))
+        q, rel_u = v.mean / u, fl.u_max.error / fl.u_max.mean
+        if parts:
+            return q, v.error / u, rel_u
+        return q, math.hypot(v.error / u, q * rel_u)
