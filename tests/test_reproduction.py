@@ -201,3 +201,31 @@ def test_the_report_recovers_the_equilibrium_and_the_exponents_of_synthetic_resu
     # the paper's width law carried to R = 10 (ρ = 10, ν = 0.41) by (kBT/(ρν²R))^½, with Table 1's ν
     law = 0.314 * 0.3**-1.75 * 20**-0.92 * math.sqrt((10 / 1.25**3 * 0.62**2 * 25) / (10 * 0.41**2 * 10))
     assert f"| {law:.3f} (" in text and "Table 1's formula value" in text
+
+
+def test_what_would_tell_m_is_the_fit_error_of_the_expected_lifts(tmp_path):
+    # one size only: m cannot be fitted, and the report says how many runs per size would resolve it;
+    # that number is checked against the weighted power-law fit of the expected lifts it lists
+    from mpcflow import stats
+    from mpcflow.reproduction.build import Reproduction
+    from mpcflow.reproduction.lift import M_SIZES, M_TELL
+    from mpcflow.reproduction.results import load_points
+
+    res = _synthetic_results(str(tmp_path), noise=5.0)
+    points = [p for p in load_points([res]) if p.key.kind != "constrained" or (p.key.a == 0.3 and p.key.re == 20)]
+    rep = Reproduction(points, str(tmp_path / "docs"))
+    rep.m_cost()
+    row = [line for line in rep.lines if line.startswith("| R = 10")]
+    assert len(row) == 1, rep.lines
+    cells = [c.strip() for c in row[0].strip("|").split("|")]
+    f = np.array([float(x) for x in cells[4].split(",")])
+    sig = np.array([float(x) for x in cells[5].split(",")])
+    n = int(cells[7])
+    assert cells[3].endswith("at r/R = 0.1")          # the first positive lift near the axis
+    # the synthetic lift is Re² (a/R)^3.13 r (0.5 − r) 40: near the axis, linear in r, scaled by (a/R)^3.13
+    np.testing.assert_allclose(f[1:] / f[0], (np.array(M_SIZES[1:]) / 0.3) ** 3.13, rtol=0.02)
+
+    def sigma_m(runs):
+        return stats.fit_power_law(f, np.array(M_SIZES), y_err=sig / math.sqrt(runs)).exponents_err[0]
+
+    assert n > 1 and sigma_m(n) <= M_TELL * 1.05 and sigma_m(n - 1) > M_TELL * 0.95

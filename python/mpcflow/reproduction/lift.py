@@ -14,6 +14,13 @@ from .results import Est, size_text, weighted_mean
 from .text import fmt_g, legend_below, pm, sigmas
 
 
+#: the exponent m from the lift at this r/R (the paper fits r/R ≤ 0.2) of these sizes a/R
+M_RADIUS = 0.15
+M_SIZES = (0.3, 0.4, 0.5)
+#: σ_m that tells the paper's m = 3.13 from the asymptotic 4 at 2 σ
+M_TELL = (4.0 - 3.13) / 2
+
+
 class LiftSection:
     def fig09(self):
         self.w("## Fig. 9: lift force f_lift/(ρν²) against r/R; r_eq")
@@ -220,6 +227,8 @@ class LiftSection:
                    "It needs the held sphere at r/R = 0.1–0.2 for a/R = 0.3, 0.4, 0.5 at one Re "
                    "(paper: m = 3.13 from r/R ≤ 0.2; finite elements 3.28, Asmolov's asymptotics 4).")
             self.w()
+        if not any(f.exponents_err[0] < M_TELL for _, f in fits):
+            self.m_cost()
         m = fits[0][1].exponents[0] if fits else PAPER["m"]
         have = [c for c in self.curves]
         if len({c.key.re for c in have}) >= 2 or len({c.key.a for c in have}) >= 2:
@@ -239,6 +248,58 @@ class LiftSection:
             self.save(fig, "fig10_collapse", "Lift scaled by Re² (a/R)^m")
         self.re_collapse()
         self.w()
+
+    def m_cost(self):
+        """What resolving m would cost: the lift at r/R = M_RADIUS expected from the smallest sphere's
+        measured near-axis lift (linear in r there, f odd in r) carried to a/R = M_SIZES by the paper's
+        m, with the error of one run measured at each size (or the smallest sphere's where a size has
+        no run), gives σ_m of N runs per size from the weighted fit in logarithms (first order)."""
+        rows = []
+        by_group: Dict[Tuple, List] = {}
+        for c in self.curves:
+            by_group.setdefault((c.key.channel(), c.key.mg), []).append(c)
+        for (ch, mg), cs in sorted(by_group.items()):
+            base = min(cs, key=lambda c: c.key.a)
+            near = [(p.key.r, p.est("lift_force_scaled")) for p in base.points
+                    if 0 < p.key.r <= 0.35 + 1e-9 and p.n > 0]
+            near = [(r, e) for r, e in near if e.mean > 0 and e.error > 0]
+            if not near:
+                continue
+            r1, e1 = min(near, key=lambda x: x[0])
+            slope = e1.mean / r1
+
+            def per_run(c):
+                errs = [p.est("lift_force_scaled").error * math.sqrt(p.n) for p in c.points if p.n > 0]
+                hours = [p.cpu_hours / p.n for p in c.points if p.n > 0]
+                return float(np.mean(errs)), float(np.mean(hours))
+
+            measured = {c.key.a: per_run(c) for c in cs}
+            sig0, h0 = measured[base.key.a]
+            a = np.array(M_SIZES)
+            f = slope * M_RADIUS * (a / base.key.a) ** PAPER["m"]
+            sig = np.array([measured.get(x, (sig0, h0))[0] for x in a])
+            hours = np.array([measured.get(x, (sig0, h0))[1] for x in a])
+            w = (f / sig) ** 2               # 1/σ²(ln f) of one run per size
+            x = np.log(a)
+            xb = np.sum(w * x) / np.sum(w)
+            sigma_m1 = 1 / math.sqrt(np.sum(w * (x - xb) ** 2))
+            n = math.ceil((sigma_m1 / M_TELL) ** 2)
+            rows.append([size_text(*ch[:3]), f"{ch[3]:g}", "with M g" if mg else "force-free",
+                         f"{base.key.a:g}: {pm(e1.mean, e1.error)} at r/R = {r1:g}",
+                         ", ".join(fmt_g(v) for v in f), ", ".join(fmt_g(v, 2) for v in sig),
+                         ", ".join(f"{v:g}" for v in a if v not in measured) or "none",
+                         f"{n}", f"{n * hours.sum():.0f}"])
+        if rows:
+            self.w(f"What would tell m: telling the paper's {PAPER['m']} from the asymptotic "
+                   f"{PAPER['m_asymptotic']:g} at 2 σ needs σ_m = {M_TELL:.2f} from the lift at r/R = "
+                   f"{M_RADIUS:g} of a/R = {', '.join(f'{v:g}' for v in M_SIZES)}. Expected lift: the smallest "
+                   "sphere's first positive lift near the axis (its error shown), linear in r, times (a/R)^m with the paper's m; "
+                   "error of one run: measured per size (the smallest sphere's where a size has no run yet); "
+                   "σ_m from the weighted fit in logarithms (first order, an estimate).")
+            self.w()
+            self.table(["size", "Re", "force", "measured near the axis (a/R: f/(ρν²))",
+                        f"expected f/(ρν²) at r/R = {M_RADIUS:g}", "error of one run", "sizes without a run",
+                        "runs per size", "CPU h (all sizes)"], rows)
 
     def same_point_pairs(self, differ: str):
         """Pairs of held-sphere points that differ only in `differ` ("L", "size": R and lc, or "re"),
