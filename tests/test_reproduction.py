@@ -108,6 +108,23 @@ def test_the_committed_reproduction_report_is_what_the_committed_results_give(tm
         assert f"({rp.FIG_DIR}/{name})" in committed
 
 
+@pytest.mark.skipif(not rp.find_results([RESULTS]), reason="no committed campaign results")
+def test_what_is_left_counts_the_recorded_runs_of_each_campaign():
+    # the report's last table: each campaign's "CPU h spent" is the process time of its runs.csv rows
+    from mpcflow.campaign import read_runs
+
+    with open(os.path.join(DOCS, rp.REPORT), encoding="utf-8") as f:
+        text = f.read()
+    assert "## What is left, and the paper at its own size" in text
+    for d in rp.find_results([RESULTS]):
+        name = os.path.basename(d)
+        row = [line for line in text.splitlines() if line.startswith(f"| `{name}` |")]
+        assert len(row) == 1, name
+        spent = float(row[0].split("|")[4])
+        hours = sum(float(r["cpu_seconds"]) + float(r.get("calibration_seconds") or 0.0) for r in read_runs(d)) / 3600
+        assert spent == pytest.approx(hours, abs=0.05), name
+
+
 def _synthetic_results(root, m=3.13, lag=1.68, noise=1e-3):
     """A results folder written by hand: a Poiseuille flow, held-sphere curves for three sizes with
     f/(ρν²) = Re² (a/R)^m r (0.5 - r) 40 (one of them also at Re/2), v̄_z(0) = u_max (1 - 0.5 (a/R)^lag),

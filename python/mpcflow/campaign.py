@@ -944,25 +944,47 @@ def _nu_guess(scene: Scene) -> float:
     return 0.96 * scene.params().kinematic_viscosity(scene.fluid.rule)
 
 
-def describe_plan(campaign: Campaign, out: str, results: str, only=None) -> str:
-    """What is done and open per point, and the CPU hours still needed at the measured rates (from
-    the runs of this results folder and of its sibling folders)."""
+@dataclasses.dataclass
+class PlanTotals:
+    """What a campaign has spent and still needs, in CPU hours at the measured rates."""
+
+    points: int
+    finished: int
+    spent: float          # CPU hours of the recorded runs
+    left_min: float       # if every open point stops at its min_runs
+    left_max: float       # if none reaches its target
+    rates: Dict[str, float]
+
+
+def plan_totals(campaign: Campaign, out: str, results: str, only=None, lines: Optional[List[str]] = None
+                ) -> PlanTotals:
+    """Sum the plan over its points; with `lines`, append one line per point (``--plan``)."""
     rates = reference_rates(results)
-    lines = [f"campaign {campaign.name}: {campaign.description}".rstrip(": ")]
+    states = plan(campaign, out, results, only)
     left_min = left_max = spent = 0.0
-    for st in plan(campaign, out, results, only):
-        mean, err = st.error_of_mean()
-        tgt = f"; {st.spec.target.quantity} = {mean:.4g} +- {err:.2g}" if st.done and st.spec.target else ""
+    for st in states:
         one = predicted_cpu_seconds(st.tasks[0].scene, rates) / 3600.0
-        spent += sum(float(r.get("cpu_seconds", 0.0)) for r in st.done.values()) / 3600.0
+        spent += sum(float(r.get("cpu_seconds", 0.0)) + float(r.get("calibration_seconds", 0.0) or 0.0)
+                     for r in st.done.values()) / 3600.0
         if not st.finished:
             left_min += max(st.spec.min_runs - len(st.done), 0) * one
             left_max += (st.spec.runs - len(st.done)) * one
-        lines.append(f"  {st.spec.name:28s} {st.label:24s} {len(st.done)}/{st.spec.runs} runs "
-                     f"{'finished' if st.finished else 'open':8s} {one:7.2f} CPU-h a run{tgt}")
-    rate_txt = ", ".join(f"{k} {v * 1e9:.1f} ns" for k, v in sorted(rates.items())) or "none recorded yet"
-    lines.append(f"spent {spent:.1f} CPU-h; left: {left_min:.1f} CPU-h if every open point stops at its "
-                 f"min_runs, {left_max:.1f} if none reaches its target (CPU seconds per particle-step "
+        if lines is not None:
+            mean, err = st.error_of_mean()
+            tgt = f"; {st.spec.target.quantity} = {mean:.4g} +- {err:.2g}" if st.done and st.spec.target else ""
+            lines.append(f"  {st.spec.name:28s} {st.label:24s} {len(st.done)}/{st.spec.runs} runs "
+                         f"{'finished' if st.finished else 'open':8s} {one:7.2f} CPU-h a run{tgt}")
+    return PlanTotals(len(states), sum(1 for st in states if st.finished), spent, left_min, left_max, rates)
+
+
+def describe_plan(campaign: Campaign, out: str, results: str, only=None) -> str:
+    """What is done and open per point, and the CPU hours still needed at the measured rates (from
+    the runs of this results folder and of its sibling folders)."""
+    lines = [f"campaign {campaign.name}: {campaign.description}".rstrip(": ")]
+    t = plan_totals(campaign, out, results, only, lines)
+    rate_txt = ", ".join(f"{k} {v * 1e9:.1f} ns" for k, v in sorted(t.rates.items())) or "none recorded yet"
+    lines.append(f"spent {t.spent:.1f} CPU-h; left: {t.left_min:.1f} CPU-h if every open point stops at its "
+                 f"min_runs, {t.left_max:.1f} if none reaches its target (CPU seconds per particle-step "
                  f"measured in the recorded runs: {rate_txt}); wall hours = CPU hours / cores, here or "
                  "over a --dask cluster")
     return "\n".join(lines)

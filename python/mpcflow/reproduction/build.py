@@ -14,7 +14,7 @@ from .flow import FlowSection
 from .lift import LiftSection
 from .overview import Overview
 from .resolution import ResolutionSection
-from .results import load_points
+from .results import find_results, load_points
 from .velocity import VelocitySection
 
 
@@ -38,6 +38,7 @@ class Reproduction(Overview, FlowSection, LiftSection, VelocitySection, Distribu
         self.resolution()
         self.error_time()
         self.costs()
+        self.left()
         return "\n".join(self.lines).rstrip() + "\n"
 
 
@@ -55,7 +56,7 @@ def make_reproduction(inputs: Sequence[str], out: str = "docs") -> str:
     fig_dir = os.path.join(out, FIG_DIR)
     if os.path.isdir(fig_dir):
         shutil.rmtree(fig_dir)
-    rep = Reproduction(points, out)
+    rep = Reproduction(points, out, find_results(inputs))
     text = rep.build()
     os.makedirs(out, exist_ok=True)
     path = os.path.join(out, REPORT)

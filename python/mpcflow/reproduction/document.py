@@ -11,14 +11,16 @@ from .results import Flow, Key, Point, curves, flows
 
 
 FIG_DIR = "reproduction"
-
-
 REPORT = "reproduction.md"
 
 
 class Document:
-    def __init__(self, points: List[Point], out: str):
+    """The state every section reads (points, curves, flows; the results folders they came from)
+    and writes (text lines, figures, cost rows, the Boltzmann results of Fig. 12)."""
+
+    def __init__(self, points: List[Point], out: str, results_dirs: Sequence[str] = ()):
         self.points = points
+        self.results_dirs = list(results_dirs)
         self.out = out
         self.fig_dir = os.path.join(out, FIG_DIR)
         self.lines: List[str] = []

@@ -1,9 +1,11 @@
 """The report's opening: what it is built from, the pooled χ² of the runs (how honest the errors
-are), the units and ν behind every number, the sizes, and the closing table of CPU hours."""
+are), the units and ν behind every number, the sizes, and the closing tables of CPU hours: what
+each figure cost and what the campaigns still need."""
 
 from __future__ import annotations
 
 import math
+import os
 
 from scipy.stats import chi2 as chi2_dist
 
@@ -138,3 +140,38 @@ class Overview:
                f"add up to more than the {sum(p.cpu_hours for p in self.points):.2f} CPU h of all runs.")
         self.w()
         self.table(["figure / curve", "CPU h"], [[n, f"{h:.2f}"] for n, h in self.cost_rows])
+
+    def left(self):
+        """What each shipped campaign has spent and still needs at the rates of the recorded runs
+        (``mpcflow reproduce NAME --plan``), the paper's whole grid at its own size among them."""
+        from ..campaign import campaign_names, load_campaign, plan_totals
+
+        roots = sorted({os.path.dirname(os.path.abspath(d)) for d in self.results_dirs})
+        if len(roots) != 1:
+            return
+        rows = []
+        for name in campaign_names():
+            c = load_campaign(name)
+            # no scratch folder: only what the results hold counts as done
+            t = plan_totals(c, os.path.join(roots[0], name, "no-scratch"), os.path.join(roots[0], name))
+            rows.append([f"`{name}`", c.description, f"{t.finished}/{t.points}", f"{t.spent:.1f}",
+                         f"{t.left_min:.1f}", f"{t.left_max:.1f}",
+                         _wall(t.left_min / 2, t.left_max / 2)])
+        self.w("## What is left, and the paper at its own size")
+        self.w()
+        self.w("Per shipped campaign, from its plan (`mpcflow reproduce NAME --plan`): the CPU hours of its "
+               "recorded runs and those it still needs, at the CPU seconds per particle-step of the recorded "
+               "runs. \"Left\" is the range between every open point stopping at its minimum number of runs "
+               "and none reaching its target error. The runs are independent: on a cluster "
+               "(`--dask ADDRESS`) the days divide by the number of 2-core machines.")
+        self.w()
+        self.table(["campaign", "what it runs", "points finished", "CPU h spent", "CPU h left (min_runs)",
+                    "CPU h left (no target reached)", "left, on one 2-core machine"], rows)
+
+
+def _wall(lo: float, hi: float) -> str:
+    """Wall hours as hours, or as days beyond two."""
+    if hi > 48:
+        return f"{lo / 24:.0f}–{hi / 24:.0f} days"
+    return f"{lo:.1f}–{hi:.1f} h" if hi > lo else f"{lo:.1f} h"
+
