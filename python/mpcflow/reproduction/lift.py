@@ -55,14 +55,15 @@ class LiftSection:
                             label=f"r_eq ± σ, {c.key.force()}, R = {c.key.R:g}")
             else:
                 off = [(x.mean / x.error) for x, rr in zip(ests, r) if rr > 0 and x.error > 0]
-                best = max(off) if off else math.nan
-                r_eq = f"no off-axis zero (largest f/σ at r > 0: {best:+.1f})"
+                r_eq = (f"no off-axis zero (largest f/σ at r > 0: {max(off):+.1f})" if off
+                        else "— (no point off the axis yet)")
             ns = [x.n for x in ests]
             runs_txt = f"{min(ns)}" if min(ns) == max(ns) else f"{min(ns)}–{max(ns)}"
             spreads = [x.spread for x in ests if x.n >= 2 and math.isfinite(x.spread)]
             spread_txt = fmt_g(float(np.median(spreads)), 2) if spreads else "— (single runs)"
-            rows.append([c.label(), c.key.size(), len(r), f"{r.min():g}–{r.max():g}", runs_txt, spread_txt,
-                         axis_txt, r_eq, f"{c.cpu_hours:.2f}"])
+            span = f"{r.min():g}–{r.max():g}" if len(r) > 1 else f"{r[0]:g}"
+            rows.append([c.label(), c.key.size(), len(r), span, runs_txt, spread_txt, axis_txt, r_eq,
+                         f"{c.cpu_hours:.2f}"])
             self.cost_rows.append((f"Fig. 9 {c.name()}", c.cpu_hours))
         ax.axhline(0, color="k", lw=0.6)
         ax.set_xlabel("r / R")
