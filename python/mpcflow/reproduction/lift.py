@@ -328,7 +328,7 @@ class LiftSection:
             self.w("**Verdict (Re² collapse): cannot tell** — it needs one a/R at two Re (the campaign's "
                    "Re = 10 sweeps).")
             return
-        rows, ns = [], []
+        rows, ns, radii = [], [], []
         for lo, hi in pairs:
             fl, fh = lo.est("lift_force_scaled"), hi.est("lift_force_scaled")
             resolved = abs(fl.mean) > 2 * fl.error and abs(fh.mean) > 2 * fh.error and fl.mean * fh.mean > 0
@@ -338,6 +338,7 @@ class LiftSection:
                 n = math.log(q) / math.log(hi.key.re / lo.key.re)
                 ne = math.hypot(fl.error / fl.mean, fh.error / fh.mean) / math.log(hi.key.re / lo.key.re)
                 ns.append((n, ne))
+                radii.append(lo.key.r)
                 n_txt = f"{n:.2f} ± {ne:.2f} ({(n - 2) / ne:+.1f} σ from 2)"
             else:
                 n_txt = "lift not resolved at both Re (or of opposite sign): cannot tell"
@@ -353,8 +354,12 @@ class LiftSection:
             n, ne = weighted_mean(ns)
             self.w(f"**Verdict (Re² collapse):** n = {n:.2f} ± {ne:.2f} (weighted mean of {len(ns)} resolved "
                    f"point{'s' if len(ns) > 1 else ''}; paper: f ∝ Re², n = 2): "
-                   + (f"agrees ({(n - 2) / ne:+.1f} σ)." if abs(n - 2) < 2 * ne else
-                      f"disagrees by {(n - 2) / ne:+.1f} σ."))
+                   + (f"agrees ({(n - 2) / ne:+.1f} σ)" if abs(n - 2) < 2 * ne else
+                      f"disagrees by {(n - 2) / ne:+.1f} σ")
+                   + f", at r/R = {', '.join(f'{r:g}' for r in sorted(set(radii)))}"
+                   + (". The paper claims the collapse near the axis (Fig. 10: \"close to the centerline\"); "
+                      "these radii are nearer the wall, so they test Re² where the paper makes no claim, and "
+                      "the axis region needs the Re = 10 lift resolved at r/R ≤ 0.3." if min(radii) > 0.3 else "."))
         else:
             self.w("**Verdict (Re² collapse): cannot tell** — no point has its lift resolved (> 2 σ) at both Re; "
                    "more runs at the Re = 10 points would tell.")
