@@ -80,6 +80,11 @@ def test_the_architecture_page_names_every_module_and_the_step_in_the_engines_or
     assert core <= table, core - table
     pkg = os.path.join(ROOT, "python", "mpcflow")
     python = {f[:-3] for f in os.listdir(pkg) if f.endswith(".py") and not f.startswith("_")}
+    # subpackages (a folder with __init__.py) are named, and so is every module in them
+    subs = [d for d in os.listdir(pkg) if os.path.isfile(os.path.join(pkg, d, "__init__.py"))]
+    python |= set(subs)
+    inner = {f[:-3] for d in subs for f in os.listdir(os.path.join(pkg, d))
+             if f.endswith(".py") and not f.startswith("_")}
     named = set(re.findall(r"`(\w+)`", page))
-    assert python <= named, python - named
-    assert table <= core | python, (table - core - python)
+    assert python | inner <= named, (python | inner) - named
+    assert table <= core | python | inner, (table - core - python - inner)
