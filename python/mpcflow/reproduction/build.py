@@ -8,8 +8,9 @@ from typing import Sequence
 
 from ..errors import ParameterError
 from .convergence import ConvergenceSection
+from .costs import CostSection
 from .distribution import DistributionSection
-from .document import FIG_DIR, REPORT, Document
+from .document import FIG_DIR, REPORT
 from .flow import FlowSection
 from .lift import LiftSection
 from .overview import Overview
@@ -19,10 +20,11 @@ from .velocity import VelocitySection
 
 
 class Reproduction(Overview, FlowSection, LiftSection, VelocitySection, DistributionSection, ResolutionSection,
-                   ConvergenceSection, Document):
-    """The report: `Document`'s state and helpers, one section class per figure (they call each
-    other's derived numbers through ``self``: the resolution section uses the axial-velocity
-    ratios of Fig. 11 and the lift pairs of Fig. 10)."""
+                   ConvergenceSection, CostSection):
+    """The report: one section class per part of the paper, each a `Document` (the state and the
+    helpers they share); `build` writes them in the reader's order. Sections compute their own
+    numbers from the points (the pairs and ratios they share live in `results`); only the cost
+    rows accumulate across sections, so `costs` comes after every figure."""
 
     def build(self) -> str:
         self.header()

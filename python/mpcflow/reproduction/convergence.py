@@ -8,13 +8,15 @@ import warnings
 import numpy as np
 
 from ..stats import blocking_analysis, fit_power_law
+from .document import Document
 from .results import Point
 from .text import fmt_g, legend_below
 
 
 def error_against_time(p: Point, col: str, scale: float):
-    """(CPU seconds, error, A, free exponent, its error) of a point's error on growing parts of its
-    data — the first k of its N runs, each cut to its first n samples — or None when too short."""
+    """(CPU seconds, error, A, free exponent, its error, the error of each error) of a point's error
+    on growing parts of its data — the first k of its N runs, each cut to its first n samples — or
+    None when a run has fewer than 64 samples."""
 
     runs = [p.series(i)[col] * scale for i in range(p.n)]
     S = min(r.size for r in runs)
@@ -44,7 +46,9 @@ def error_against_time(p: Point, col: str, scale: float):
             float(free.exponents_err[0]) if free else math.nan, err_e)
 
 
-class ConvergenceSection:
+class ConvergenceSection(Document):
+    """The error of the main observables against CPU time."""
+
     def error_time(self):
         self.w("## Error against run time")
         self.w()
@@ -103,7 +107,7 @@ class ConvergenceSection:
                          f"{expo:.2f} ± {expo_err:.2f}"] + preds)
         if not rows:
             plt.close(fig)
-            self.w("No series long enough yet (32 samples a run at least).")
+            self.w("No series long enough yet (64 samples a run at least).")
             self.w()
             return
         ax.set_xscale("log")

@@ -5,30 +5,33 @@ from __future__ import annotations
 
 import math
 import warnings
-from typing import Dict, List, Tuple
+from typing import Any, Dict, List, Tuple
 
 import numpy as np
 
+from .. import boltzmann as bz
 from .. import kde
 from ..stats import autocorrelation_time, fit_power_law
+from .document import Document
 from .paper import PAPER, PAPER_FLUID
-from .results import Curve
+from .results import Curve, force_text
 from .text import fmt_g, legend_below, pm, sigmas
 
 
-BOLTZMANN_SEED = 20120080
+SAMPLING_SEED = 20120080
 
 
 BOLTZMANN_SAMPLES = 400
 
 
-class DistributionSection:
-    def fig12(self):
-        from .. import boltzmann as bz
+class DistributionSection(Document):
+    """Figs. 12 and 7: the Boltzmann route, the free runs, the annulus and width verdicts."""
 
+    def fig12(self):
         self.w("## Figs. 12 and 7: Boltzmann P(r) from the lift force; r_max and b")
         self.w()
         usable = []
+        boltzmann: Dict[Tuple, Any] = {}   # the Boltzmann distribution of each usable curve
         for c in self.curves:
             _, e, _ = c.lift()
             if c.r[0] != 0 or len(c.r) < 3 or not np.all(np.isfinite(e)):
@@ -50,8 +53,8 @@ class DistributionSection:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 unc = bz.boltzmann_uncertainty(table, 1.0, bz.accessible_radius(R, a), method="linear",
-                                               n_samples=BOLTZMANN_SAMPLES, rng=BOLTZMANN_SEED)
-            self.boltzmann[c.key.curve()] = unc
+                                               n_samples=BOLTZMANN_SAMPLES, rng=SAMPLING_SEED)
+            boltzmann[c.key.curve()] = unc
             rr = unc.r_eval
             W = unc.pdf * R**2
             line, = ax.plot(rr / R, W, "-" if c.key.mg else "--", lw=1.2, label=f"Boltzmann, {c.name()}")
@@ -83,7 +86,7 @@ class DistributionSection:
             P = kde.radial_kde(r[r > 0], r_outer=R - a)
             taus = [autocorrelation_time(x).tau_int for x in runs]
             block = max(1, int(math.ceil(2 * max(taus))))
-            lo, hi, _ = kde.radial_kde_band(runs, R - a, P.bandwidth, block, P.r, seed=BOLTZMANN_SEED)
+            lo, hi, _ = kde.radial_kde_band(runs, R - a, P.bandwidth, block, P.r, seed=SAMPLING_SEED)
             line, = ax.plot(P.r / R, P.P * R**2, ":", lw=1.5,
                             label=f"free runs, Re = {p.key.re:g}, a/R = {p.key.a:g}, {p.key.force()}, "
                                   f"{p.key.size()} ({p.n} run{'s' if p.n != 1 else ''}; KDE, band: block "
@@ -98,8 +101,8 @@ class DistributionSection:
             match = [c for c in usable if c.key.curve()[1:] == p.key.curve()[1:]]
             dist = "no lift curve of the same point"
             if match:
-                unc = self.boltzmann[match[0].key.curve()]
-                cmp = bz.compare_with_samples(unc.distribution, r[r > 0], block_size=block, rng=BOLTZMANN_SEED)
+                unc = boltzmann[match[0].key.curve()]
+                cmp = bz.compare_with_samples(unc.distribution, r[r > 0], block_size=block, rng=SAMPLING_SEED)
                 dist = (f"L1 = {cmp.l1:.3f} ± {cmp.l1_error:.3f}; from noise alone "
                         f"{cmp.l1_null_mean:.3f} ± {cmp.l1_null_std:.3f}: "
                         + ("agree" if cmp.l1 <= cmp.l1_null_mean + 3 * cmp.l1_null_std + 2 * cmp.l1_error
@@ -143,7 +146,7 @@ class DistributionSection:
                "the paper's length unit, R = 25, see the conventions above).")
         self.w()
         self.annulus_verdict(annuli)
-        self.width_exponents(usable)
+        self.width_exponents(usable, boltzmann)
 
     def paper_nu_measured(self) -> bool:
         return any(p.key.R == PAPER_FLUID["R"] and p.key.lc == PAPER_FLUID["lc"] for p in self.points)
@@ -189,7 +192,7 @@ class DistributionSection:
                       (" (P(r) is largest on the axis)." if r_pk == 0 else "; longer runs would tell.")))
         said = []
         for mg in sorted(found):
-            name = "with M g" if mg else "force-free"
+            name = force_text(mg)
             rings = found[mg]
             said.append(f"{name}: " + ("an annulus at every free point run" if all(rings) else
                                        "no annulus at any free point run" if not any(rings) else
@@ -199,29 +202,30 @@ class DistributionSection:
                "section above.")
         self.w()
 
-    def width_exponents(self, usable: List["Curve"]):
+    def width_exponents(self, usable: List["Curve"], boltzmann: Dict[Tuple, Any]):
         """Fig. 7 from the Boltzmann route: b/R = A (a/R)^α Re^β per force convention and size."""
 
         groups: Dict[Tuple, List[Tuple[float, float, float, float]]] = {}
         for c in usable:
-            unc = self.boltzmann[c.key.curve()]
+            unc = boltzmann[c.key.curve()]
             if math.isfinite(unc.fwhm) and math.isfinite(unc.fwhm_error) and unc.fwhm_error > 0:
                 groups.setdefault((c.key.R, c.key.lc, c.key.mg), []).append(
                     (c.key.a, c.key.re, unc.fwhm / c.key.R, unc.fwhm_error / c.key.R))
         said = False
+        pa, pr = PAPER["b_exponent_a"], PAPER["b_exponent_re"]
         for (R, lc, mg), items in sorted(groups.items()):
             a = np.array([x[0] for x in items])
             re = np.array([x[1] for x in items])
             b = np.array([x[2] for x in items])
             be = np.array([x[3] for x in items])
             n_a, n_re = len(set(a)), len(set(re))
-            force = "with M g" if mg else "force-free"
+            force = force_text(mg)
             if n_a >= 2 and n_re >= 2 and len(items) >= 3:
                 fit = fit_power_law(b, a, re, y_err=be, absolute_sigma=True)
                 (al, be_), (ale, bee) = fit.exponents, fit.exponents_err
                 self.w(f"- **Width exponents** (Boltzmann route, R = {R:g}, {force}, {len(items)} curves): "
-                       f"b/R ∝ (a/R)^{al:.2f} ± {ale:.2f} Re^{be_:.2f} ± {bee:.2f}; paper −1.75 and −0.92: "
-                       f"{(al + 1.75) / ale:+.1f} σ and {(be_ + 0.92) / bee:+.1f} σ.")
+                       f"b/R ∝ (a/R)^{al:.2f} ± {ale:.2f} Re^{be_:.2f} ± {bee:.2f}; paper {pa:g} and {pr:g}: "
+                       f"{(al - pa) / ale:+.1f} σ and {(be_ - pr) / bee:+.1f} σ.")
                 said = True
             elif n_a >= 2:
                 for r0 in sorted(set(re)):
@@ -231,8 +235,8 @@ class DistributionSection:
                     fit = fit_power_law(b[m], a[m], y_err=be[m], absolute_sigma=True)
                     al, ale = fit.exponents[0], fit.exponents_err[0]
                     self.w(f"- **Width exponent in a/R** (Boltzmann route, R = {R:g}, Re = {r0:g}, {force}, "
-                           f"{int(m.sum())} sizes): b/R ∝ (a/R)^{al:.2f} ± {ale:.2f}; paper −1.75: "
-                           f"{(al + 1.75) / ale:+.1f} σ. The Re exponent needs one size at two Re.")
+                           f"{int(m.sum())} sizes): b/R ∝ (a/R)^{al:.2f} ± {ale:.2f}; paper {pa:g}: "
+                           f"{(al - pa) / ale:+.1f} σ. The Re exponent needs one size at two Re.")
                     said = True
         if not said:
             self.w("- **Width exponents: cannot tell yet** — they need lift curves with a finite Boltzmann width "

@@ -4,7 +4,7 @@ the helpers every section writes with (text lines, tables, figures)."""
 from __future__ import annotations
 
 import os
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import List, Optional, Sequence, Tuple
 
 from ..plotting import pyplot
 from .results import Flow, Key, Point, curves, flows
@@ -29,7 +29,6 @@ class Document:
         self.flows = flows(points)
         self.curves = curves(points)
         self.free = [p for p in points if p.key.kind == "free"]
-        self.boltzmann: Dict[Tuple, Any] = {}
 
     def w(self, text: str = ""):
         self.lines.append(text)
@@ -45,9 +44,7 @@ class Document:
         os.makedirs(self.fig_dir, exist_ok=True)
         path = os.path.join(self.fig_dir, name + ".png")
         fig.savefig(path, dpi=110, bbox_inches="tight", metadata={"Software": None})
-        import matplotlib.pyplot as plt
-
-        plt.close(fig)
+        self.plt().close(fig)
         self.figures.append(name + ".png")
         self.w(f"![{caption}]({FIG_DIR}/{name}.png)")
         self.w()

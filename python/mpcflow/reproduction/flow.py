@@ -7,11 +7,14 @@ import math
 
 import numpy as np
 
+from .document import Document
 from .paper import PAPER, PAPER_MACH
 from .text import pm
 
 
-class FlowSection:
+class FlowSection(Document):
+    """Fig. 2 and the realised Re and Ma."""
+
     def fig02(self):
         self.w("## Fig. 2: Poiseuille flow, wall slip, realised Re and Ma")
         self.w()

@@ -9,8 +9,9 @@ from typing import Dict, List, Tuple
 import numpy as np
 
 from ..stats import fit_power_law
+from .document import Document
 from .paper import PAPER
-from .results import Est, size_text, weighted_mean
+from .results import Est, force_text, same_point_pairs, size_text, weighted_mean
 from .text import fmt_g, legend_below, pm, sigmas
 
 
@@ -18,10 +19,12 @@ from .text import fmt_g, legend_below, pm, sigmas
 M_RADIUS = 0.15
 M_SIZES = (0.3, 0.4, 0.5)
 #: σ_m that tells the paper's m = 3.13 from the asymptotic 4 at 2 σ
-M_TELL = (4.0 - 3.13) / 2
+M_TELL = (PAPER["m_asymptotic"] - PAPER["m"]) / 2
 
 
-class LiftSection:
+class LiftSection(Document):
+    """Figs. 9 and 10, the force on the sphere, the Re² collapse and the channel-length check."""
+
     def fig09(self):
         self.w("## Fig. 9: lift force f_lift/(ρν²) against r/R; r_eq")
         self.w()
@@ -97,7 +100,7 @@ class LiftSection:
                 in_z = [(-zz, rr) for zz, rr in zip(z, c.r) if rr > 0 and zz < 0]
                 branch = []
                 for name, items in (("outward", out_z), ("inward", in_z)):
-                    zb, rb = max(items)
+                    zb, rb = max(items) if items else (0.0, math.nan)   # no point with an error: no z
                     branch.append((zb >= 2.0, f"the {name} branch is " + (
                         f"established ({zb:.1f} σ at r/R = {rb:g})" if zb >= 2.0 else
                         f"not yet resolved (at most {zb:.1f} σ, at r/R = {rb:g}"
@@ -214,7 +217,7 @@ class LiftSection:
             fit = fit_power_law(y, a, y_err=ye, absolute_sigma=True)
             fits.append((k, fit))
             cpu = sum(x[2] for x in items)
-            rows.append([size_text(*k[:3]), f"{k[3]:g}", "with M g" if k[4] else "force-free", f"{k[5]:g}",
+            rows.append([size_text(*k[:3]), f"{k[3]:g}", force_text(k[4]), f"{k[5]:g}",
                          len(items),
                          f"{fit.exponents[0]:.2f} ± {fit.exponents_err[0]:.2f}", f"{PAPER['m']}",
                          f"{(fit.exponents[0] - PAPER['m']) / fit.exponents_err[0]:+.1f} σ", f"{cpu:.2f}"])
@@ -285,7 +288,7 @@ class LiftSection:
             xb = np.sum(w * x) / np.sum(w)
             sigma_m1 = 1 / math.sqrt(np.sum(w * (x - xb) ** 2))
             n = math.ceil((sigma_m1 / M_TELL) ** 2)
-            rows.append([size_text(*ch[:3]), f"{ch[3]:g}", "with M g" if mg else "force-free",
+            rows.append([size_text(*ch[:3]), f"{ch[3]:g}", force_text(mg),
                          f"{base.key.a:g}: {pm(e1.mean, e1.error)} at r/R = {r1:g}",
                          ", ".join(fmt_g(v) for v in f), ", ".join(fmt_g(v, 2) for v in sig),
                          ", ".join(f"{v:g}" for v in a if v not in measured) or "none",
@@ -302,28 +305,10 @@ class LiftSection:
                         f"expected f/(ρν²) at r/R = {M_RADIUS:g}", "error of one run", "sizes without a run",
                         "runs per size", "CPU h (all sizes)"], rows)
 
-    def same_point_pairs(self, differ: str):
-        """Pairs of held-sphere points that differ only in `differ` ("L", "size": R and lc, or "re"),
-        the smaller value first."""
-        held = [p for p in self.points if p.key.kind == "constrained"]
-        out = []
-        for i, p in enumerate(held):
-            for q in held[i + 1:]:
-                a, b = p.key, q.key
-                if (a.a, a.r, a.mg) != (b.a, b.r, b.mg):
-                    continue
-                if differ == "L" and (a.re, a.R, a.lc) == (b.re, b.R, b.lc) and a.L / a.R != b.L / b.R:
-                    out.append((p, q) if a.L < b.L else (q, p))
-                if differ == "size" and a.re == b.re and (a.R, a.lc) != (b.R, b.lc):
-                    out.append((p, q) if a.R < b.R else (q, p))
-                if differ == "re" and (a.R, a.L, a.lc) == (b.R, b.L, b.lc) and a.re != b.re:
-                    out.append((p, q) if a.re < b.re else (q, p))
-        return out
-
     def re_collapse(self):
         """The Re² scaling of Fig. 10: f(Re₂)/f(Re₁) = (Re₂/Re₁)^n with n = 2 expected, per point
         whose lift is resolved at both Re."""
-        pairs = [(lo, hi) for lo, hi in self.same_point_pairs("re") if lo.key.r > 0]  # f(0) = 0 by symmetry
+        pairs = [(lo, hi) for lo, hi in same_point_pairs(self.points, "re") if lo.key.r > 0]  # f(0) = 0 by symmetry
         if not pairs:
             self.w("**Verdict (Re² collapse): cannot tell** — it needs one a/R at two Re (the campaign's "
                    "Re = 10 sweeps).")
@@ -367,7 +352,7 @@ class LiftSection:
     def length_check(self):
         self.w("## Channel length: L = 4 R against 10 R")
         self.w()
-        pairs = self.same_point_pairs("L")
+        pairs = same_point_pairs(self.points, "L")
         if not pairs:
             self.w("No point run at two channel lengths yet: **cannot tell** whether L = 4 R (the reduced "
                    "campaign's, 2.5 times cheaper than the paper's 10 R) changes the lift. The campaign's "

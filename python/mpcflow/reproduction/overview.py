@@ -1,19 +1,20 @@
 """The report's opening: what it is built from, the pooled χ² of the runs (how honest the errors
-are), the units and ν behind every number, the sizes, and the closing tables of CPU hours: what
-each figure cost and what the campaigns still need."""
+are), the units and ν behind every number, and the sizes."""
 
 from __future__ import annotations
 
 import math
-import os
 
 from scipy.stats import chi2 as chi2_dist
 
+from .document import Document
 from .results import size_text
 from .text import p_text, pm
 
 
-class Overview:
+class Overview(Document):
+    """The report's opening: header, the honesty of the errors, units and ν, sizes."""
+
     def header(self):
         cpu = sum(p.cpu_hours for p in self.points)
         n_runs = sum(p.n for p in self.points)
@@ -42,13 +43,12 @@ class Overview:
               "poiseuille": (("fit.max_velocity", "u_max"), ("fit.slip_fraction", "slip"))}
 
     def honesty(self):
-        rows, seen, seen_all, seen_tested = [], set(), set(), set()
+        rows, seen, seen_tested = [], set(), set()
         for p in self.points:
             pool_key = (p.key.kind,) + p.key.channel()[:3]
             if pool_key in seen or p.key.kind not in self.POOLED:
                 continue
             seen.add(pool_key)
-            seen_all.add(pool_key)
             for name, label in self.POOLED[p.key.kind]:
                 c, dof = p.pooled_chi2(name)
                 if not dof:
@@ -61,7 +61,7 @@ class Overview:
             self.table(["runs of", "size", "observable", "points", "χ² of the runs", "dof", "χ²/dof",
                         "p (χ² this large by chance)", "σ_mean scaled by"], rows)
         alone = sorted({f"{ {'constrained': 'held sphere', 'poiseuille': 'Poiseuille'}[k[0]] } at {size_text(*k[1:])}"
-                        for k in seen_all - seen_tested})
+                        for k in seen - seen_tested})
         if alone:
             self.w("Pools with one run per point have no χ² and keep their blocking errors unscaled: "
                    + "; ".join(alone) + ". A factor from a pool of few dof is itself uncertain (one dof: "
@@ -131,47 +131,3 @@ class Overview:
             steps = sum(int(r["steps"]) for r in p.rows)
             rows.append([what, f"{k.re:g}", k.size(), p.n, f"{steps:.3g}", f"{p.cpu_hours:.2f}"])
         self.table(["point", "Re", "size", "runs", "engine steps", "CPU h"], rows)
-
-    def costs(self):
-        self.w("## What each figure cost")
-        self.w()
-        self.w(f"CPU hours of the runs behind each figure (calibration included). A run serves several "
-               f"figures (a held sphere's run gives Figs. 9–12, a Poiseuille run Figs. 2 and 11), so the rows "
-               f"add up to more than the {sum(p.cpu_hours for p in self.points):.2f} CPU h of all runs.")
-        self.w()
-        self.table(["figure / curve", "CPU h"], [[n, f"{h:.2f}"] for n, h in self.cost_rows])
-
-    def left(self):
-        """What each shipped campaign has spent and still needs at the rates of the recorded runs
-        (``mpcflow reproduce NAME --plan``), the paper's whole grid at its own size among them."""
-        from ..campaign import campaign_names, load_campaign, plan_totals
-
-        roots = sorted({os.path.dirname(os.path.abspath(d)) for d in self.results_dirs})
-        if len(roots) != 1:
-            return
-        rows = []
-        for name in campaign_names():
-            c = load_campaign(name)
-            # no scratch folder: only what the results hold counts as done
-            t = plan_totals(c, os.path.join(roots[0], name, "no-scratch"), os.path.join(roots[0], name))
-            rows.append([f"`{name}`", c.description, f"{t.finished}/{t.points}", f"{t.spent:.1f}",
-                         f"{t.left_min:.1f}", f"{t.left_max:.1f}",
-                         _wall(t.left_min / 2, t.left_max / 2)])
-        self.w("## What is left, and the paper at its own size")
-        self.w()
-        self.w("Per shipped campaign, from its plan (`mpcflow reproduce NAME --plan`): the CPU hours of its "
-               "recorded runs and those it still needs, at the CPU seconds per particle-step of the recorded "
-               "runs. \"Left\" is the range between every open point stopping at its minimum number of runs "
-               "and none reaching its target error. The runs are independent: on a cluster "
-               "(`--dask ADDRESS`) the days divide by the number of 2-core machines.")
-        self.w()
-        self.table(["campaign", "what it runs", "points finished", "CPU h spent", "CPU h left (min_runs)",
-                    "CPU h left (no target reached)", "left, on one 2-core machine"], rows)
-
-
-def _wall(lo: float, hi: float) -> str:
-    """Wall hours as hours, or as days beyond two."""
-    if hi > 48:
-        return f"{lo / 24:.0f}–{hi / 24:.0f} days"
-    return f"{lo:.1f}–{hi:.1f} h" if hi > lo else f"{lo:.1f} h"
-

@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
-
 #: the paper's numbers that a reproduction is compared with (text, Table 1 and figure captions)
 PAPER = {
     "slip": "about 1 % of u_max for all Re (Fig. 2 inset)",
@@ -26,4 +23,3 @@ PAPER_FLUID = {"lc": 1.25, "n": 10.0, "R": 25.0, "nu_formula": 0.62}
 PAPER_MACH = {float(row[3]): row[4] for row in PAPER["table1"]}
 
 
-SOUND_SPEED = math.sqrt(5.0 / 3.0)  # (5 kBT / 3m)^½ with kBT = m = 1

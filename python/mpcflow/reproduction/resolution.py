@@ -7,15 +7,18 @@ import math
 
 import numpy as np
 
-from .results import weighted_mean
+from .document import Document
+from .results import same_point_pairs, velocity_ratio, weighted_mean
 from .text import pm, sigmas
 
 
-class ResolutionSection:
+class ResolutionSection(Document):
+    """The reduced size against the paper-size anchors."""
+
     def resolution(self):
         self.w("## Resolution bias: the reduced size against the paper's resolution")
         self.w()
-        pairs = self.same_point_pairs("size")
+        pairs = same_point_pairs(self.points, "resolution")
         if not pairs:
             self.w("No held-sphere point at both sizes yet: the reduced campaign's resolution bias **cannot be "
                    "told** (SPEC §8 expects the lift 10–20 % low at a = 2.4–3.6 lc). The `anchors` campaign "
@@ -32,7 +35,7 @@ class ResolutionSection:
                 ratio_txt = pm(ratio, abs(ratio) * math.hypot(fs.error / fs.mean, fb.error / fb.mean))
             else:
                 ratio_txt = "— (a lift below 2 σ)"
-            qs, qb = self.lag_ratio(small), self.lag_ratio(big)
+            qs, qb = velocity_ratio(self.flows, small), velocity_ratio(self.flows, big)
             lag_txt = (f"{pm(*qs)} / {pm(*qb)} (difference {sigmas((qs[0] - qb[0]) / math.hypot(qs[1], qb[1]))})"
                        if qs and qb else "— (no Poiseuille run of both channels)")
             rows.append([f"Re = {small.key.re:g}, a/R = {small.key.a:g}, r/R = {small.key.r:g}, {small.key.force()}",
@@ -87,7 +90,7 @@ class ResolutionSection:
                      "(nearer the wall, where the lift is stronger, or more runs; paper-size points so far: "
                      "r/R = " + ", ".join(f"{big.key.r:g}" for _, big in pairs) + ").")
         self.w(text)
-        lags = [(self.lag_ratio(a, parts=True), self.lag_ratio(b, parts=True)) for a, b in pairs]
+        lags = [(velocity_ratio(self.flows, a, parts=True), velocity_ratio(self.flows, b, parts=True)) for a, b in pairs]
         lags = [(qs, qb) for qs, qb in lags if qs and qb]
         if lags:
             # the v̄_z errors average down over the radii; the two channels' u errors are common to all

@@ -12,7 +12,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from ..campaign import RUNS_CSV, read_runs, read_series, run_error, series_path
-from .paper import SOUND_SPEED
+from ..params import sound_speed
 from .text import pm
 
 
@@ -56,7 +56,12 @@ class Key:
         return size_text(self.R, self.L, self.lc)
 
     def force(self) -> str:
-        return "with M g" if self.mg else "force-free"
+        return force_text(self.mg)
+
+
+def force_text(mg: bool) -> str:
+    """The force convention of a held or free sphere."""
+    return "with M g" if mg else "force-free"
 
 
 def size_text(R: float, L: float, lc: float) -> str:
@@ -260,7 +265,7 @@ def flows(points: List[Point]) -> Dict[Tuple, Flow]:
         R = p.key.R
         re = 2 * R * umax.mean / nu
         re_err = re * math.hypot(umax.error / umax.mean, nu_err / nu)
-        out[p.key.channel()] = Flow(p, umax, A, B, slip, nu, nu_err, re, re_err, umax.mean / SOUND_SPEED)
+        out[p.key.channel()] = Flow(p, umax, A, B, slip, nu, nu_err, re, re_err, umax.mean / sound_speed())
     return out
 
 
@@ -332,3 +337,38 @@ def curves(points: List[Point]) -> List[Curve]:
             groups.setdefault(p.key.curve(), []).append(p)
     out = [Curve(ps[0].key, sorted(ps, key=lambda p: p.key.r)) for ps in groups.values()]
     return sorted(out, key=lambda c: (c.key.R, c.key.lc, c.key.L, c.key.re, c.key.mg, c.key.a))
+
+
+def same_point_pairs(points: List[Point], differ: str) -> List[Tuple[Point, Point]]:
+    """Pairs of held-sphere points that differ only in `differ` ("L": the channel length;
+    "resolution": R and lc, the reduced size against the paper's; "re"), the smaller value first."""
+    held = [p for p in points if p.key.kind == "constrained"]
+    out = []
+    for i, p in enumerate(held):
+        for q in held[i + 1:]:
+            a, b = p.key, q.key
+            if (a.a, a.r, a.mg) != (b.a, b.r, b.mg):
+                continue
+            if differ == "L" and (a.re, a.R, a.lc) == (b.re, b.R, b.lc) and a.L / a.R != b.L / b.R:
+                out.append((p, q) if a.L < b.L else (q, p))
+            if differ == "resolution" and a.re == b.re and (a.R, a.lc) != (b.R, b.lc):
+                out.append((p, q) if a.R < b.R else (q, p))
+            if differ == "re" and (a.R, a.L, a.lc) == (b.R, b.L, b.lc) and a.re != b.re:
+                out.append((p, q) if a.re < b.re else (q, p))
+    return out
+
+
+def velocity_ratio(flows_by_channel: Dict[Tuple, Flow], p: Point, parts: bool = False):
+    """v̄_z/u(r) of a held-sphere point with its error (u from the Poiseuille run of its channel;
+    the error of u taken as that of u_max, relative), or None without that run. With `parts`:
+    (ratio, its error from v̄_z alone, the relative error of u, which every radius of the channel
+    shares)."""
+    fl = flows_by_channel.get(p.key.channel())
+    if fl is None:
+        return None
+    v = p.est("axial_velocity")
+    u = float(fl.u(p.key.r * p.key.R))
+    q, rel_u = v.mean / u, fl.u_max.error / fl.u_max.mean
+    if parts:
+        return q, v.error / u, rel_u
+    return q, math.hypot(v.error / u, q * rel_u)

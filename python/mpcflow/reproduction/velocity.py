@@ -3,20 +3,26 @@
 from __future__ import annotations
 
 import math
+from typing import Dict, List, Tuple
 
 import numpy as np
 
 from ..stats import fit_power_law
-from .results import Point, size_text
+from .document import Document
+from .paper import PAPER
+from .results import force_text, size_text, velocity_ratio
 from .text import fmt_g, legend_below, pm, sigmas
 
 
-class VelocitySection:
+class VelocitySection(Document):
+    """Fig. 11 and the lag exponent."""
+
     def fig11(self):
         self.w("## Fig. 11: axial velocity v̄_z/u(r) and the lag exponent")
         self.w()
         rows, lag = [], {}
-        self.ratio_rows, self.ratio_values = [], {}
+        ratio_rows: List[List[str]] = []
+        ratio_values: Dict[str, List[Tuple[float, float, float, float]]] = {}
         plt = self.plt()
         fig, ax = plt.subplots(figsize=(6, 4))
         drawn = False
@@ -28,14 +34,14 @@ class VelocitySection:
             for p in c.points:
                 v = p.est("axial_velocity")
                 # the error of u(r) taken as that of u_max, relative (the intercept dominates A − B r²)
-                q, qe_v, rel_u = self.lag_ratio(p, parts=True)
+                q, qe_v, rel_u = velocity_ratio(self.flows, p, parts=True)
                 qe = math.hypot(qe_v, q * rel_u)
                 ratio.append(q)
                 err.append(qe)
-                self.ratio_rows.append([c.label(), c.key.size(), f"{p.key.r:g}", pm(q, qe), f"{v.n}",
+                ratio_rows.append([c.label(), c.key.size(), f"{p.key.r:g}", pm(q, qe), f"{v.n}",
                                         fmt_g(v.chi2 / (v.n - 1) if v.n > 1 else math.nan, 2),
                                         f"{p.cpu_hours + fl.point.cpu_hours:.2f}"])
-                self.ratio_values.setdefault(c.name(), []).append((p.key.r, q, qe, qe_v))
+                ratio_values.setdefault(c.name(), []).append((p.key.r, q, qe, qe_v))
                 if p.key.r == 0:
                     l = 1 - v.mean / fl.u_max.mean
                     le = math.hypot(v.error / fl.u_max.mean, v.mean * fl.u_max.error / fl.u_max.mean**2)
@@ -60,8 +66,8 @@ class VelocitySection:
             self.w()
             return
         self.table(["curve", "size", "r/R", "v̄_z/u(r) (σ_mean of both)", "runs", "χ²/(N−1) of the runs",
-                    "CPU h (with its Poiseuille run)"], self.ratio_rows)
-        for label, vals in self.ratio_values.items():
+                    "CPU h (with its Poiseuille run)"], ratio_rows)
+        for label, vals in ratio_values.items():
             vals.sort()
             z_min = min((1 - v) / e for _, v, e, _ in vals)
             below = z_min > 2
@@ -108,32 +114,17 @@ class VelocitySection:
                 shared = abs(shifted[0] - shifted[1]) / 2
                 exe = math.hypot(stat, shared)
                 cpu = sum(x[1][2] for x in items) - (len(items) - 1) * self.flows[ch].point.cpu_hours
-                self.w(f"- **Verdict (lag exponent):** Re = {ch[3]:g}, {'with M g' if mg else 'force-free'}, "
+                self.w(f"- **Verdict (lag exponent):** Re = {ch[3]:g}, {force_text(mg)}, "
                        f"{size_text(*ch[:3])}: 1 − v̄_z(0)/u_max ∝ (a/R)^{ex:.2f} ± {exe:.2f} from {len(items)} "
                        f"sizes a/R (σ_mean: {stat:.2f} from v̄_z, {shared:.2f} from the u_max all of them share"
-                       f"{f'; χ² {fit.chi2:.1f} for {fit.dof} dof' if fit.dof else ''}); paper 1.68: "
-                       f"{'agrees' if abs(ex - 1.68) < 2 * exe else 'disagrees'} ({sigmas((ex - 1.68) / exe)}); "
+                       f"{f'; χ² {fit.chi2:.1f} for {fit.dof} dof' if fit.dof else ''}); paper {PAPER['lag_exponent']}: "
+                       f"{'agrees' if abs(ex - PAPER['lag_exponent']) < 2 * exe else 'disagrees'} ({sigmas((ex - PAPER['lag_exponent']) / exe)}); "
                        f"{cpu:.2f} CPU h.")
                 done = True
         if not done:
             self.w("**Lag exponent: cannot tell** — it needs the held sphere on the axis at two a/R or more "
-                   "(paper: 1 − v̄_z(0)/u_max ∝ (a/R)^1.68).")
+                   f"(paper: 1 − v̄_z(0)/u_max ∝ (a/R)^{PAPER['lag_exponent']}).")
         self.w()
         self.w("Paper: v̄_z/u(r) < 1 everywhere, flat near the axis, falling towards the wall, more for larger "
                "spheres.")
         self.w()
-
-    def lag_ratio(self, p: Point, parts: bool = False):
-        """v̄_z/u(r) of a held-sphere point with its error (u from the Poiseuille run of its channel;
-        the error of u taken as that of u_max, relative), or None without that run. With `parts`:
-        (ratio, its error from v̄_z alone, the relative error of u, which every radius of the channel
-        shares)."""
-        fl = self.flow_for(p.key)
-        if fl is None:
-            return None
-        v = p.est("axial_velocity")
-        u = float(fl.u(p.key.r * p.key.R))
-        q, rel_u = v.mean / u, fl.u_max.error / fl.u_max.mean
-        if parts:
-            return q, v.error / u, rel_u
-        return q, math.hypot(v.error / u, q * rel_u)

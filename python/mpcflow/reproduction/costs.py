@@ -1,0 +1,54 @@
+"""The report's closing tables: the CPU hours behind each figure, and what each shipped campaign
+has spent and still needs (the paper's whole grid at its own size among them)."""
+
+from __future__ import annotations
+
+import os
+
+from ..campaign import campaign_names, load_campaign, plan_totals
+from .document import Document
+
+
+class CostSection(Document):
+    """What the figures cost and what is left; last, as the figures' sections add the cost rows."""
+
+    def costs(self):
+        self.w("## What each figure cost")
+        self.w()
+        self.w(f"CPU hours of the runs behind each figure (calibration included). A run serves several "
+               f"figures (a held sphere's run gives Figs. 9–12, a Poiseuille run Figs. 2 and 11), so the rows "
+               f"add up to more than the {sum(p.cpu_hours for p in self.points):.2f} CPU h of all runs.")
+        self.w()
+        self.table(["figure / curve", "CPU h"], [[n, f"{h:.2f}"] for n, h in self.cost_rows])
+
+    def left(self):
+        """What each shipped campaign has spent and still needs at the rates of the recorded runs
+        (``mpcflow reproduce NAME --plan``), the paper's whole grid at its own size among them."""
+        roots = sorted({os.path.dirname(os.path.abspath(d)) for d in self.results_dirs})
+        if len(roots) != 1:
+            return
+        rows = []
+        for name in campaign_names():
+            c = load_campaign(name)
+            # no scratch folder: only what the results hold counts as done
+            t = plan_totals(c, os.path.join(roots[0], name, "no-scratch"), os.path.join(roots[0], name))
+            rows.append([f"`{name}`", c.description, f"{t.finished}/{t.points}", f"{t.spent:.1f}",
+                         f"{t.left_min:.1f}", f"{t.left_max:.1f}",
+                         _wall(t.left_min / 2, t.left_max / 2)])
+        self.w("## What is left, and the paper at its own size")
+        self.w()
+        self.w("Per shipped campaign, from its plan (`mpcflow reproduce NAME --plan`): the CPU hours of its "
+               "recorded runs and those it still needs, at the CPU seconds per particle-step of the recorded "
+               "runs. \"Left\" is the range between every open point stopping at its minimum number of runs "
+               "and none reaching its target error. The runs are independent: on a cluster "
+               "(`--dask ADDRESS`) the days divide by the number of 2-core machines.")
+        self.w()
+        self.table(["campaign", "what it runs", "points finished", "CPU h spent", "CPU h left (min_runs)",
+                    "CPU h left (no target reached)", "left, on one 2-core machine"], rows)
+
+
+def _wall(lo: float, hi: float) -> str:
+    """Wall hours as hours, or as days beyond two."""
+    if hi > 48:
+        return f"{lo / 24:.0f}–{hi / 24:.0f} days"
+    return f"{lo:.1f}–{hi:.1f} h" if hi > lo else f"{lo:.1f} h"
