@@ -131,6 +131,18 @@ def test_reproduce_command_exit_codes_and_plan(tmp_path, capsys):
     assert "has no sweep 'nonesuch'" in capsys.readouterr().err
 
 
+def test_only_one_point_of_a_sweep_runs_that_point_alone(tmp_path, capsys):
+    # --only SWEEP:LABEL (the label as --plan prints it): the one point the report says would tell
+    camp = _campaign(tmp_path)
+    out, res = str(tmp_path / "scratch"), str(tmp_path / "results")
+    rep = run_campaign(camp, out, res, workers=1, log=None, only=["loose:r_over_R=0.2"])
+    assert rep.failed == {} and rep.total_points == 1
+    assert sorted((r["sweep"], r["label"]) for r in read_runs(res)) == [("loose", "r_over_R=0.2")] * 2
+    assert main([camp, "--out", out, "--results", res, "--only", "loose:r_over_R=0.5"]) == 2
+    err = capsys.readouterr().err
+    assert "only = 'loose:r_over_R=0.5'" in err and "r_over_R=0, r_over_R=0.2" in err
+
+
 def test_campaign_file_errors_name_the_key(tmp_path):
     (tmp_path / "tiny.toml").write_text(SCENE.format(steps=400))
     bad = tmp_path / "bad.toml"

@@ -1,7 +1,7 @@
 """Campaigns: the sweeps a set of figures needs, as data, run by one command until each point is good enough.
 
     mpcflow reproduce CAMPAIGN [--out DIR] [--results DIR] [--max-hours H] [--workers W]
-                      [--threads T] [--dask ADDRESS] [--only SWEEP ...] [--plan]
+                      [--threads T] [--dask ADDRESS] [--only SWEEP[:POINT] ...] [--plan]
 
 ``CAMPAIGN`` is a TOML file or the name of a shipped campaign (``mpcflow/campaigns/*.toml``;
 ``mpcflow reproduce --list`` lists them). A campaign names sweeps (:mod:`mpcflow.sweep`): a base scene,
@@ -547,19 +547,43 @@ class PointState:
         return out
 
 
+def selection(campaign: Campaign, out: str, only: Optional[Sequence[str]]) -> Optional[Dict[str, Optional[set]]]:
+    """``--only`` entries as {sweep: None (all its points) or the set of point labels}; an entry is
+    ``SWEEP`` or ``SWEEP:LABEL`` with the label as ``--plan`` prints it (``r_over_R=0.3``)."""
+    if not only:
+        return None
+    out_sel: Dict[str, Optional[set]] = {}
+    for entry in only:
+        name, _, label = str(entry).partition(":")
+        spec = campaign.sweep(name)          # names the sweep and the valid ones if unknown
+        if not label:
+            out_sel[name] = None
+            continue
+        labels = [t.label for t in spec.sweep(out).tasks]
+        if label not in labels:
+            raise ParameterError(f"invalid parameter only = {entry!r}: sweep {name!r} has no point {label!r}; "
+                                 f"its points are {', '.join(dict.fromkeys(labels))}")
+        if name not in out_sel or out_sel[name] is not None:
+            out_sel.setdefault(name, set()).add(label)
+    return out_sel
+
+
 def plan(campaign: Campaign, out: str, results: str, only: Optional[Sequence[str]] = None):
     """The points of the campaign with their committed runs: a list of :class:`PointState`."""
     rows = read_runs(results)
     by_key = {(r["sweep"], r["label"], int(r["run"])): r for r in rows}
+    sel = selection(campaign, out, only)
     states = []
     for spec in campaign.sweeps:
-        if only and spec.name not in only:
+        if sel is not None and spec.name not in sel:
             continue
         sw = spec.sweep(out)
         points: Dict[str, list] = {}
         for t in sw.tasks:
             points.setdefault(t.label, []).append(t)
         for label, tasks in points.items():
+            if sel is not None and sel[spec.name] is not None and label not in sel[spec.name]:
+                continue
             done = {}
             for t in tasks:
                 row = by_key.get((spec.name, label, t.run))
@@ -695,15 +719,14 @@ def run_campaign(campaign, out: Optional[str] = None, results: Optional[str] = N
         threads: engine threads per run (default: CPUs // workers).
         dask: a ``dask.distributed`` Client or scheduler address: the runs go to that cluster
             (the workers must see `out`; records are written here as runs finish).
-        only: names of sweeps to run (default: all, in the file's order).
+        only: sweeps to run, ``SWEEP`` or one point of one, ``SWEEP:LABEL`` (default: all, in the
+            file's order).
         log: a text stream for the progress lines (None: quiet).
     """
     campaign = load_campaign(campaign)
     out = os.fspath(out) if out is not None else f"campaign-{campaign.name}"
     results = os.fspath(results) if results is not None else os.path.join("results", campaign.name)
-    if only:
-        for name in only:
-            campaign.sweep(name)
+    sel = selection(campaign, out, only)
     if max_hours is not None and (isinstance(max_hours, bool) or not isinstance(max_hours, (int, float))
                                   or not max_hours > 0):
         raise ParameterError(f"invalid parameter max_hours = {max_hours!r}: a number of hours > 0 (--max-hours)")
@@ -728,9 +751,8 @@ def run_campaign(campaign, out: Optional[str] = None, results: Optional[str] = N
     states = plan(campaign, out, results, only)
     specs = {s.name: s for s in campaign.sweeps}
     for spec in campaign.sweeps:
-        if only and spec.name not in only:
+        if sel is not None and spec.name not in sel:
             continue
-
         _check_manifest(spec.sweep(out))
     task_state = {t.path: (st, t) for st in states for t in st.tasks}
 
@@ -1001,7 +1023,8 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=None, help="runs at a time (default: CPU count)")
     ap.add_argument("--threads", type=int, default=None, help="engine threads per run (default CPUs // workers)")
     ap.add_argument("--dask", default=None, metavar="ADDRESS", help="run on this dask.distributed scheduler")
-    ap.add_argument("--only", action="append", default=None, metavar="SWEEP", help="run only this sweep (repeatable)")
+    ap.add_argument("--only", action="append", default=None, metavar="SWEEP[:POINT]",
+                    help="run only this sweep, or one point of it as --plan labels it (repeatable)")
     ap.add_argument("--plan", action="store_true", help="print what is done and what is open, run nothing")
     ap.add_argument("--list", action="store_true", help="list the shipped campaigns")
     args = ap.parse_args(argv)
