@@ -1,6 +1,5 @@
 """mpcflow reproduce: a tiny campaign end to end (skip, stop and resume, target-error stopping)."""
 
-import csv
 import os
 import textwrap
 
@@ -235,8 +234,7 @@ def test_a_signal_stops_the_campaign_cleanly_and_the_next_call_resumes(tmp_path,
     assert proc.returncode == code, stderr
     assert "Traceback" not in stderr and "stopped by signal" in stderr
     assert read_runs(res) == []
-    import multiprocessing  # noqa: F401 - the workers are gone: nothing writes the files any more
-
+    # the interrupted run keeps its checkpoint for the next call to resume from
     assert os.path.exists(ckpt)
     rep = run_campaign(camp, out, res, workers=1, log=None, only=["tight"])
     assert len(rep.ran) == 2 and not rep.stopped

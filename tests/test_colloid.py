@@ -295,7 +295,6 @@ def test_same_bits_with_and_without_the_vector_unit(tmp_path):
     """The vector streaming, draws and far-particle filter (AVX-512, AVX2) give the same numbers
     as the scalar code: a channel with a sphere run in subprocesses with MPCFLOW_SIMD=0, 1 and
     unset (the processor's best) ends in the same bits."""
-    import hashlib
     import os
     import subprocess
     import sys

@@ -229,7 +229,7 @@ def test_drag_on_a_fixed_sphere_in_a_periodic_array():
           f"{u_b.converged}; Sokal tau_int {u_ac.tau_int:.1f} ± {u_ac.tau_int_err:.1f} samples of "
           f"{every} steps, window {u_ac.window} of {u_series.size}), interstitial {u / (1 - c):.5f}")
     print(_line("F_Hasimoto = F_sphere + rho g V_s", f_h, ratio_err * f_h, stokes)
-          + f"  (6 pi eta a U K)")
+          + "  (6 pi eta a U K)")
     print(f"  F_sphere / (6 pi eta a U K) = {f_sphere[0] / stokes:.4f} (without the V_s term); "
           f"unbounded Stokes 6 pi eta a U = {6 * math.pi * eta * a * u:.4f}")
     print(f"  implied hydrodynamic radius a_h = {a_h:.3f} ± {a_h_err:.3f} (a = {a})")
