@@ -66,7 +66,7 @@ class ConvergenceSection(Document):
             for p in c.points:
                 if p.key.r in (0.0, 0.3):
                     series.append((f"{c.name()}, r/R = {p.key.r:g}: f/(ρν²)", p, "lift_force",
-                                   1.0 / (float(p.rows[0]["density"]) * float(p.rows[0]["nu"]) ** 2),
+                                   1.0 / p.force_unit,
                                    p.inflation("lift_force_scaled")))
         for p in self.free:
             series.append((f"free Re = {p.key.re:g}, a/R = {p.key.a:g}, {p.key.force()}, {p.key.size()}: ⟨r⟩/R",

@@ -46,7 +46,7 @@ class DistributionSection(Document):
         rows = []
         for c in usable:
             R, a = c.key.R, c.key.a * c.key.R
-            scale = np.array([float(p.rows[0]["density"]) * float(p.rows[0]["nu"]) ** 2 for p in c.points])
+            scale = np.array([p.force_unit for p in c.points])
             f, e, _ = c.lift()
             # f(0) = 0 by symmetry (usable curves start on the axis)
             table = bz.LiftForceTable(c.r * R, f * scale, e * scale).with_zero_axis_force()

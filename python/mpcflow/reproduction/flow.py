@@ -9,7 +9,7 @@ import numpy as np
 
 from .document import Document
 from .paper import PAPER, PAPER_MACH
-from .text import pm
+from .text import pm, sentence
 
 
 class FlowSection(Document):
@@ -27,8 +27,8 @@ class FlowSection(Document):
         fig, (ax, axr) = plt.subplots(2, 1, figsize=(6, 5), sharex=True, gridspec_kw={"height_ratios": [3, 1]})
         # the wall, where the slip is: an inset in the corner the profile leaves empty
         axw = ax.inset_axes([0.63, 0.6, 0.35, 0.36])
-        rows, verdicts = [], []
-        for key, fl in sorted(self.flows.items()):
+        rows, verdicts, low = [], [], []
+        for _, fl in sorted(self.flows.items()):
             p = fl.point
             R = p.key.R
             prof = [p.series(i) for i in range(p.n)]
@@ -45,8 +45,8 @@ class FlowSection(Document):
                           "(dashed: to the wall)")
             rw = np.linspace(r_rms.max(), R, 20)
             ax.plot(rw / R, fl.u(rw) / um, "--", color=line[0].get_color(), lw=1)
-            axr.errorbar(r_rms / R, (u - fl.u(r_rms)) / ue, 1.0 + 0 * u, fmt="o", ms=3, color=line[0].get_color())
             color = line[0].get_color()
+            axr.errorbar(r_rms / R, (u - fl.u(r_rms)) / ue, 1.0 + 0 * u, fmt="o", ms=3, color=color)
             near = r_rms / R > 0.9
             axw.errorbar(r_rms[near] / R, u[near] / um, ue[near] / um, fmt="o", ms=3, color=color)
             rz = np.linspace(0.9 * R, R, 30)
@@ -54,13 +54,16 @@ class FlowSection(Document):
             axw.errorbar([1.0], [fl.slip.mean], [fl.slip.error], fmt="D", ms=4, mfc="white", color=color,
                          capsize=2)
             design_mach = float(p.rows[0].get("mach", math.nan))
+            fit_chi2 = float(np.mean([r["fit.reduced_chi2"] for r in p.rows]))
             slip_len = 0.5 * R * fl.slip.mean / p.key.lc
             slip_len_err = 0.5 * R * fl.slip.error / p.key.lc
             rows.append([f"{p.key.re:g}", p.key.size(), f"{pm(100 * fl.slip.mean, 100 * fl.slip.error)} %",
                          pm(slip_len, slip_len_err), pm(fl.reynolds_realised, fl.reynolds_realised_error),
                          f"{fl.mach:.3f} (design {design_mach:.3f})", f"{fl.nu:.4f} ± {fl.nu_error:.4f}",
                          f"{float(p.rows[0].get('nu_formula', math.nan)):.4f}",
-                         f"{np.mean([r['fit.reduced_chi2'] for r in p.rows]):.2f}", f"{p.cpu_hours:.2f}"])
+                         f"{fit_chi2:.2f}", f"{p.cpu_hours:.2f}"])
+            if float(f"{fit_chi2:.2f}") < 0.5:
+                low.append(f"{p.key.size()}, Re = {p.key.re:g}")
             self.cost_rows.append((f"Fig. 2 Re = {p.key.re:g}, {p.key.size()}", p.cpu_hours))
             pct, err = 100 * fl.slip.mean, 100 * fl.slip.error
             paper_size = p.key.R == 25 and p.key.lc == 1.25
@@ -89,7 +92,6 @@ class FlowSection(Document):
                "slip (u_max includes it); with the formula ν, as in the paper, it would be a further "
                "(ν_formula/ν)² − 1 higher.")
         self.w()
-        low = [f"{r[1]}, Re = {r[0]}" for r in rows if float(r[8]) < 0.5]
         if low:
             self.w("The parabola's χ²/dof (mean over the runs) is well below 1 at " + "; ".join(low) + ": the "
                    "profile bins scatter less about the parabola than their errors say, while the run-to-run "
@@ -115,7 +117,7 @@ class FlowSection(Document):
                 parts.append(f"at the paper's size (Re = {k.re:g}) the slip is {pm(pct, err)} % of u_max: "
                              + ("agrees with the paper's ≈ 1 % (read as 0.5–1.5 %)" if ok else
                                 "disagrees with the paper's ≈ 1 % (read as 0.5–1.5 %)"))
-            return text + "; ".join(parts)[0].upper() + "; ".join(parts)[1:] + "."
+            return text + sentence(parts) + "."
         # the slip length in cells carries the slip to the paper's R = 25, lc = 1.25 (mean free paths
         # differ: λ/lc = 0.1/lc)
         _, k, _, _, ls, lse = items[0]
@@ -127,7 +129,7 @@ class FlowSection(Document):
 
     def _mach_note(self) -> str:
         notes, why = [], {}
-        for key, fl in sorted(self.flows.items()):
+        for _, fl in sorted(self.flows.items()):
             p = fl.point
             paper = PAPER_MACH.get(p.key.re)
             if paper is None or (p.key.R, p.key.lc) == (25.0, 1.25):
@@ -141,4 +143,4 @@ class FlowSection(Document):
         reasons = "; ".join(f"at R = {R:g}, R is {R / 25:.2f} of the paper's 25, which raises Ma, and ν is "
                             f"{r:.2f} of its {nu:g}, which lowers it" for (R, r), nu in sorted(why.items()))
         text = "; ".join(notes) + f" (Ma = Re ν / (2 R c_s): {reasons})."
-        return text[0].upper() + text[1:]
+        return sentence([text])

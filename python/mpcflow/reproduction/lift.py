@@ -12,7 +12,7 @@ from ..stats import fit_power_law
 from .document import Document
 from .paper import PAPER
 from .results import Est, force_text, same_point_pairs, size_text, weighted_mean
-from .text import fmt_g, legend_below, pm, sigmas
+from .text import fmt_g, legend_below, pm, sentence, sigmas
 
 
 #: the exponent m from the lift at this r/R (the paper fits r/R ≤ 0.2) of these sizes a/R
@@ -105,7 +105,7 @@ class LiftSection(Document):
                         f"established ({zb:.1f} σ at r/R = {rb:g})" if zb >= 2.0 else
                         f"not yet resolved (at most {zb:.1f} σ, at r/R = {rb:g}"
                         + (", just under 2 σ)" if zb >= 1.95 else ")"))))
-                v += ". " + "; ".join(t for _, t in branch)[0].upper() + "; ".join(t for _, t in branch)[1:]
+                v += ". " + sentence(t for _, t in branch)
                 if not branch[0][0]:
                     zb, rb = max(out_z)
                     pt = [q for q in c.points if q.key.r == rb][0]
@@ -233,8 +233,11 @@ class LiftSection(Document):
             self.w()
         if not any(f.exponents_err[0] < M_TELL for _, f in fits):
             self.m_cost()
-        m = fits[0][1].exponents[0] if fits else PAPER["m"]
-        have = [c for c in self.curves]
+        # the collapse figure scales by the most precise fitted m (or the paper's, without a fit)
+        best = min(fits, key=lambda kf: kf[1].exponents_err[0]) if fits else None
+        m = best[1].exponents[0] if best else PAPER["m"]
+        m_from = f"fitted at r/R = {best[0][5]:g}, Re = {best[0][3]:g}" if best else "paper"
+        have = self.curves
         if len({c.key.re for c in have}) >= 2 or len({c.key.a for c in have}) >= 2:
             plt = self.plt()
             fig, ax = plt.subplots(figsize=(6, 4))
@@ -246,7 +249,7 @@ class LiftSection(Document):
             ax.axhline(0, color="k", lw=0.6)
             ax.set_xlabel("r / R")
             ax.set_ylabel(f"f_lift / (ρν² Re² (a/R)^{m:.2f})")
-            ax.set_title(f"Scaling collapse with m = {m:.2f} ({'fitted' if fits else 'paper'})", fontsize=9)
+            ax.set_title(f"Scaling collapse with m = {m:.2f} ({m_from})", fontsize=9)
             legend_below(ax)
             fig.tight_layout()
             self.save(fig, "fig10_collapse", "Lift scaled by Re² (a/R)^m")

@@ -9,7 +9,7 @@ import numpy as np
 
 from .document import Document
 from .results import same_point_pairs, velocity_ratio, weighted_mean
-from .text import pm, sigmas
+from .text import pm, sentence, sigmas
 
 
 class ResolutionSection(Document):
@@ -132,4 +132,4 @@ class ResolutionSection(Document):
             parts.append("near the wall the gap R − r − a is " + ", ".join(
                 f"{gs:.1f} against {gb:.1f} cells at r/R = {r:g}" for r, gs, gb in near)
                 + ", so a ratio there also measures how the thin gap is resolved, not only the a³ of SPEC §8")
-        return "; ".join(parts)[0].upper() + "; ".join(parts)[1:] + ". A ratio is a measured bias only where both lifts are resolved (> 2 σ)."
+        return sentence(parts) + ". A ratio is a measured bias only where both lifts are resolved (> 2 σ)."

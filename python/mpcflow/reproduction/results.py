@@ -112,6 +112,11 @@ class Point:
     def n(self) -> int:
         return len(self.rows)
 
+    @property
+    def force_unit(self) -> float:
+        """ρν² of the point's fluid (measured ν): the unit of the lift f/(ρν²)."""
+        return float(self.rows[0]["density"]) * float(self.rows[0]["nu"]) ** 2
+
     def _runs(self, name: str, scale: float = 1.0) -> Tuple[np.ndarray, np.ndarray]:
         vals = np.array([float(r.get(name, math.nan)) for r in self.rows]) * scale
         errs = np.array([run_error(self.results_dir[i], r, name) for i, r in enumerate(self.rows)]) * abs(scale)
@@ -335,7 +340,9 @@ def curves(points: List[Point]) -> List[Curve]:
     for p in points:
         if p.key.kind == "constrained":
             groups.setdefault(p.key.curve(), []).append(p)
-    out = [Curve(ps[0].key, sorted(ps, key=lambda p: p.key.r)) for ps in groups.values()]
+    # a curve's key is its points' without the radius (r = nan: the points hold theirs)
+    out = [Curve(dataclasses.replace(ps[0].key, r=math.nan), sorted(ps, key=lambda p: p.key.r))
+           for ps in groups.values()]
     return sorted(out, key=lambda c: (c.key.R, c.key.lc, c.key.L, c.key.re, c.key.mg, c.key.a))
 
 

@@ -32,6 +32,12 @@ def sigmas(z: float, signed: bool = True) -> str:
     return f"{z:{'+' if signed else ''}.1f} σ"
 
 
+def sentence(clauses) -> str:
+    """Clauses joined by "; ", the first letter capitalised (no full stop added)."""
+    text = "; ".join(clauses)
+    return text[:1].upper() + text[1:]
+
+
 def legend_below(ax, handles=None) -> None:
     """The legend under the axes, where it covers no data; the figure grows to hold it. `handles`
     (artists with labels) fixes the order, else the axes' own."""

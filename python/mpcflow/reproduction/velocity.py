@@ -3,15 +3,25 @@
 from __future__ import annotations
 
 import math
-from typing import Dict, List, Tuple
+from typing import Dict, List, NamedTuple, Tuple
 
 import numpy as np
 
 from ..stats import fit_power_law
 from .document import Document
 from .paper import PAPER
-from .results import force_text, size_text, velocity_ratio
+from .results import Est, force_text, size_text, velocity_ratio
 from .text import fmt_g, legend_below, pm, sigmas
+
+
+class Lag(NamedTuple):
+    """1 − v̄_z(0)/u_max of a sphere on the axis, over the measured flow of its channel."""
+
+    value: float
+    error: float
+    cpu_hours: float      # its run's and its channel's Poiseuille run's
+    v_axis: Est
+    u_max: Est
 
 
 class VelocitySection(Document):
@@ -20,7 +30,8 @@ class VelocitySection(Document):
     def fig11(self):
         self.w("## Fig. 11: axial velocity v̄_z/u(r) and the lag exponent")
         self.w()
-        rows, lag = [], {}
+        rows: List[List[str]] = []
+        lag: Dict[Tuple, Lag] = {}     # (channel, M g, a/R) -> the lag of its axis point
         ratio_rows: List[List[str]] = []
         ratio_values: Dict[str, List[Tuple[float, float, float, float]]] = {}
         plt = self.plt()
@@ -39,15 +50,16 @@ class VelocitySection(Document):
                 ratio.append(q)
                 err.append(qe)
                 ratio_rows.append([c.label(), c.key.size(), f"{p.key.r:g}", pm(q, qe), f"{v.n}",
-                                        fmt_g(v.chi2 / (v.n - 1) if v.n > 1 else math.nan, 2),
-                                        f"{p.cpu_hours + fl.point.cpu_hours:.2f}"])
+                                   fmt_g(v.chi2 / (v.n - 1) if v.n > 1 else math.nan, 2),
+                                   f"{p.cpu_hours + fl.point.cpu_hours:.2f}"])
                 ratio_values.setdefault(c.name(), []).append((p.key.r, q, qe, qe_v))
                 if p.key.r == 0:
-                    l = 1 - v.mean / fl.u_max.mean
-                    le = math.hypot(v.error / fl.u_max.mean, v.mean * fl.u_max.error / fl.u_max.mean**2)
-                    h = p.cpu_hours + fl.point.cpu_hours
-                    lag[(c.key.channel(), c.key.mg, c.key.a)] = (l, le, h, v, fl.u_max)
-                    rows.append([c.label(), c.key.size(), v.fmt(), fl.u_max.fmt(), pm(l, le), f"{h:.2f}"])
+                    lg = Lag(1 - v.mean / fl.u_max.mean,
+                             math.hypot(v.error / fl.u_max.mean, v.mean * fl.u_max.error / fl.u_max.mean**2),
+                             p.cpu_hours + fl.point.cpu_hours, v, fl.u_max)
+                    lag[(c.key.channel(), c.key.mg, c.key.a)] = lg
+                    rows.append([c.label(), c.key.size(), v.fmt(), fl.u_max.fmt(), pm(lg.value, lg.error),
+                                 f"{lg.cpu_hours:.2f}"])
             ax.errorbar(c.r, ratio, err, fmt="o-" if c.key.mg else "s--", ms=3, lw=1, capsize=2,
                         label=c.name())
             drawn = True
@@ -98,22 +110,22 @@ class VelocitySection(Document):
 
         done = False
         for (ch, mg) in sorted({(k[0], k[1]) for k in lag}):
-            items = sorted((k[2], v) for k, v in lag.items() if k[0] == ch and k[1] == mg and v[0] > 0)
+            items = sorted((k[2], v) for k, v in lag.items() if k[0] == ch and k[1] == mg and v.value > 0)
             if len(items) >= 2:
                 a = np.array([x[0] for x in items])
                 # one Poiseuille run's u_max normalises every lag of the channel, so its error is shared:
                 # the fit takes the errors of v̄_z alone, and u_max ± σ_u moves all lags together (the
                 # exponent's shift is added as a second error, not fitted away through the power law)
-                v = np.array([x[1][3].mean for x in items])
-                sv = np.array([x[1][3].error for x in items])
-                u = items[0][1][4]
+                v = np.array([x[1].v_axis.mean for x in items])
+                sv = np.array([x[1].v_axis.error for x in items])
+                u = items[0][1].u_max
                 fit = fit_power_law(1 - v / u.mean, a, y_err=sv / u.mean, absolute_sigma=True)
                 ex, stat = fit.exponents[0], fit.exponents_err[0]
                 shifted = [fit_power_law(1 - v / (u.mean + d), a, y_err=sv / u.mean).exponents[0]
                            for d in (u.error, -u.error)]
                 shared = abs(shifted[0] - shifted[1]) / 2
                 exe = math.hypot(stat, shared)
-                cpu = sum(x[1][2] for x in items) - (len(items) - 1) * self.flows[ch].point.cpu_hours
+                cpu = sum(x[1].cpu_hours for x in items) - (len(items) - 1) * self.flows[ch].point.cpu_hours
                 self.w(f"- **Verdict (lag exponent):** Re = {ch[3]:g}, {force_text(mg)}, "
                        f"{size_text(*ch[:3])}: 1 − v̄_z(0)/u_max ∝ (a/R)^{ex:.2f} ± {exe:.2f} from {len(items)} "
                        f"sizes a/R (σ_mean: {stat:.2f} from v̄_z, {shared:.2f} from the u_max all of them share"
