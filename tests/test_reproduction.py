@@ -211,7 +211,7 @@ def test_the_report_recovers_the_equilibrium_and_the_exponents_of_synthetic_resu
     for fig in ("fig02_poiseuille", "fig09_lift", "fig10_collapse", "fig11_axial", "fig12_boltzmann",
                 "error_vs_time"):
         assert os.path.isfile(tmp_path / "docs" / rp.FIG_DIR / f"{fig}.png"), fig
-    assert "distance to Boltzmann" in text
+    assert "L1 distance of P(r) to Boltzmann" in text and "free − Boltzmann" in text and "r_max/R -0.00" in text
     assert "peaks at r/R = 0.4" in text and "**an annulus**" in text   # the free runs sit at r = 4.8 ± 0.5
     # a harmonic well of stiffness ∝ (a/R)^3.13 has the width ∝ (a/R)^(-3.13/2) (the paper's sect. 3.3)
     assert "b/R ∝ (a/R)^-1.57 ± 0.00" in text

@@ -100,6 +100,7 @@ class DistributionSection(Document):
             annuli.append((p, P.r[k] / R, bool(P.r[k] > 0 and lo[k] > hi[0]), lo[k] * R**2, hi[0] * R**2))
             match = [c for c in usable if c.key.curve()[1:] == p.key.curve()[1:]]
             dist = "no lift curve of the same point"
+            diff = "—"
             if match:
                 unc = boltzmann[match[0].key.curve()]
                 cmp = bz.compare_with_samples(unc.distribution, r[r > 0], block_size=block, rng=SAMPLING_SEED)
@@ -107,9 +108,19 @@ class DistributionSection(Document):
                         f"{cmp.l1_null_mean:.3f} ± {cmp.l1_null_std:.3f}: "
                         + ("agree" if cmp.l1 <= cmp.l1_null_mean + 3 * cmp.l1_null_std + 2 * cmp.l1_error
                            else "disagree"))
+                # r_max and b side by side: the free runs' σ_mean from their eq. 11 spread (N ≥ 2),
+                # the Boltzmann one from the sampled lift errors
+                parts = []
+                for name, free_est, bz_val, bz_err in (("r_max", rm, unc.r_max / R, unc.r_max_error / R),
+                                                        ("b", b, unc.fwhm / R, unc.fwhm_error / R)):
+                    if free_est.n >= 2 and math.isfinite(free_est.spread) and math.isfinite(bz_val):
+                        d = free_est.mean - bz_val
+                        de = math.hypot(free_est.spread / math.sqrt(free_est.n), bz_err)
+                        parts.append(f"{name}/R {pm(d, de)} ({sigmas(d / de)})" if de > 0 else f"{name}/R {d:+.3f}")
+                diff = "; ".join(parts) or "— (one free run: no σ)"
             comp_rows.append([f"Re = {p.key.re:g}, a/R = {p.key.a:g}, {p.key.force()}", p.key.size(), p.n,
                               f"{rm.mean:.3f} (σ eq. 11 {fmt_g(rm.spread, 2)})", f"{b.mean:.3f} (σ eq. 11 {fmt_g(b.spread, 2)})",
-                              dist, f"{p.cpu_hours:.2f}"])
+                              diff, dist, f"{p.cpu_hours:.2f}"])
             self.cost_rows.append((f"Fig. 12 free Re = {p.key.re:g} a/R = {p.key.a:g} {p.key.force()}", p.cpu_hours))
         ax.set_xlabel("r / R")
         ax.set_ylabel("P(r) R²  (per unit cross-section area)")
@@ -136,8 +147,9 @@ class DistributionSection(Document):
                   "Table 1's formula value; no anchor has measured it") + ").")
         self.w()
         if comp_rows:
-            self.table(["free point", "size", "runs", "r_max/R (KDE)", "b/R (KDE)", "distance to Boltzmann", "CPU h"],
-                       comp_rows)
+            self.table(["free point", "size", "runs", "r_max/R (KDE)", "b/R (KDE)",
+                        "free − Boltzmann (σ_mean of the free runs and of the Boltzmann route)",
+                        "L1 distance of P(r) to Boltzmann", "CPU h"], comp_rows)
         else:
             self.w("No free runs yet: the Boltzmann-versus-free comparison (paper Fig. 12) **cannot tell**.")
             self.w()
