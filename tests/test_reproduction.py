@@ -215,6 +215,8 @@ def test_the_report_recovers_the_equilibrium_and_the_exponents_of_synthetic_resu
     assert "peaks at r/R = 0.4" in text and "**an annulus**" in text   # the free runs sit at r = 4.8 ± 0.5
     # a harmonic well of stiffness ∝ (a/R)^3.13 has the width ∝ (a/R)^(-3.13/2) (the paper's sect. 3.3)
     assert "b/R ∝ (a/R)^-1.57 ± 0.00" in text
+    # the same zero crossing at every size (r_max unmoved), a stiffer well for the larger sphere (narrower)
+    assert "a/R = 0.2 → 0.4: r_max/R 0.489 → 0.489" in text and "as the paper's, it narrows" in text
     # the paper's width law carried to R = 10 (ρ = 10, ν = 0.41) by (kBT/(ρν²R))^½, with Table 1's ν
     law = 0.314 * 0.3**-1.75 * 20**-0.92 * math.sqrt((10 / 1.25**3 * 0.62**2 * 25) / (10 * 0.41**2 * 10))
     assert f"| {law:.3f} (" in text and "Table 1's formula value" in text

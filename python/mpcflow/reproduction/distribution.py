@@ -14,7 +14,7 @@ from .. import kde
 from ..stats import autocorrelation_time, fit_power_law
 from .document import Document
 from .paper import PAPER, PAPER_FLUID
-from .results import Curve, force_text
+from .results import Curve, force_text, size_text
 from .text import fmt_g, legend_below, pm, sigmas
 
 
@@ -158,6 +158,7 @@ class DistributionSection(Document):
                "the paper's length unit, R = 25, see the conventions above).")
         self.w()
         self.annulus_verdict(annuli)
+        self.size_trends(usable, boltzmann)
         self.width_exponents(usable, boltzmann)
 
     def paper_nu_measured(self) -> bool:
@@ -183,6 +184,35 @@ class DistributionSection(Document):
             if self.paper_nu_measured() else c.key.re
         law = PAPER["b_prefactor_read"] * c.key.a ** PAPER["b_exponent_a"] * re_paper ** PAPER["b_exponent_re"]
         return law * math.sqrt(depth_paper / depth_here)
+
+    def size_trends(self, usable: List["Curve"], boltzmann: Dict[Tuple, Any]):
+        """Figs. 6(b) and 7: with a larger sphere the peak of P(r) moves towards the axis and P(r)
+        narrows; read off the Boltzmann route, from the smallest to the largest a/R of one channel,
+        Re and force convention."""
+        groups: Dict[Tuple, List[Tuple[float, Any]]] = {}
+        for c in usable:
+            groups.setdefault((c.key.channel(), c.key.mg), []).append((c.key.a, boltzmann[c.key.curve()]))
+        for (ch, mg), items in sorted(groups.items()):
+            if len(items) < 2:
+                continue
+            items.sort(key=lambda x: x[0])
+            (a0, u0), (a1, u1) = items[0], items[-1]
+            R = ch[0]
+            said = []
+            for name, v0, e0, v1, e1, paper in (
+                    ("r_max/R", u0.r_max, u0.r_max_error, u1.r_max, u1.r_max_error, "moves towards the axis"),
+                    ("b/R", u0.fwhm, u0.fwhm_error, u1.fwhm, u1.fwhm_error, "narrows")):
+                if not all(math.isfinite(x) for x in (v0, e0, v1, e1)):
+                    said.append(f"{name}: not finite at both sizes")
+                    continue
+                d, de = (v1 - v0) / R, math.hypot(e0, e1) / R
+                z = d / de if de > 0 else math.inf * np.sign(d)
+                said.append(f"{name} {v0 / R:.3f} → {v1 / R:.3f} ({pm(d, de)}, {sigmas(z)}): "
+                            + ("as the paper's, it " + paper if z <= -2 else
+                               "opposite to the paper's" if z >= 2 else "not resolved"))
+            self.w(f"- **Size trend (Figs. 6b, 7; Boltzmann route)**, Re = {ch[3]:g}, {force_text(mg)}, "
+                   f"{size_text(*ch[:3])}, a/R = {a0:g} → {a1:g}: " + "; ".join(said) + ".")
+            self.w()
 
     def annulus_verdict(self, annuli):
         """Item 5 of issue 30: does each force convention give the paper's annulus (Figs. 5-7)?"""
