@@ -1,4 +1,4 @@
-"""Figs. 12 and 7: the Boltzmann P(r) of each lift curve, its r_max and width b, the free runs
+"""Figs. 6, 7 and 12: the Boltzmann P(r) of each lift curve, its r_max and width b, the free runs
 beside it, the annulus verdicts and the width exponents."""
 
 from __future__ import annotations
@@ -25,10 +25,10 @@ BOLTZMANN_SAMPLES = 400
 
 
 class DistributionSection(Document):
-    """Figs. 12 and 7: the Boltzmann route, the free runs, the annulus and width verdicts."""
+    """Figs. 6, 7 and 12: the Boltzmann route, the free runs, the annulus, size-trend and width verdicts."""
 
     def fig12(self):
-        self.w("## Figs. 12 and 7: Boltzmann P(r) from the lift force; r_max and b")
+        self.w("## Figs. 6, 7 and 12: P(r) of the Boltzmann route and of the free sphere; r_max and b")
         self.w()
         usable = []
         boltzmann: Dict[Tuple, Any] = {}   # the Boltzmann distribution of each usable curve
