@@ -30,7 +30,7 @@ def test_zero_crossing_interpolates_and_propagates_the_neighbours_errors():
 def test_point_estimates_pool_the_runs_blocking_errors_and_give_the_eq11_spread():
     rows = [{"kind": "constrained", "x": 1.0, "x_error": 0.3, "cpu_seconds": 3600.0},
             {"kind": "constrained", "x": 2.0, "x_error": 0.4, "cpu_seconds": 3600.0}]
-    p = rp.Point(key=None, rows=rows, results_dir={0: "", 1: ""})
+    p = rp.Point(key=None, rows=rows, results_dirs=["", ""])
     e = p.est("x")
     assert e.mean == 1.5 and e.n == 2
     chi2 = (0.5 / 0.3) ** 2 + (0.5 / 0.4) ** 2
@@ -49,7 +49,7 @@ def test_the_pool_of_a_kind_and_size_scales_every_point_by_one_factor():
     def point(x2):
         rows = [{"kind": "constrained", "x": 1.0, "x_error": 0.1, "cpu_seconds": 1.0},
                 {"kind": "constrained", "x": x2, "x_error": 0.1, "cpu_seconds": 1.0}]
-        return rp.Point(key=None, rows=rows, results_dir={0: "", 1: ""})
+        return rp.Point(key=None, rows=rows, results_dirs=["", ""])
 
     honest, scattered, single = point(1.1), point(1.5), point(1.0)
     single.rows.pop()

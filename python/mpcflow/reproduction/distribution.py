@@ -98,7 +98,7 @@ class DistributionSection(Document):
             # its upper edge on the axis (Figs. 5-7 show one for every size and Re)
             k = int(np.argmax(P.P))
             annuli.append((p, P.r[k] / R, bool(P.r[k] > 0 and lo[k] > hi[0]), lo[k] * R**2, hi[0] * R**2))
-            match = [c for c in usable if c.key.curve()[1:] == p.key.curve()[1:]]
+            match = [c for c in usable if c.key.setting() == p.key.setting()]
             dist = "no lift curve of the same point"
             diff = "—"
             if match:

@@ -12,6 +12,10 @@ from .results import size_text
 from .text import p_text, pm
 
 
+#: the kinds of run whose errors the pooled χ² tests, as the table names them
+KIND_TEXT = {"constrained": "held sphere", "poiseuille": "Poiseuille"}
+
+
 class Overview(Document):
     """The report's opening: header, the honesty of the errors, units and ν, sizes."""
 
@@ -45,7 +49,7 @@ class Overview(Document):
     def honesty(self):
         rows, seen, seen_tested = [], set(), set()
         for p in self.points:
-            pool_key = (p.key.kind,) + p.key.channel()[:3]
+            pool_key = p.key.pool()
             if pool_key in seen or p.key.kind not in self.POOLED:
                 continue
             seen.add(pool_key)
@@ -54,14 +58,12 @@ class Overview(Document):
                 if not dof:
                     continue
                 seen_tested.add(pool_key)
-                kind = {"constrained": "held sphere", "poiseuille": "Poiseuille"}[p.key.kind]
-                rows.append([kind, p.key.size(), label, len(p.pool or [p]), f"{c:.1f}", dof,
+                rows.append([KIND_TEXT[p.key.kind], p.key.size(), label, len(p.pool or [p]), f"{c:.1f}", dof,
                              f"{c / dof:.2f}", p_text(chi2_dist.sf(c, dof)), f"{p.inflation(name):.2f}"])
         if rows:
             self.table(["runs of", "size", "observable", "points", "χ² of the runs", "dof", "χ²/dof",
                         "p (χ² this large by chance)", "σ_mean scaled by"], rows)
-        alone = sorted({f"{ {'constrained': 'held sphere', 'poiseuille': 'Poiseuille'}[k[0]] } at {size_text(*k[1:])}"
-                        for k in seen - seen_tested})
+        alone = sorted({f"{KIND_TEXT[k[0]]} at {size_text(*k[1:])}" for k in seen - seen_tested})
         if alone:
             self.w("Pools with one run per point have no χ² and keep their blocking errors unscaled: "
                    + "; ".join(alone) + ". A factor from a pool of few dof is itself uncertain (one dof: "

@@ -49,6 +49,15 @@ class Key:
     def curve(self) -> Tuple:
         return (self.kind, self.R, self.L, self.lc, self.re, self.a, self.mg)
 
+    def setting(self) -> Tuple:
+        """The curve without the kind of run: a free point and the held-sphere curve it is compared with
+        share it."""
+        return self.curve()[1:]
+
+    def pool(self) -> Tuple:
+        """The runs whose scatter tests the blocking errors together: one kind at one size."""
+        return (self.kind, self.R, self.L, self.lc)
+
     def channel(self) -> Tuple:
         return (self.R, self.L, self.lc, self.re)
 
@@ -98,7 +107,7 @@ class Est:
 class Point:
     key: Key
     rows: List[Dict[str, Any]]
-    results_dir: Dict[int, str]
+    results_dirs: List[str]   # the results folder of each row (its series live there)
     #: the points whose runs test the blocking errors together with this one's (same kind and size);
     #: empty: this point alone
     pool: List["Point"] = dataclasses.field(default_factory=list, repr=False, compare=False)
@@ -119,7 +128,7 @@ class Point:
 
     def _runs(self, name: str, scale: float = 1.0) -> Tuple[np.ndarray, np.ndarray]:
         vals = np.array([float(r.get(name, math.nan)) for r in self.rows]) * scale
-        errs = np.array([run_error(self.results_dir[i], r, name) for i, r in enumerate(self.rows)]) * abs(scale)
+        errs = np.array([run_error(self.results_dirs[i], r, name) for i, r in enumerate(self.rows)]) * abs(scale)
         ok = np.isfinite(vals)
         return vals[ok], errs[ok]
 
@@ -160,7 +169,7 @@ class Point:
 
     def series(self, i: int) -> Dict[str, np.ndarray]:
         row = self.rows[i]
-        return read_series(series_path(self.results_dir[i], row["sweep"], row["label"], int(row["run"])))
+        return read_series(series_path(self.results_dirs[i], row["sweep"], row["label"], int(row["run"])))
 
 
 def load_points(inputs: Sequence[str]) -> List[Point]:
@@ -169,12 +178,12 @@ def load_points(inputs: Sequence[str]) -> List[Point]:
     for d in find_results(inputs):
         for row in read_runs(d):
             k = key_of(row)
-            p = groups.setdefault(k, Point(k, [], {}))
-            p.results_dir[len(p.rows)] = d
+            p = groups.setdefault(k, Point(k, [], []))
+            p.results_dirs.append(d)
             p.rows.append(row)
     pools: Dict[Tuple, List[Point]] = {}
     for p in groups.values():
-        pools.setdefault((p.key.kind,) + p.key.channel()[:3], []).append(p)
+        pools.setdefault(p.key.pool(), []).append(p)
     for pool in pools.values():
         for p in pool:
             p.pool = pool
