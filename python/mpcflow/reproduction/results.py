@@ -201,9 +201,8 @@ def weighted_mean(items: Sequence[Tuple[float, float]]) -> Tuple[float, float]:
     return (float(np.sum(w * np.array([x for x, _ in items])) / np.sum(w)), float(1 / math.sqrt(np.sum(w))))
 
 
+#: draws of the lift curve behind σ(r_eq), and their seed (the report is the same at every call)
 CROSSING_DRAWS = 4000
-
-
 CROSSING_SEED = 20120081
 
 
@@ -234,10 +233,10 @@ def zero_crossing(r, f, err) -> Optional[Tuple[float, float, int]]:
     for i in range(len(r) - 1):
         if r[i + 1] <= 0:
             continue
-        if f[i] > 0 >= f[i + 1] and (r[i] > 0 or f[i] > 0):
+        if f[i] > 0 >= f[i + 1]:
             d = f[i] - f[i + 1]
             r0 = r[i] + f[i] * (r[i + 1] - r[i]) / d
-            # ∂r0/∂f_i = (r1 - r0)/d ... first order in both neighbours
+            # first order in both neighbours: ∂r0/∂f_i = −Δr f_{i+1}/d², ∂r0/∂f_{i+1} = Δr f_i/d²
             dr = r[i + 1] - r[i]
             d_fi = dr * (-f[i + 1]) / d**2
             d_fj = dr * f[i] / d**2
