@@ -116,9 +116,11 @@ def test_what_is_left_counts_the_recorded_runs_of_each_campaign():
     with open(os.path.join(DOCS, rp.REPORT), encoding="utf-8") as f:
         text = f.read()
     assert "## What is left, and the paper at its own size" in text
+    table = text[text.index("| campaign | what it runs |"):]
+    table = table[:table.index("\n\n")].splitlines()
     for d in rp.find_results([RESULTS]):
         name = os.path.basename(d)
-        row = [line for line in text.splitlines() if line.startswith(f"| `{name}` |")]
+        row = [line for line in table if line.startswith(f"| `{name}` |")]
         assert len(row) == 1, name
         spent = float(row[0].split("|")[4])
         hours = sum(float(r["cpu_seconds"]) + float(r.get("calibration_seconds") or 0.0) for r in read_runs(d)) / 3600

@@ -976,6 +976,8 @@ class PlanTotals:
     left_min: float       # if every open point stops at its min_runs
     left_max: float       # if none reaches its target
     rates: Dict[str, float]
+    #: per sweep with open points: (its figures, open points, left_min, left_max), in plan order
+    open_sweeps: Dict[str, Tuple[Tuple[str, ...], int, float, float]] = dataclasses.field(default_factory=dict)
 
 
 def plan_totals(campaign: Campaign, out: str, results: str, only=None, lines: Optional[List[str]] = None
@@ -984,19 +986,24 @@ def plan_totals(campaign: Campaign, out: str, results: str, only=None, lines: Op
     rates = reference_rates(results)
     states = plan(campaign, out, results, only)
     left_min = left_max = spent = 0.0
+    open_sweeps: Dict[str, Tuple[Tuple[str, ...], int, float, float]] = {}
     for st in states:
         one = predicted_cpu_seconds(st.tasks[0].scene, rates) / 3600.0
         spent += sum(float(r.get("cpu_seconds", 0.0)) + float(r.get("calibration_seconds", 0.0) or 0.0)
                      for r in st.done.values()) / 3600.0
         if not st.finished:
-            left_min += max(st.spec.min_runs - len(st.done), 0) * one
-            left_max += (st.spec.runs - len(st.done)) * one
+            lo = max(st.spec.min_runs - len(st.done), 0) * one
+            hi = (st.spec.runs - len(st.done)) * one
+            left_min, left_max = left_min + lo, left_max + hi
+            _, n, a, b = open_sweeps.get(st.spec.name, (st.spec.figures, 0, 0.0, 0.0))
+            open_sweeps[st.spec.name] = (st.spec.figures, n + 1, a + lo, b + hi)
         if lines is not None:
             mean, err = st.error_of_mean()
             tgt = f"; {st.spec.target.quantity} = {mean:.4g} +- {err:.2g}" if st.done and st.spec.target else ""
             lines.append(f"  {st.spec.name:28s} {st.label:24s} {len(st.done)}/{st.spec.runs} runs "
                          f"{'finished' if st.finished else 'open':8s} {one:7.2f} CPU-h a run{tgt}")
-    return PlanTotals(len(states), sum(1 for st in states if st.finished), spent, left_min, left_max, rates)
+    return PlanTotals(len(states), sum(1 for st in states if st.finished), spent, left_min, left_max, rates,
+                      open_sweeps)
 
 
 def describe_plan(campaign: Campaign, out: str, results: str, only=None) -> str:

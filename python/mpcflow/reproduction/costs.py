@@ -27,11 +27,14 @@ class CostSection(Document):
         roots = sorted({os.path.dirname(os.path.abspath(d)) for d in self.results_dirs})
         if len(roots) != 1:
             return
-        rows = []
+        rows, open_rows = [], []
         for name in campaign_names():
             c = load_campaign(name)
             # no scratch folder: only what the results hold counts as done
             t = plan_totals(c, os.path.join(roots[0], name, "no-scratch"), os.path.join(roots[0], name))
+            if t.spent > 0:
+                for sweep, (figs, n, lo, hi) in t.open_sweeps.items():
+                    open_rows.append([f"`{name}`", f"`{sweep}`", ", ".join(figs), n, f"{lo:.1f}", f"{hi:.1f}"])
             rows.append([f"`{name}`", c.description, f"{t.finished}/{t.points}", f"{t.spent:.1f}",
                          f"{t.left_min:.1f}", f"{t.left_max:.1f}",
                          _wall(t.left_min / 2, t.left_max / 2)])
@@ -45,6 +48,12 @@ class CostSection(Document):
         self.w()
         self.table(["campaign", "what it runs", "points finished", "CPU h spent", "CPU h left (min_runs)",
                     "CPU h left (no target reached)", "left, on one 2-core machine"], rows)
+        if open_rows:
+            self.w("The open sweeps of the campaigns that have results, in the order they run (the sweeps' "
+                   "priority; `mpcflow reproduce NAME --only SWEEP[:POINT]` runs one of them, or one point):")
+            self.w()
+            self.table(["campaign", "sweep", "for", "open points", "CPU h (min_runs)", "CPU h (no target reached)"],
+                       open_rows)
 
 
 def _wall(lo: float, hi: float) -> str:
