@@ -259,8 +259,9 @@ class LiftSection(Document):
     def m_cost(self):
         """What resolving m would cost: the lift at r/R = M_RADIUS expected from the smallest sphere's
         measured near-axis lift (linear in r there, f odd in r) carried to a/R = M_SIZES by the paper's
-        m, with the error of one run measured at each size (or the smallest sphere's where a size has
-        no run), gives σ_m of N runs per size from the weighted fit in logarithms (first order)."""
+        m (or measured, where a size is resolved there), with the error of one run measured at each
+        size (or the smallest sphere's where a size has no run), gives σ_m of N runs per size from the
+        weighted fit in logarithms (first order)."""
         rows = []
         by_group: Dict[Tuple, List] = {}
         for c in self.curves:
@@ -284,6 +285,14 @@ class LiftSection(Document):
             sig0, h0 = measured[base.key.a]
             a = np.array(M_SIZES)
             f = slope * M_RADIUS * (a / base.key.a) ** PAPER["m"]
+            # a size already resolved at M_RADIUS (> 2 σ) enters with its measured lift
+            seen = []
+            for k, size in enumerate(a):
+                at = [p.est("lift_force_scaled") for c in cs if c.key.a == size for p in c.points
+                      if abs(p.key.r - M_RADIUS) < 1e-9 and p.n > 0]
+                seen.append(bool(at) and at[0].mean > 2 * at[0].error)
+                if seen[-1]:
+                    f[k] = at[0].mean
             sig = np.array([measured.get(x, (sig0, h0))[0] for x in a])
             hours = np.array([measured.get(x, (sig0, h0))[1] for x in a])
             w = (f / sig) ** 2               # 1/σ²(ln f) of one run per size
@@ -293,14 +302,16 @@ class LiftSection(Document):
             n = math.ceil((sigma_m1 / M_TELL) ** 2)
             rows.append([size_text(*ch[:3]), f"{ch[3]:g}", force_text(mg),
                          f"{base.key.a:g}: {pm(e1.mean, e1.error)} at r/R = {r1:g}",
-                         ", ".join(fmt_g(v) for v in f), ", ".join(fmt_g(v, 2) for v in sig),
+                         ", ".join(fmt_g(v) + (" (measured)" if m else "") for v, m in zip(f, seen)),
+                         ", ".join(fmt_g(v, 2) for v in sig),
                          ", ".join(f"{v:g}" for v in a if v not in measured) or "none",
                          f"{n}", f"{n * hours.sum():.0f}"])
         if rows:
             self.w(f"What would tell m: telling the paper's {PAPER['m']} from the asymptotic "
                    f"{PAPER['m_asymptotic']:g} at 2 σ needs σ_m = {M_TELL:.2f} from the lift at r/R = "
                    f"{M_RADIUS:g} of a/R = {', '.join(f'{v:g}' for v in M_SIZES)}. Expected lift: the smallest "
-                   "sphere's first positive lift near the axis (its error shown), linear in r, times (a/R)^m with the paper's m; "
+                   "sphere's first positive lift near the axis (its error shown), linear in r, times (a/R)^m with "
+                   "the paper's m, or the measured lift where a size is resolved there (> 2 σ); "
                    "error of one run: measured per size (the smallest sphere's where a size has no run yet); "
                    "σ_m from the weighted fit in logarithms (first order, an estimate).")
             self.w()
