@@ -126,4 +126,4 @@ class ConvergenceSection(Document):
         fig.tight_layout()
         self.save(fig, "error_vs_time", "Error against CPU time")
         self.table(["observable", "σ_mean now", "free exponent (−0.5 expected)",
-                    "CPU h to a target error (fit σ = A t^−½)", "CPU h to half that target"], rows)
+                    "CPU h in all to a target error (fit σ = A t^−½)", "CPU h in all to half that target"], rows)

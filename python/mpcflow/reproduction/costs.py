@@ -7,6 +7,9 @@ import os
 
 from ..campaign import campaign_names, load_campaign, plan_totals
 from .document import Document
+from ..params import MACH_MAX
+from .paper import PAPER_FLUID, PAPER_MACH
+from .text import fmt_g
 
 
 class CostSection(Document):
@@ -48,6 +51,26 @@ class CostSection(Document):
         self.w()
         self.table(["campaign", "what it runs", "points finished", "CPU h spent", "CPU h left (min_runs)",
                     "CPU h left (no target reached)", "left, on one 2-core machine"], rows)
+        if self.open_costs:
+            self.w("What the open verdicts would cost, by the sections' own estimates (beside the plans above: "
+                   "an estimate beyond a plan's CPU hours is not settled by running that plan):")
+            self.w()
+            self.table(["open verdict", "CPU h (estimate)", "basis"],
+                       [[what, fmt_g(h, 2) if h < 100 else f"{h:.0f}", basis] for what, h, basis in self.open_costs])
+        # the paper's higher Re at the reduced size: Ma = Re ν/(2 R c_s) grows with Re at fixed R and ν
+        for fl in sorted(self.flows.values(), key=lambda f: (f.point.key.R, f.point.key.re)):
+            k = fl.point.key
+            if k.R < PAPER_FLUID["R"] and k.re == max(f.point.key.re for f in self.flows.values()
+                                                        if f.point.key.R == k.R):
+                higher = [re for re in sorted(PAPER_MACH) if re > k.re]
+                over = [(re, fl.mach * re / k.re) for re in higher if fl.mach * re / k.re >= MACH_MAX]
+                if over:
+                    self.w(f"At {k.size()} the measured Ma = {fl.mach:.2f} at Re = {k.re:g} grows as Re: "
+                           + ", ".join(f"{ma:.2f} at Re = {re:g}" for re, ma in over)
+                           + f", beyond the method's Ma < {MACH_MAX:g} (a scene there is refused without "
+                           "`run.allow_outside_bounds`), so "
+                           "the paper's Re dependence beyond these is for the paper-size campaign.")
+                    self.w()
         if open_rows:
             self.w("The open sweeps of the campaigns that have results, in the order they run (the sweeps' "
                    "priority; `mpcflow reproduce NAME --only SWEEP[:POINT]` runs one of them, or one point):")

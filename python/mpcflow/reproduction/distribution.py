@@ -32,6 +32,7 @@ class DistributionSection(Document):
         self.w()
         usable = []
         boltzmann: Dict[Tuple, Any] = {}   # the Boltzmann distribution of each usable curve
+        on_axis: Dict[str, float] = {}      # the fraction of its draws whose P(r) peaks on the axis
         for c in self.curves:
             _, e, _ = c.lift()
             if c.r[0] != 0 or len(c.r) < 3 or not np.all(np.isfinite(e)):
@@ -72,6 +73,7 @@ class DistributionSection(Document):
                 law_txt = f"{law:.3f} ({sigmas(z)}: " + (
                     "disagrees" if abs(z) >= 2 else "agrees" if rel < 0.25 else
                     f"consistent, but b is known only to ± {100 * rel:.0f} %") + ")"
+            on_axis[c.name()] = float(np.mean(unc.r_max_samples < 0.5 * (rr[1] - rr[0]) + 1e-12))
             rows.append([c.label(), c.key.size(), pm(unc.r_max / R, unc.r_max_error / R),
                          pm(unc.fwhm / R, unc.fwhm_error / R) if math.isfinite(unc.fwhm) else "—",
                          law_txt, f"{c.cpu_hours:.2f}"])
@@ -133,10 +135,12 @@ class DistributionSection(Document):
         self.table(["lift curve", "size", "r_max/R (Boltzmann; σ: sampled lift errors)",
                     "b/R (Boltzmann FWHM; σ: sampled lift errors)",
                     "paper's b/R carried to this size", "CPU h"], rows)
-        self.w("r_max of the Boltzmann P(r) is r_eq of Fig. 9 where the well is off the axis; its σ is "
-               "larger because the draws whose lift has no off-axis zero (the fraction Fig. 9 gives) put the "
-               "maximum on the axis, while the σ of r_eq is taken over the draws that cross. Beyond the last "
-               "measured radius the lift is extrapolated linearly to R − a.")
+        self.w("r_max of the Boltzmann P(r) is r_eq of Fig. 9 where the well is off the axis. Its σ can be "
+               "larger: a draw whose outward lift near the axis comes out negative makes the axis the lowest "
+               "point of U(r), and its P(r) peaks there although its lift still crosses zero further out "
+               "(σ of r_eq counts that crossing). Draws peaking on the axis: "
+               + "; ".join(f"{100 * x:.1f} % ({name})" for name, x in on_axis.items())
+               + ". Beyond the last measured radius the lift is extrapolated linearly to R − a.")
         self.w()
         self.w("The paper's width law, b/R = 0.314 (a/R)^−1.75 Re^−0.92 at its size, is carried to another "
                "size by the thermal width of a well whose depth scales as ρν²R: b/R ∝ (kBT/(ρν²R))^½ "

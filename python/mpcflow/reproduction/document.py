@@ -26,6 +26,8 @@ class Document:
         self.lines: List[str] = []
         self.figures: List[str] = []
         self.cost_rows: List[Tuple[str, float]] = []
+        #: verdicts still open and what settling them would cost (the sections' estimates)
+        self.open_costs: List[Tuple[str, float, str]] = []
         self.flows = flows(points)
         self.curves = curves(points)
         self.free = [p for p in points if p.key.kind == "free"]

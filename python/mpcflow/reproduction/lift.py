@@ -51,15 +51,20 @@ class LiftSection(Document):
             axis = [x for x, rr in zip(ests, r) if rr == 0]
             axis_txt = (f"{pm(axis[0].mean, axis[0].error)} ({abs(axis[0].mean) / axis[0].error:.1f} σ from 0)"
                         if axis and axis[0].error > 0 else "not run")
+            z_out = [x.mean / x.error for x, rr in zip(ests, r) if rr > 0 and x.error > 0 and x.mean > 0]
             if zc is not None:
                 r_eq = f"{zc.fmt()} (a crossing in {100 * zc.fraction:.0f} % of the draws)"
+                if not z_out or max(z_out) < 2:
+                    r_eq += "; not established: the outward lift is below 2 σ"
                 ax.errorbar([zc.r], [0.0], xerr=[zc.error], fmt="D", ms=6, mfc="white",
                             color=bars[0].get_color(), capsize=3, lw=1.5, zorder=5,
                             label=f"r_eq ± σ, {c.key.force()}, R = {c.key.R:g}")
             else:
                 off = [(x.mean / x.error) for x, rr in zip(ests, r) if rr > 0 and x.error > 0]
-                r_eq = (f"no off-axis zero (largest f/σ at r > 0: {max(off):+.1f})" if off
-                        else "— (no point off the axis yet)")
+                r_eq = ("— (no point off the axis yet)" if not off else
+                        f"beyond the radii run (r/R ≤ {r.max():g}: no inward lift yet; largest f/σ {max(off):+.1f})"
+                        if min(off) > -2 and max(off) >= 2 else
+                        f"no off-axis zero (largest f/σ at r > 0: {max(off):+.1f})")
             ns = [x.n for x in ests]
             runs_txt = f"{min(ns)}" if min(ns) == max(ns) else f"{min(ns)}–{max(ns)}"
             spreads = [x.spread for x in ests if x.n >= 2 and math.isfinite(x.spread)]
@@ -111,6 +116,8 @@ class LiftSection(Document):
                     pt = [q for q in c.points if q.key.r == rb][0]
                     # σ ∝ t^-½ at the present mean: 2 σ needs (2/z)² times the CPU time spent on the point
                     more = pt.cpu_hours * ((2.0 / zb) ** 2 - 1) if zb > 0 else math.inf
+                    self.open_costs.append((f"Fig. 9 outward branch, {c.name()}", more,
+                                            f"2 σ at r/R = {rb:g} if the mean holds"))
                     v += (", so the off-axis zero, which needs a resolved outward lift near the axis, is not "
                           f"established: at the present mean, 2 σ at r/R = {rb:g} needs about {fmt_g(more, 2)} CPU h "
                           "more (if the mean holds)")
@@ -126,8 +133,12 @@ class LiftSection(Document):
                           "point: the shape of the paper's Fig. 9")
             else:
                 pos = [x.mean / x.error for x, rr in zip(ests, c.r) if rr > 0 and x.error > 0]
-                v = (f"{c.name()}: no sign change from + to − at r > 0 in {len(c.r)} points; largest "
-                     f"f/σ_mean at r > 0 is {max(pos):+.1f}" if pos else f"{c.name()}: too few points")
+                if pos and min(pos) > -2 and max(pos) >= 2:
+                    v = (f"{c.name()}: outward lift resolved ({max(pos):+.1f} σ) at the radii run so far "
+                         f"(r/R ≤ {c.r.max():g}); no inward lift measured yet, so r_eq lies beyond them")
+                else:
+                    v = (f"{c.name()}: no sign change from + to − at r > 0 in {len(c.r)} points; largest "
+                         f"f/σ_mean at r > 0 is {max(pos):+.1f}" if pos else f"{c.name()}: too few points")
                 v += (": the lift points to the axis (or is zero within errors) everywhere measured, so "
                       "this sphere focuses on the axis, not on an annulus" if pos and max(pos) < 2 else "")
             self.w(f"- **Verdict:** {v}.")
@@ -300,6 +311,8 @@ class LiftSection(Document):
             xb = np.sum(w * x) / np.sum(w)
             sigma_m1 = 1 / math.sqrt(np.sum(w * (x - xb) ** 2))
             n = math.ceil((sigma_m1 / M_TELL) ** 2)
+            self.open_costs.append((f"Fig. 10 exponent m, Re = {ch[3]:g}, {force_text(mg)}, {size_text(*ch[:3])}",
+                                    n * hours.sum(), f"σ_m = {M_TELL:.2f}: {n} runs per size at r/R = {M_RADIUS:g}"))
             rows.append([size_text(*ch[:3]), f"{ch[3]:g}", force_text(mg),
                          f"{base.key.a:g}: {pm(e1.mean, e1.error)} at r/R = {r1:g}",
                          ", ".join(fmt_g(v) + (" (measured)" if m else "") for v, m in zip(f, seen)),

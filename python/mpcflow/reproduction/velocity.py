@@ -126,11 +126,15 @@ class VelocitySection(Document):
                 shared = abs(shifted[0] - shifted[1]) / 2
                 exe = math.hypot(stat, shared)
                 cpu = sum(x[1].cpu_hours for x in items) - (len(items) - 1) * self.flows[ch].point.cpu_hours
+                cells = "–".join(f"{x * ch[0] / ch[2]:.1f}" for x in (a.min(), a.max()))
                 self.w(f"- **Verdict (lag exponent):** Re = {ch[3]:g}, {force_text(mg)}, "
                        f"{size_text(*ch[:3])}: 1 − v̄_z(0)/u_max ∝ (a/R)^{ex:.2f} ± {exe:.2f} from {len(items)} "
                        f"sizes a/R (σ_mean: {stat:.2f} from v̄_z, {shared:.2f} from the u_max all of them share"
-                       f"{f'; χ² {fit.chi2:.1f} for {fit.dof} dof' if fit.dof else ''}); paper {PAPER['lag_exponent']}: "
-                       f"{'agrees' if abs(ex - PAPER['lag_exponent']) < 2 * exe else 'disagrees'} ({sigmas((ex - PAPER['lag_exponent']) / exe)}); "
+                       f"{f'; χ² {fit.chi2:.1f} for {fit.dof} dof' if fit.dof else ''}); paper {PAPER['lag_exponent']} "
+                       "(no error given): "
+                       + _agreement((ex - PAPER['lag_exponent']) / exe)
+                       + f"; the error is statistical only (the spheres are {cells} cells here, and no "
+                       "resolution systematic of the exponent is measured); "
                        f"{cpu:.2f} CPU h.")
                 done = True
         if not done:
@@ -140,3 +144,10 @@ class VelocitySection(Document):
         self.w("Paper: v̄_z/u(r) < 1 everywhere, flat near the axis, falling towards the wall, more for larger "
                "spheres.")
         self.w()
+
+
+def _agreement(z: float) -> str:
+    """A verdict on a difference of z σ (the report's 2 σ rule; 1.5–2 σ named marginal)."""
+    if abs(z) >= 2:
+        return f"disagrees ({sigmas(z)})"
+    return f"agrees within 2 σ ({sigmas(z)}{', marginal' if abs(z) >= 1.5 else ''})"
