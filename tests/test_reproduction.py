@@ -210,7 +210,7 @@ def test_the_report_recovers_the_equilibrium_and_the_exponents_of_synthetic_resu
     assert shared == pytest.approx(abs(slopes[0] - slopes[1]) / 2, abs=0.01) and exe == pytest.approx(shared, abs=0.01)
     assert "**Verdict (Re² collapse):** n = 2.00 ± " in text and "agrees" in text   # f ∝ Re² by construction
     assert "slip u(R)/u_max" in text and "1.000 ± 0.071 %" in text
-    for fig in ("fig02_poiseuille", "fig09_lift", "fig10_collapse", "fig11_axial", "fig12_boltzmann",
+    for fig in ("fig02_poiseuille", "fig09_lift", "fig10_collapse", "fig11_axial", "fig11_lag", "fig12_boltzmann",
                 "error_vs_time"):
         assert os.path.isfile(tmp_path / "docs" / rp.FIG_DIR / f"{fig}.png"), fig
     assert "L1 distance of P(r) to Boltzmann" in text and "free − Boltzmann" in text and "r_max/R -0.00" in text

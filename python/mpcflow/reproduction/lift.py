@@ -255,12 +255,15 @@ class LiftSection(Document):
             for c in have:
                 f, e, _ = c.lift()
                 s = c.key.re**2 * c.key.a**m
-                ax.errorbar(c.r, f / s, e / s, fmt="o-" if c.key.mg else "s--", ms=3, lw=1, capsize=2,
-                            label=c.name())
+                # as in Fig. 9: markers measured, the line through f(0) = 0 (the symmetric lift)
+                line, = ax.plot(c.r, c.symmetric_lift()[0] / s, "-" if c.key.mg else "--", lw=1, label=c.name())
+                ax.errorbar(c.r, f / s, e / s, fmt="o" if c.key.mg else "s", ms=3, capsize=2, lw=1,
+                            color=line.get_color())
             ax.axhline(0, color="k", lw=0.6)
             ax.set_xlabel("r / R")
             ax.set_ylabel(f"f_lift / (ρν² Re² (a/R)^{m:.2f})")
-            ax.set_title(f"Scaling collapse with m = {m:.2f} ({m_from})", fontsize=9)
+            ax.set_title(f"Lift over Re² (a/R)^m, m = {m:.2f} ({m_from}): a collapse needs two a/R or Re "
+                         "near the axis", fontsize=9)
             legend_below(ax)
             fig.tight_layout()
             self.save(fig, "fig10_collapse", "Lift scaled by Re² (a/R)^m")

@@ -109,6 +109,7 @@ class VelocitySection(Document):
             self.w()
 
         done = False
+        drawn_lags = []     # (label, a, lag, error, fitted prefactor, exponent) for the figure
         for (ch, mg) in sorted({(k[0], k[1]) for k in lag}):
             items = sorted((k[2], v) for k, v in lag.items() if k[0] == ch and k[1] == mg and v.value > 0)
             if len(items) >= 2:
@@ -136,7 +137,12 @@ class VelocitySection(Document):
                        + f"; the error is statistical only (the spheres are {cells} cells here, and no "
                        "resolution systematic of the exponent is measured); "
                        f"{cpu:.2f} CPU h.")
+                drawn_lags.append((f"{force_text(mg)}, Re = {ch[3]:g}, {size_text(*ch[:3])}", a,
+                                   np.array([x[1].value for x in items]), np.array([x[1].error for x in items]),
+                                   fit.prefactor, ex))
                 done = True
+        if drawn_lags:
+            self.lag_figure(drawn_lags)
         if not done:
             self.w("**Lag exponent: cannot tell** — it needs the held sphere on the axis at two a/R or more "
                    f"(paper: 1 − v̄_z(0)/u_max ∝ (a/R)^{PAPER['lag_exponent']}).")
@@ -144,6 +150,38 @@ class VelocitySection(Document):
         self.w("Paper: v̄_z/u(r) < 1 everywhere, flat near the axis, falling towards the wall, more for larger "
                "spheres.")
         self.w()
+
+    def lag_figure(self, lags):
+        """The paper's Fig. 11 inset: 1 − v̄_z(0)/u_max against a/R on log axes, the fit and the
+        paper's slope through the fit's middle."""
+        plt = self.plt()
+        fig, ax = plt.subplots(figsize=(4.6, 3.4))
+        for label, a, y, ye, pref, ex in lags:
+            pts = ax.errorbar(a, y, ye, fmt="o", ms=4, capsize=2, label=f"{label}: ± σ_mean")
+            aa = np.geomspace(a.min() * 0.9, a.max() * 1.1, 20)
+            ax.plot(aa, pref * aa**ex, "-", lw=1, color=pts[0].get_color(), label=f"fit: exponent {ex:.2f}")
+            mid = math.sqrt(a.min() * a.max())
+            paper = PAPER["lag_exponent"]
+            ax.plot(aa, pref * mid**ex * (aa / mid) ** paper, ":", lw=1.2, color="k",
+                    label=f"slope {paper} (paper), through the fit's middle")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        from matplotlib.ticker import FuncFormatter, NullFormatter
+
+        plain = FuncFormatter(lambda v, _: f"{v:g}")
+        ax.set_xticks(sorted({float(x) for _, a, *_ in lags for x in a}))
+        ax.xaxis.set_major_formatter(plain)
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.yaxis.set_major_formatter(plain)
+        # minor ticks labelled at 2, 3 and 5 of each decade only (the 9 beside the decade's 1 collides)
+        ax.yaxis.set_minor_formatter(FuncFormatter(
+            lambda v, _: f"{v:g}" if v > 0 and round(v / 10 ** math.floor(math.log10(v))) in (2, 3, 5) else ""))
+        ax.set_xlabel("a / R")
+        ax.set_ylabel("1 − v̄_z(0) / u_max")
+        ax.set_title("Lag of the held sphere on the axis (paper: Fig. 11 inset)", fontsize=9)
+        legend_below(ax)
+        fig.tight_layout()
+        self.save(fig, "fig11_lag", "Lag against sphere size")
 
 
 def _agreement(z: float) -> str:
