@@ -210,6 +210,10 @@ def test_the_report_recovers_the_equilibrium_and_the_exponents_of_synthetic_resu
     assert shared == pytest.approx(abs(slopes[0] - slopes[1]) / 2, abs=0.01) and exe == pytest.approx(shared, abs=0.01)
     assert "**Verdict (Re² collapse):** n = 2.00 ± " in text and "agrees" in text   # f ∝ Re² by construction
     assert "slip u(R)/u_max" in text and "1.000 ± 0.071 %" in text
+    # the summary at the top carries the sections' verdicts
+    summary = text[text.index("## Summary"):text.index("Error kinds used throughout")]
+    assert "| 11 | lag exponent" in summary and "| 10 | exponent m at r/R = 0.1" in summary
+    assert "| 12 | free P(r) against Boltzmann" in summary and "| 9 | r_eq/R" in summary
     for fig in ("fig02_poiseuille", "fig09_lift", "fig10_collapse", "fig11_axial", "fig11_lag", "fig12_boltzmann",
                 "error_vs_time"):
         assert os.path.isfile(tmp_path / "docs" / rp.FIG_DIR / f"{fig}.png"), fig

@@ -41,7 +41,18 @@ class Reproduction(Overview, FlowSection, LiftSection, VelocitySection, Distribu
         self.error_time()
         self.costs()
         self.left()
+        self.insert_summary()
         return "\n".join(self.lines).rstrip() + "\n"
+
+    def insert_summary(self):
+        """The verdicts of every section, in one table after the report's opening."""
+        head = ["## Summary: the paper's results beside mpcflow's", "",
+                "Each row is a verdict of the section of its figure (where its basis, its error kind and "
+                "its CPU hours are given); \"cannot tell\" rows say there what would tell. Sizes: R = 12 "
+                "is the reduced campaign, R = 25 the paper's.", ""]
+        table = ["| figure | what | paper | mpcflow | verdict |", "|---|---|---|---|---|"]
+        table += ["| " + " | ".join(r) + " |" for r in self.summary_rows]
+        self.lines[self.summary_at:self.summary_at] = head + table + [""]
 
 
 def make_reproduction(inputs: Sequence[str], out: str = "docs") -> str:

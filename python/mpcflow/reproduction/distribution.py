@@ -110,6 +110,9 @@ class DistributionSection(Document):
                         f"{cmp.l1_null_mean:.3f} ± {cmp.l1_null_std:.3f}: "
                         + ("agree" if cmp.l1 <= cmp.l1_null_mean + 3 * cmp.l1_null_std + 2 * cmp.l1_error
                            else "disagree"))
+                self.summarize("12", f"free P(r) against Boltzmann, Re = {p.key.re:g}, a/R = {p.key.a:g}, "
+                               f"{p.key.force()}, {p.key.size()}", "they agree",
+                               f"L1 = {cmp.l1:.3f} (noise alone {cmp.l1_null_mean:.3f})", dist.rsplit(": ", 1)[-1])
                 # r_max and b side by side: the free runs' σ_mean from their eq. 11 spread (N ≥ 2),
                 # the Boltzmann one from the sampled lift errors
                 parts = []
@@ -156,6 +159,7 @@ class DistributionSection(Document):
                         "L1 distance of P(r) to Boltzmann", "CPU h"], comp_rows)
         else:
             self.w("No free runs yet: the Boltzmann-versus-free comparison (paper Fig. 12) **cannot tell**.")
+            self.summarize("12", "free P(r) against Boltzmann", "they agree", "—", "cannot tell (no free runs)")
             self.w()
         self.w("Paper: the Boltzmann P(r) of the interpolated lift force reproduces the simulated P(r) "
                "(Fig. 12); b/R = 0.314 (a/R)^−1.75 Re^−0.92 at R = 25 (the printed 7.84 read as b in "
@@ -221,6 +225,7 @@ class DistributionSection(Document):
     def annulus_verdict(self, annuli):
         """Item 5 of issue 30: does each force convention give the paper's annulus (Figs. 5-7)?"""
         if not annuli:
+            self.summarize("5–7", "annulus of the free sphere", "an annulus", "—", "cannot tell (no free runs)")
             self.w("- **Annulus: cannot tell** — no free runs yet. The paper's Figs. 5–7 show the free sphere "
                    "on an annulus (P(r) peaked off the axis) at the sizes and Re they show (a/R = 0.2–0.5, "
                    "Re = 20 and 40); the campaign's free points tell which force convention gives one.")
@@ -229,6 +234,9 @@ class DistributionSection(Document):
         found = {}
         for p, r_pk, ring, lo_pk, hi_0 in annuli:
             found.setdefault(p.key.mg, []).append(ring)
+            self.summarize("5–7", f"annulus of the free sphere, Re = {p.key.re:g}, a/R = {p.key.a:g}, "
+                           f"{p.key.force()}, {p.key.size()}", "an annulus", f"P(r) peaks at r/R = {r_pk:.2f}",
+                           "an annulus" if ring else "no annulus resolved")
             self.w(f"- **Annulus** (free sphere, Re = {p.key.re:g}, a/R = {p.key.a:g}, {p.key.force()}, "
                    f"{p.key.size()}): the pooled P(r) peaks at r/R = {r_pk:.2f}; "
                    + (f"the lower edge of its band there ({lo_pk:.2f}) is above the upper edge on the axis "
@@ -269,6 +277,9 @@ class DistributionSection(Document):
             if n_a >= 2 and n_re >= 2 and len(items) >= 3:
                 fit = fit_power_law(b, a, re, y_err=be, absolute_sigma=True)
                 (al, be_), (ale, bee) = fit.exponents, fit.exponents_err
+                self.summarize("7", f"width exponents of b/R, R = {R:g}, {force}", f"{pa:g}, {pr:g}",
+                               f"{pm(al, ale)}, {pm(be_, bee)}",
+                               "agree" if abs(al - pa) < 2 * ale and abs(be_ - pr) < 2 * bee else "disagree")
                 self.w(f"- **Width exponents** (Boltzmann route, R = {R:g}, {force}, {len(items)} curves): "
                        f"b/R ∝ (a/R)^{al:.2f} ± {ale:.2f} Re^{be_:.2f} ± {bee:.2f}; paper {pa:g} and {pr:g}: "
                        f"{(al - pa) / ale:+.1f} σ and {(be_ - pr) / bee:+.1f} σ.")
@@ -280,11 +291,15 @@ class DistributionSection(Document):
                         continue
                     fit = fit_power_law(b[m], a[m], y_err=be[m], absolute_sigma=True)
                     al, ale = fit.exponents[0], fit.exponents_err[0]
+                    self.summarize("7", f"width exponent of b/R in a/R, R = {R:g}, Re = {r0:g}, {force}", f"{pa:g}",
+                                   pm(al, ale), "agrees" if abs(al - pa) < 2 * ale else f"disagrees ({sigmas((al - pa) / ale)})")
                     self.w(f"- **Width exponent in a/R** (Boltzmann route, R = {R:g}, Re = {r0:g}, {force}, "
                            f"{int(m.sum())} sizes): b/R ∝ (a/R)^{al:.2f} ± {ale:.2f}; paper {pa:g}: "
                            f"{(al - pa) / ale:+.1f} σ. The Re exponent needs one size at two Re.")
                     said = True
         if not said:
+            self.summarize("7", "width exponents of b/R in a/R and Re", f"{pa:g}, {pr:g}", "—",
+                           "cannot tell (Boltzmann curves at one a/R so far)")
             self.w("- **Width exponents: cannot tell yet** — they need lift curves with a finite Boltzmann width "
                    "at two sphere sizes or more (and two Re for the Re exponent).")
         self.w()

@@ -28,12 +28,19 @@ class Document:
         self.cost_rows: List[Tuple[str, float]] = []
         #: verdicts still open and what settling them would cost (the sections' estimates)
         self.open_costs: List[Tuple[str, float, str]] = []
+        #: one row per verdict for the summary at the top: figure, what, paper, here, verdict
+        self.summary_rows: List[List[str]] = []
+        self.summary_at = 0     # the line the summary is inserted at (after the header's opening)
         self.flows = flows(points)
         self.curves = curves(points)
         self.free = [p for p in points if p.key.kind == "free"]
 
     def w(self, text: str = ""):
         self.lines.append(text)
+
+    def summarize(self, figure: str, what: str, paper: str, here: str, verdict: str):
+        """A verdict for the summary table (the sections' text gives its basis)."""
+        self.summary_rows.append([figure, what, paper, here, verdict])
 
     def table(self, head: Sequence[str], rows: Sequence[Sequence[str]]):
         self.w("| " + " | ".join(head) + " |")

@@ -101,6 +101,11 @@ class FlowSection(Document):
                    "restores it in the errors of u_max and of the slip.")
             self.w()
         self.w(self._slip_verdict(verdicts))
+        for paper, k, pct, err, _, _ in verdicts:
+            if paper:
+                ok = 0.5 - 2 * err <= pct <= 1.5 + 2 * err
+                self.summarize("2", f"wall slip u(R)/u_max, Re = {k.re:g}", "≈ 1 %", f"{pm(pct, err)} % ({k.size()})",
+                               "agrees" if ok else "disagrees")
         self.w()
 
     @staticmethod

@@ -91,6 +91,7 @@ class LiftSection(Document):
         for c in self.curves:
             f, e, ests = c.lift()
             zc = c.crossing()
+            branch = []
             if zc is not None:
                 i = zc.i
                 inner, outer = f[i] / e[i], -f[i + 1] / e[i + 1]
@@ -103,7 +104,6 @@ class LiftSection(Document):
                 z = np.where(e > 0, f / np.where(e > 0, e, 1), 0.0)
                 out_z = [(zz, rr) for zz, rr in zip(z, c.r) if rr > 0 and zz > 0]
                 in_z = [(-zz, rr) for zz, rr in zip(z, c.r) if rr > 0 and zz < 0]
-                branch = []
                 for name, items in (("outward", out_z), ("inward", in_z)):
                     zb, rb = max(items) if items else (0.0, math.nan)   # no point with an error: no z
                     branch.append((zb >= 2.0, f"the {name} branch is " + (
@@ -136,12 +136,22 @@ class LiftSection(Document):
                 if pos and min(pos) > -2 and max(pos) >= 2:
                     v = (f"{c.name()}: outward lift resolved ({max(pos):+.1f} σ) at the radii run so far "
                          f"(r/R ≤ {c.r.max():g}); no inward lift measured yet, so r_eq lies beyond them")
+                    short = f"r_eq beyond the radii run so far, r/R ≤ {c.r.max():g}"
                 else:
                     v = (f"{c.name()}: no sign change from + to − at r > 0 in {len(c.r)} points; largest "
                          f"f/σ_mean at r > 0 is {max(pos):+.1f}" if pos else f"{c.name()}: too few points")
+                    short = "no sign change" if pos else "too few points"
                 v += (": the lift points to the axis (or is zero within errors) everywhere measured, so "
                       "this sphere focuses on the axis, not on an annulus" if pos and max(pos) < 2 else "")
             self.w(f"- **Verdict:** {v}.")
+            if zc is not None:
+                shape = ("outward and inward branches established: the paper's shape" if all(ok for ok, _ in branch)
+                         else "outward branch not established" if not branch[0][0]
+                         else "inward branch not established")
+                self.summarize("9", f"r_eq/R, {c.name()}", "an off-axis zero (no number given)", zc.fmt(), shape)
+            else:
+                self.summarize("9", f"r_eq/R, {c.name()}", "an off-axis zero (no number given)", "—",
+                               f"cannot tell yet ({short})")
         self.w()
 
     def force_convention(self):
@@ -233,6 +243,14 @@ class LiftSection(Document):
                          f"{fit.exponents[0]:.2f} ± {fit.exponents_err[0]:.2f}", f"{PAPER['m']}",
                          f"{(fit.exponents[0] - PAPER['m']) / fit.exponents_err[0]:+.1f} σ", f"{cpu:.2f}"])
             self.cost_rows.append((f"Fig. 10 m at r/R = {k[5]:g}, Re = {k[3]:g}, {size_text(*k[:3])}", cpu))
+        for k, fit in fits:
+            z = (fit.exponents[0] - PAPER["m"]) / fit.exponents_err[0]
+            self.summarize("10", f"exponent m at r/R = {k[5]:g}, Re = {k[3]:g}, {force_text(k[4])}, {size_text(*k[:3])}",
+                           f"{PAPER['m']}", f"{fit.exponents[0]:.2f} ± {fit.exponents_err[0]:.2f}",
+                           "agrees" if abs(z) < 2 else f"disagrees ({sigmas(z)})")
+        if not fits:
+            self.summarize("10", "exponent m of f ∝ (a/R)^m near the axis", f"{PAPER['m']}", "—",
+                           "cannot tell (its cost: What is left)")
         if rows:
             self.table(["size", "Re", "force", "r/R", "sizes", "m (fit, σ from σ_mean)", "paper m", "difference",
                         "CPU h"], rows)
@@ -342,6 +360,7 @@ class LiftSection(Document):
         if not pairs:
             self.w("**Verdict (Re² collapse): cannot tell** — it needs one a/R at two Re (the campaign's "
                    "Re = 10 sweeps).")
+            self.summarize("10", "Re exponent n of f ∝ Re^n", "2 (near the axis)", "—", "cannot tell (no Re = 10 runs)")
             return
         rows, ns, radii = [], [], []
         for lo, hi in pairs:
@@ -367,6 +386,9 @@ class LiftSection(Document):
                     "n of f ∝ Re^n", "CPU h"], rows)
         if ns:
             n, ne = weighted_mean(ns)
+            self.summarize("10", "Re exponent n of f ∝ Re^n, at r/R = " + ", ".join(f"{r:g}" for r in sorted(set(radii))),
+                           "2 (near the axis)", pm(n, ne), "agrees" if abs(n - 2) < 2 * ne else
+                           f"disagrees ({sigmas((n - 2) / ne)})")
             self.w(f"**Verdict (Re² collapse):** n = {n:.2f} ± {ne:.2f} (weighted mean of {len(ns)} resolved "
                    f"point{'s' if len(ns) > 1 else ''}; paper: f ∝ Re², n = 2): "
                    + (f"agrees ({(n - 2) / ne:+.1f} σ)" if abs(n - 2) < 2 * ne else
@@ -376,6 +398,8 @@ class LiftSection(Document):
                       "these radii are nearer the wall, so they test Re² where the paper makes no claim, and "
                       "the axis region needs the Re = 10 lift resolved at r/R ≤ 0.3." if min(radii) > 0.3 else "."))
         else:
+            self.summarize("10", "Re exponent n of f ∝ Re^n", "2 (near the axis)", "—",
+                           "cannot tell (no lift resolved at both Re)")
             self.w("**Verdict (Re² collapse): cannot tell** — no point has its lift resolved (> 2 σ) at both Re; "
                    "more runs at the Re = 10 points would tell.")
 
@@ -384,6 +408,8 @@ class LiftSection(Document):
         self.w()
         pairs = same_point_pairs(self.points, "L")
         if not pairs:
+            self.summarize("—", "channel length L = 4 R against 10 R", "10 R (its choice)", "—",
+                           "cannot tell (no length-check runs)")
             self.w("No point run at two channel lengths yet: **cannot tell** whether L = 4 R (the reduced "
                    "campaign's, 2.5 times cheaper than the paper's 10 R) changes the lift. The campaign's "
                    "`length-check` sweep runs the largest sphere at L = 10 R.")
@@ -399,4 +425,7 @@ class LiftSection(Document):
                          "harmless (within 2 σ)" if abs(d) < 2 * de else "NOT harmless",
                          f"{short.cpu_hours + long_.cpu_hours:.2f}"])
             self.cost_rows.append((f"length check a/R = {short.key.a:g}", short.cpu_hours + long_.cpu_hours))
+            self.summarize("—", f"lift at L = {short.key.L / short.key.R:g} R against {long_.key.L / long_.key.R:g} R, "
+                           f"a/R = {short.key.a:g}, r/R = {short.key.r:g}", "10 R (its choice)", pm(d, de),
+                           "harmless (within 2 σ)" if abs(d) < 2 * de else "NOT harmless")
         self.table(["point", "f/(ρν²) short", "f/(ρν²) long", "long − short", "verdict", "CPU h"], rows)

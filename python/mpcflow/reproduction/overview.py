@@ -30,6 +30,7 @@ class Overview(Document):
         self.w()
         self.w(f"Behind this report: {n_runs} runs at {len(self.points)} points, {cpu:.1f} CPU hours.")
         self.w()
+        self.summary_at = len(self.lines)
         self.w("Error kinds used throughout: **σ_mean** is the error of the mean of a point, from the "
                "runs' own blocking errors pooled, (Σ εᵢ²)^½/N (for the held sphere: blocking with Jonsson's "
                "criterion of each run's series of 1000-step block means); **σ eq. 11** is the paper's eq. (11), the "

@@ -20,6 +20,7 @@ class ResolutionSection(Document):
         self.w()
         pairs = same_point_pairs(self.points, "resolution")
         if not pairs:
+            self.summarize("—", "resolution bias", "0.8–0.9 (SPEC §8)", "—", "cannot tell (no anchor runs)")
             self.w("No held-sphere point at both sizes yet: the reduced campaign's resolution bias **cannot be "
                    "told** (SPEC §8 expects the lift 10–20 % low at a = 2.4–3.6 lc). The `anchors` campaign "
                    "runs a/R = 0.3 at R = 25, lc = 1.25 at three radii around r_eq.")
@@ -74,6 +75,9 @@ class ResolutionSection(Document):
             small = pairs[0][0]
             expect = self.spec_ratio(small.key.a * small.key.R / small.key.lc)
             from_one, from_spec = (q - 1) / qe, (q - expect) / qe
+            self.summarize("—", "resolution bias: lift at R = 12 over R = 25", f"{expect:.2f} (SPEC §8)", pm(q, qe),
+                           ("a bias" if abs(from_one) >= 2 else "no bias resolved")
+                           + ("; SPEC's value excluded" if abs(from_spec) >= 2 else ""))
             text += (f"**Measured** ratio reduced / paper resolution: {pm(q, qe)} ({len(ratios)} point"
                      f"{'s' if len(ratios) > 1 else ''} with both lifts resolved), {sigmas(from_one)} from 1 "
                      f"(no bias) and {sigmas(from_spec)} from the {expect:.2f} that SPEC §8 expects at "
@@ -86,6 +90,8 @@ class ResolutionSection(Document):
                                                  f"{(1 - expect) / 2:.2g} on the ratio would tell the two apart"))
                      + ".")
         else:
+            self.summarize("—", "resolution bias: lift at R = 12 over R = 25", "0.8–0.9 (SPEC §8)", "—",
+                           "cannot tell (no lift resolved at both sizes)")
             text += ("**Cannot tell** the bias yet: it needs a point where the lift is resolved at both sizes "
                      "(nearer the wall, where the lift is stronger, or more runs; paper-size points so far: "
                      "r/R = " + ", ".join(f"{big.key.r:g}" for _, big in pairs) + ").")

@@ -137,6 +137,9 @@ class VelocitySection(Document):
                        + f"; the error is statistical only (the spheres are {cells} cells here, and no "
                        "resolution systematic of the exponent is measured); "
                        f"{cpu:.2f} CPU h.")
+                self.summarize("11", f"lag exponent of 1 − v̄_z(0)/u_max ∝ (a/R)^γ, {force_text(mg)}, "
+                               f"{size_text(*ch[:3])}", f"{PAPER['lag_exponent']}", pm(ex, exe),
+                               _agreement((ex - PAPER['lag_exponent']) / exe) + ", statistical error only")
                 drawn_lags.append((f"{force_text(mg)}, Re = {ch[3]:g}, {size_text(*ch[:3])}", a,
                                    np.array([x[1].value for x in items]), np.array([x[1].error for x in items]),
                                    fit.prefactor, ex))
@@ -144,6 +147,7 @@ class VelocitySection(Document):
         if drawn_lags:
             self.lag_figure(drawn_lags)
         if not done:
+            self.summarize("11", "lag exponent γ", f"{PAPER['lag_exponent']}", "—", "cannot tell (one a/R on the axis)")
             self.w("**Lag exponent: cannot tell** — it needs the held sphere on the axis at two a/R or more "
                    f"(paper: 1 − v̄_z(0)/u_max ∝ (a/R)^{PAPER['lag_exponent']}).")
         self.w()
