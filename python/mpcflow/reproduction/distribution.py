@@ -132,7 +132,8 @@ class DistributionSection(Document):
         ax.set_title("Boltzmann P(r) of the lift force, ∫ P 2πr dr = 1 (band: ± σ from σ_mean of the lift,\n"
                      "cut at 0; ticks: the radii the lift was measured at; P = 0 beyond R − a)", fontsize=9)
         legend_below(ax)
-        ax.set_xlim(0, 1)
+        # nothing lies beyond the largest accessible radius, 1 − a/R of the smallest sphere
+        ax.set_xlim(0, min(1.0, max([1 - c.key.a for c in usable] + [1 - p.key.a for p in self.free]) + 0.05))
         fig.tight_layout()
         self.save(fig, "fig12_boltzmann", "Boltzmann P(r) and free runs")
         self.table(["lift curve", "size", "r_max/R (Boltzmann; σ: sampled lift errors)",
@@ -149,9 +150,12 @@ class DistributionSection(Document):
                "size by the thermal width of a well whose depth scales as ρν²R: b/R ∝ (kBT/(ρν²R))^½ "
                f"(SPEC §8), with the paper's ρ = n/lc³ = {PAPER_FLUID['n']:g}/{PAPER_FLUID['lc']:g}³, "
                f"R = {PAPER_FLUID['R']:g} and ν = {self.paper_nu():.4g} ("
-               + ("measured at its resolution by the anchors; and, like with like, at the paper's nominal "
-                  "Re = Re / (ν_formula/ν)², the Re its flow really had here" if self.paper_nu_measured() else
-                  "Table 1's formula value; no anchor has measured it") + ").")
+               + ("measured at its resolution by the anchors" if self.paper_nu_measured() else
+                  "Table 1's formula value; no anchor has measured it") + ")."
+               + (" Like with like: the paper set its flow with the formula ν, so its flow at a nominal Re "
+                  "really had Re × (ν_formula/ν)²; a curve here at Re is therefore set beside the law at the "
+                  f"nominal Re / {(self.paper_nu(formula=True) / self.paper_nu()) ** 2:.3f}."
+                  if self.paper_nu_measured() else ""))
         self.w()
         if comp_rows:
             self.table(["free point", "size", "runs", "r_max/R (KDE)", "b/R (KDE)",

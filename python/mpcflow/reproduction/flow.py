@@ -84,7 +84,7 @@ class FlowSection(Document):
         fig.tight_layout()
         self.save(fig, "fig02_poiseuille", "Poiseuille profile")
         self.table(["Re (nominal)", "size", "slip u(R)/u_max (σ_mean)", "slip length / lc",
-                    "Re realised = 2R u_max/ν", "Ma = u_max/c_s", "ν measured (calibration)", "ν formula",
+                    "Re realised = 2R u_max/ν", "Ma = u_max/c_s", "ν measured (calibration; lc²/τ)", "ν formula (lc²/τ)",
                     "χ²/dof of the parabola", "CPU h"], rows)
         self.w("Paper: slip " + PAPER["slip"] + "; Table 1 (R = 25, formula ν): Re = 10, 20, 30 at "
                "lc = 1.25 give Ma = 0.10, 0.19, 0.29, Sc = 8.3, ν = 0.62; Re = 40 at lc = 1 gives Ma = 0.26, "

@@ -56,7 +56,7 @@ class LiftSection(Document):
                 r_eq = f"{zc.fmt()} (a crossing in {100 * zc.fraction:.0f} % of the draws)"
                 if not z_out or max(z_out) < 2:
                     r_eq += "; not established: the outward lift is below 2 σ"
-                ax.errorbar([zc.r], [0.0], xerr=[zc.error], fmt="D", ms=6, mfc="white",
+                ax.errorbar([zc.r], [0.0], xerr=[zc.error], fmt="D", ms=6,
                             color=bars[0].get_color(), capsize=3, lw=1.5, zorder=5,
                             label=f"r_eq ± σ, {c.key.force()}, R = {c.key.R:g}")
             else:
