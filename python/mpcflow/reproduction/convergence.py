@@ -41,7 +41,9 @@ def error_against_time(p: Point, col: str, scale: float):
     order = np.argsort(t)
     t, err, err_e = np.array(t)[order], np.array(err)[order], np.array(err_e)[order]
     fix = fit_power_law(err, t, y_err=err_e, absolute_sigma=False, fixed_exponents={0: -0.5})
-    free = fit_power_law(err, t, y_err=err_e, absolute_sigma=False) if len(t) >= 3 else None
+    # the free exponent needs independent runs: the cuts of one run share its samples, and their
+    # scatter about the fit says nothing about its error
+    free = fit_power_law(err, t, y_err=err_e, absolute_sigma=False) if len(t) >= 3 and len(runs) >= 2 else None
     return (t, err, float(fix.prefactor), float(free.exponents[0]) if free else math.nan,
             float(free.exponents_err[0]) if free else math.nan, err_e)
 
@@ -83,13 +85,15 @@ class ConvergenceSection(Document):
             pts = ax.errorbar(t / 3600, err, err_e, fmt="o", ms=4, capsize=2, label=label)
             handles.append(pts)
             color = pts[0].get_color()
-            ok = math.isfinite(expo) and abs(expo + 0.5) <= max(2 * expo_err, 0.1)
+            single = not math.isfinite(expo)      # one run: no free exponent (error_against_time)
+            ok = single or abs(expo + 0.5) <= max(2 * expo_err, 0.1)
             tt = np.geomspace(t.min(), t.max(), 20)
             # A in units of the observable × CPU h^½ (t is plotted in CPU hours)
             handles += ax.plot(tt / 3600, A / np.sqrt(tt), "-", lw=0.8, color=color,
-                               label=f"    its fit σ = A t^−½, A = {A / 60:.3f} CPU h^½; free exponent "
-                                     f"{expo:.2f} ± {expo_err:.2f}"
-                                     + ("" if ok else " (not −½: the prediction is unreliable)"))
+                               label=f"    its fit σ = A t^−½, A = {A / 60:.3f} CPU h^½; "
+                                     + ("one run: no free exponent" if single else
+                                        f"free exponent {expo:.2f} ± {expo_err:.2f}"
+                                        + ("" if ok else " (not −½: the prediction is unreliable)")))
             tx = np.geomspace(t.max(), t.max() * 8, 10)
             ax.plot(tx / 3600, A / np.sqrt(tx), ":", lw=0.8, color=color)
             preds = []
@@ -104,7 +108,7 @@ class ConvergenceSection(Document):
                 preds[-1] += ("; the error has not settled into t^−½ on these few blocks, so the blocking "
                               "error of this point may itself be low")
             rows.append([label, f"{fmt_g(err[-1], 2)} after {t[-1] / 3600:.2f} CPU h",
-                         f"{expo:.2f} ± {expo_err:.2f}"] + preds)
+                         "— (one run)" if single else f"{expo:.2f} ± {expo_err:.2f}"] + preds)
         if not rows:
             plt.close(fig)
             self.w("No series long enough yet (64 samples a run at least).")
