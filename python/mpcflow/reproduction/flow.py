@@ -28,9 +28,11 @@ class FlowSection(Document):
         # the wall, where the slip is: an inset in the corner the profile leaves empty
         axw = ax.inset_axes([0.63, 0.6, 0.35, 0.36])
         rows, verdicts, low = [], [], []
-        for _, fl in sorted(self.flows.items()):
+        for n_flow, (_, fl) in enumerate(sorted(self.flows.items())):
             p = fl.point
             R = p.key.R
+            # profiles of one shape lie on each other (u/u_max is the same parabola): one marker each
+            mk = "osD^v"[n_flow % 5]
             prof = [p.series(i) for i in range(p.n)]
             # each bin at its root-mean-square radius, where the fit u = A - B <r^2> evaluates it
             r_rms = np.sqrt(0.5 * (prof[0]["r_inner"] ** 2 + prof[0]["r_outer"] ** 2))
@@ -38,7 +40,8 @@ class FlowSection(Document):
             ue = np.sqrt(np.sum([s["velocity_error"] ** 2 for s in prof], axis=0)) / len(prof)
             um = fl.u_max.mean
             lab = f"Re = {p.key.re:g}, {p.key.size()} ({p.n} run{'s' if p.n != 1 else ''})"
-            line = ax.errorbar(r_rms / R, u / um, ue / um, fmt="o", ms=3, label=lab + ": bins ± σ_mean")
+            line = ax.errorbar(r_rms / R, u / um, ue / um, fmt=mk, ms=3, mfc="none" if n_flow % 2 else None,
+                               label=lab + ": bins ± σ_mean")
             rr = np.linspace(0, r_rms.max(), 100)
             ax.plot(rr / R, fl.u(rr) / um, "-", color=line[0].get_color(), lw=1,
                     label=f"fit A − B r², Re = {p.key.re:g}, R = {R:g}: slip {100 * fl.slip.mean:.2f} % of u_max "
@@ -46,9 +49,11 @@ class FlowSection(Document):
             rw = np.linspace(r_rms.max(), R, 20)
             ax.plot(rw / R, fl.u(rw) / um, "--", color=line[0].get_color(), lw=1)
             color = line[0].get_color()
-            axr.errorbar(r_rms / R, (u - fl.u(r_rms)) / ue, 1.0 + 0 * u, fmt="o", ms=3, color=color)
+            axr.errorbar(r_rms / R, (u - fl.u(r_rms)) / ue, 1.0 + 0 * u, fmt=mk, ms=3, color=color,
+                         mfc="none" if n_flow % 2 else None)
             near = r_rms / R > 0.9
-            axw.errorbar(r_rms[near] / R, u[near] / um, ue[near] / um, fmt="o", ms=3, color=color)
+            axw.errorbar(r_rms[near] / R, u[near] / um, ue[near] / um, fmt=mk, ms=3, color=color,
+                         mfc="none" if n_flow % 2 else None)
             rz = np.linspace(0.9 * R, R, 30)
             axw.plot(rz / R, fl.u(rz) / um, "-", lw=1, color=color)
             axw.errorbar([1.0], [fl.slip.mean], [fl.slip.error], fmt="D", ms=4, mfc="white", color=color,
