@@ -106,13 +106,24 @@ class DistributionSection(Document):
             if match:
                 unc = boltzmann[match[0].key.curve()]
                 cmp = bz.compare_with_samples(unc.distribution, r[r > 0], block_size=block, rng=SAMPLING_SEED)
+                # the test's power: the L1 distance from the Boltzmann P(r) to no focusing at all (uniform
+                # over the accessible cross-section); noise alone as large as that tells nothing
+                uniform = np.diff(cmp.edges**2) / (cmp.edges[-1] ** 2 - cmp.edges[0] ** 2)
+                l1_flat = float(np.sum(np.abs(cmp.model_probabilities - uniform)))
+                obs_flat = float(np.sum(np.abs(cmp.sample_probabilities - uniform)))
+                if cmp.l1_null_mean + 2 * cmp.l1_null_std >= l1_flat:
+                    verdict = (f"cannot tell: noise alone (from {cmp.n_effective:.0f} independent blocks) is as "
+                               f"large as the distance from Boltzmann to no focusing at all ({l1_flat:.3f}); the "
+                               f"free runs' histogram is {obs_flat:.3f} from no focusing, {cmp.l1:.3f} ± "
+                               f"{cmp.l1_error:.3f} (block bootstrap) from Boltzmann; longer free runs would tell")
+                else:
+                    verdict = ("agree" if cmp.l1 <= cmp.l1_null_mean + 3 * cmp.l1_null_std + 2 * cmp.l1_error
+                               else "disagree")
                 dist = (f"L1 = {cmp.l1:.3f} ± {cmp.l1_error:.3f}; from noise alone "
-                        f"{cmp.l1_null_mean:.3f} ± {cmp.l1_null_std:.3f}: "
-                        + ("agree" if cmp.l1 <= cmp.l1_null_mean + 3 * cmp.l1_null_std + 2 * cmp.l1_error
-                           else "disagree"))
+                        f"{cmp.l1_null_mean:.3f} ± {cmp.l1_null_std:.3f}: " + verdict)
                 self.summarize("12", f"free P(r) against Boltzmann, Re = {p.key.re:g}, a/R = {p.key.a:g}, "
                                f"{p.key.force()}, {p.key.size()}", "they agree",
-                               f"L1 = {cmp.l1:.3f} (noise alone {cmp.l1_null_mean:.3f})", dist.rsplit(": ", 1)[-1])
+                               f"L1 = {cmp.l1:.3f} (noise alone {cmp.l1_null_mean:.3f})", verdict.split(":")[0])
                 # r_max and b side by side: the free runs' σ_mean from their eq. 11 spread (N ≥ 2),
                 # the Boltzmann one from the sampled lift errors
                 parts = []
