@@ -140,6 +140,7 @@ class VelocitySection(Document):
                 self.summarize("11", f"lag exponent of 1 − v̄_z(0)/u_max ∝ (a/R)^γ, {force_text(mg)}, "
                                f"{size_text(*ch[:3])}", f"{PAPER['lag_exponent']}", pm(ex, exe),
                                _agreement((ex - PAPER['lag_exponent']) / exe) + ", statistical error only")
+                self.cost_rows.append((f"Fig. 11 lag exponent, {force_text(mg)}, {size_text(*ch[:3])}", cpu))
                 drawn_lags.append((f"{force_text(mg)}, Re = {ch[3]:g}, {size_text(*ch[:3])}", a,
                                    np.array([x[1].value for x in items]), np.array([x[1].error for x in items]),
                                    fit.prefactor, ex))
