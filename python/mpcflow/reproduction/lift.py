@@ -294,7 +294,7 @@ class LiftSection(Document):
         m (or measured, where a size is resolved there), with the error of one run measured at each
         size (or the smallest sphere's where a size has no run), gives σ_m of N runs per size from the
         weighted fit in logarithms (first order)."""
-        rows = []
+        rows, crude = [], []
         by_group: Dict[Tuple, List] = {}
         for c in self.curves:
             by_group.setdefault((c.key.channel(), c.key.mg), []).append(c)
@@ -325,6 +325,13 @@ class LiftSection(Document):
                 seen.append(bool(at) and at[0].mean > 2 * at[0].error)
                 if seen[-1]:
                     f[k] = at[0].mean
+                    if size != base.key.a:
+                        # a crude m from the two near-axis slopes f/r (f ∝ r assumed up to r1)
+                        q = (at[0].mean / M_RADIUS) / slope
+                        qe = q * math.hypot(at[0].error / at[0].mean, e1.error / e1.mean)
+                        crude.append(f"{force_text(mg)}, {size_text(*ch[:3])}: a/R = {base.key.a:g} → {size:g} "
+                                     f"gives m ≈ {math.log(q) / math.log(size / base.key.a):.1f} ± "
+                                     f"{qe / q / math.log(size / base.key.a):.1f}")
             sig = np.array([measured.get(x, (sig0, h0))[0] for x in a])
             hours = np.array([measured.get(x, (sig0, h0))[1] for x in a])
             w = (f / sig) ** 2               # 1/σ²(ln f) of one run per size
@@ -352,6 +359,11 @@ class LiftSection(Document):
             self.table(["size", "Re", "force", "measured near the axis (a/R: f/(ρν²))",
                         f"expected f/(ρν²) at r/R = {M_RADIUS:g}", "error of one run", "sizes without a run",
                         "runs per size", "CPU h (all sizes)"], rows)
+        if crude:
+            self.w("A crude m from the near-axis slope f/r of the smallest sphere (at its first positive point) and "
+                   f"of a size resolved at r/R = {M_RADIUS:g}, assuming f ∝ r that far (not the paper's fit at one "
+                   "r/R, and first order in the errors): " + "; ".join(crude) + ".")
+            self.w()
 
     def re_collapse(self):
         """The Re² scaling of Fig. 10: f(Re₂)/f(Re₁) = (Re₂/Re₁)^n with n = 2 expected, per point
