@@ -980,6 +980,11 @@ class PlanTotals:
     open_sweeps: Dict[str, Tuple[Tuple[str, ...], int, float, float]] = dataclasses.field(default_factory=dict)
 
 
+def row_cpu_hours(row: Dict[str, Any]) -> float:
+    """CPU hours of one recorded run (its process time and its viscosity calibration)."""
+    return (float(row.get("cpu_seconds", 0.0) or 0.0) + float(row.get("calibration_seconds", 0.0) or 0.0)) / 3600.0
+
+
 def plan_totals(campaign: Campaign, out: str, results: str, only=None, lines: Optional[List[str]] = None
                 ) -> PlanTotals:
     """Sum the plan over its points; with `lines`, append one line per point (``--plan``)."""
@@ -989,8 +994,7 @@ def plan_totals(campaign: Campaign, out: str, results: str, only=None, lines: Op
     open_sweeps: Dict[str, Tuple[Tuple[str, ...], int, float, float]] = {}
     for st in states:
         one = predicted_cpu_seconds(st.tasks[0].scene, rates) / 3600.0
-        spent += sum(float(r.get("cpu_seconds", 0.0)) + float(r.get("calibration_seconds", 0.0) or 0.0)
-                     for r in st.done.values()) / 3600.0
+        spent += sum(row_cpu_hours(r) for r in st.done.values())
         if not st.finished:
             lo = max(st.spec.min_runs - len(st.done), 0) * one
             hi = (st.spec.runs - len(st.done)) * one

@@ -308,12 +308,7 @@ class LiftSection(Document):
             r1, e1 = min(near, key=lambda x: x[0])
             slope = e1.mean / r1
 
-            def per_run(c):
-                errs = [p.est("lift_force_scaled").error * math.sqrt(p.n) for p in c.points if p.n > 0]
-                hours = [p.cpu_hours / p.n for p in c.points if p.n > 0]
-                return float(np.mean(errs)), float(np.mean(hours))
-
-            measured = {c.key.a: per_run(c) for c in cs}
+            measured = {c.key.a: _per_run(c) for c in cs}
             sig0, h0 = measured[base.key.a]
             a = np.array(M_SIZES)
             f = slope * M_RADIUS * (a / base.key.a) ** PAPER["m"]
@@ -441,3 +436,11 @@ class LiftSection(Document):
                            f"a/R = {short.key.a:g}, r/R = {short.key.r:g}", "10 R (its choice)", pm(d, de),
                            "harmless (within 2 σ)" if abs(d) < 2 * de else "NOT harmless")
         self.table(["point", "f/(ρν²) short", "f/(ρν²) long", "long − short", "verdict", "CPU h"], rows)
+
+
+def _per_run(c) -> Tuple[float, float]:
+    """(error of the lift of one run, CPU hours of one run) of a curve, means over its points."""
+    errs = [p.est("lift_force_scaled").error * math.sqrt(p.n) for p in c.points if p.n > 0]
+    hours = [p.cpu_hours / p.n for p in c.points if p.n > 0]
+    return float(np.mean(errs)), float(np.mean(hours))
+

@@ -11,7 +11,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from ..campaign import RUNS_CSV, read_runs, read_series, run_error, series_path
+from ..campaign import RUNS_CSV, read_runs, read_series, row_cpu_hours, run_error, series_path
 from ..params import sound_speed
 from .text import pm
 
@@ -114,8 +114,7 @@ class Point:
 
     @property
     def cpu_hours(self) -> float:
-        return sum(float(r.get("cpu_seconds", 0.0)) + float(r.get("calibration_seconds", 0.0))
-                   for r in self.rows) / 3600.0
+        return sum(row_cpu_hours(r) for r in self.rows)
 
     @property
     def n(self) -> int:
