@@ -12,7 +12,7 @@ from ..stats import fit_power_law
 from .document import Document
 from .paper import PAPER
 from .results import Est, force_text, same_point_pairs, size_text, weighted_mean
-from .text import fmt_g, legend_below, pm, sentence, sigmas
+from .text import Z_RESOLVED, fmt_g, legend_below, pm, resolved, sentence, sigmas
 
 
 #: the exponent m from the lift at this r/R (the paper fits r/R ≤ 0.2) of these sizes a/R
@@ -63,7 +63,7 @@ class LiftSection(Document):
                 off = [(x.mean / x.error) for x, rr in zip(ests, r) if rr > 0 and x.error > 0]
                 r_eq = ("— (no point off the axis yet)" if not off else
                         f"beyond the radii run (r/R ≤ {r.max():g}: no inward lift yet; largest f/σ {max(off):+.1f})"
-                        if min(off) > -2 and max(off) >= 2 else
+                        if min(off) > -Z_RESOLVED and max(off) >= Z_RESOLVED else
                         f"no off-axis zero (largest f/σ at r > 0: {max(off):+.1f})")
             ns = [x.n for x in ests]
             runs_txt = f"{min(ns)}" if min(ns) == max(ns) else f"{min(ns)}–{max(ns)}"
@@ -106,8 +106,8 @@ class LiftSection(Document):
                 in_z = [(-zz, rr) for zz, rr in zip(z, c.r) if rr > 0 and zz < 0]
                 for name, items in (("outward", out_z), ("inward", in_z)):
                     zb, rb = max(items) if items else (0.0, math.nan)   # no point with an error: no z
-                    branch.append((zb >= 2.0, f"the {name} branch is " + (
-                        f"established ({zb:.1f} σ at r/R = {rb:g})" if zb >= 2.0 else
+                    branch.append((zb >= Z_RESOLVED, f"the {name} branch is " + (
+                        f"established ({zb:.1f} σ at r/R = {rb:g})" if zb >= Z_RESOLVED else
                         f"not yet resolved (at most {zb:.1f} σ, at r/R = {rb:g}"
                         + (", just under 2 σ)" if zb >= 1.95 else ")"))))
                 v += ". " + sentence(t for _, t in branch)
@@ -133,7 +133,7 @@ class LiftSection(Document):
                           "point: the shape of the paper's Fig. 9")
             else:
                 pos = [x.mean / x.error for x, rr in zip(ests, c.r) if rr > 0 and x.error > 0]
-                if pos and min(pos) > -2 and max(pos) >= 2:
+                if pos and min(pos) > -Z_RESOLVED and max(pos) >= Z_RESOLVED:
                     v = (f"{c.name()}: outward lift resolved ({max(pos):+.1f} σ) at the radii run so far "
                          f"(r/R ≤ {c.r.max():g}); no inward lift measured yet, so r_eq lies beyond them")
                     short = f"r_eq beyond the radii run so far, r/R ≤ {c.r.max():g}"
@@ -142,7 +142,7 @@ class LiftSection(Document):
                          f"f/σ_mean at r > 0 is {max(pos):+.1f}" if pos else f"{c.name()}: too few points")
                     short = "no sign change" if pos else "too few points"
                 v += (": the lift points to the axis (or is zero within errors) everywhere measured, so "
-                      "this sphere focuses on the axis, not on an annulus" if pos and max(pos) < 2 else "")
+                      "this sphere focuses on the axis, not on an annulus" if pos and max(pos) < Z_RESOLVED else "")
             self.w(f"- **Verdict:** {v}.")
             if zc is not None:
                 shape = ("outward and inward branches established: the paper's shape" if all(ok for ok, _ in branch)
@@ -199,7 +199,7 @@ class LiftSection(Document):
                 dz = zcs[True].r - zcs[False].r
                 dze = math.hypot(zcs[True].error, zcs[False].error)
                 line += (f" The two r_eq differ by {dz:+.3f} ± {dze:.3f} ({abs(dz) / dze:.1f} σ)"
-                         + (": not resolved." if abs(dz) < 2 * dze else "."))
+                         + (": not resolved." if not resolved(dz, dze) else "."))
             ff, mg = d[False], d[True]
             dv = []
             for rr in sorted(set(ff.r) & set(mg.r)):
@@ -247,7 +247,7 @@ class LiftSection(Document):
             z = (fit.exponents[0] - PAPER["m"]) / fit.exponents_err[0]
             self.summarize("10", f"exponent m at r/R = {k[5]:g}, Re = {k[3]:g}, {force_text(k[4])}, {size_text(*k[:3])}",
                            f"{PAPER['m']}", f"{fit.exponents[0]:.2f} ± {fit.exponents_err[0]:.2f}",
-                           "agrees" if abs(z) < 2 else f"disagrees ({sigmas(z)})")
+                           "agrees" if not resolved(z) else f"disagrees ({sigmas(z)})")
         if not fits:
             self.summarize("10", "exponent m of f ∝ (a/R)^m near the axis", f"{PAPER['m']}", "—",
                            "cannot tell (its cost: What is left)")
@@ -317,7 +317,7 @@ class LiftSection(Document):
             for k, size in enumerate(a):
                 at = [p.est("lift_force_scaled") for c in cs if c.key.a == size for p in c.points
                       if abs(p.key.r - M_RADIUS) < 1e-9 and p.n > 0]
-                seen.append(bool(at) and at[0].mean > 2 * at[0].error)
+                seen.append(bool(at) and at[0].mean > 0 and resolved(at[0].mean, at[0].error))
                 if seen[-1]:
                     f[k] = at[0].mean
                     if size != base.key.a:
@@ -372,9 +372,9 @@ class LiftSection(Document):
         rows, ns, radii = [], [], []
         for lo, hi in pairs:
             fl, fh = lo.est("lift_force_scaled"), hi.est("lift_force_scaled")
-            resolved = abs(fl.mean) > 2 * fl.error and abs(fh.mean) > 2 * fh.error and fl.mean * fh.mean > 0
+            both = resolved(fl.mean, fl.error) and resolved(fh.mean, fh.error) and fl.mean * fh.mean > 0
             q = fh.mean / fl.mean if fl.mean else math.nan
-            if resolved:
+            if both:
                 # n = ln(f_hi/f_lo)/ln(Re_hi/Re_lo); its error from the relative errors of both lifts
                 n = math.log(q) / math.log(hi.key.re / lo.key.re)
                 ne = math.hypot(fl.error / fl.mean, fh.error / fh.mean) / math.log(hi.key.re / lo.key.re)
@@ -394,11 +394,11 @@ class LiftSection(Document):
         if ns:
             n, ne = weighted_mean(ns)
             self.summarize("10", "Re exponent n of f ∝ Re^n, at r/R = " + ", ".join(f"{r:g}" for r in sorted(set(radii))),
-                           "2 (near the axis)", pm(n, ne), "agrees" if abs(n - 2) < 2 * ne else
+                           "2 (near the axis)", pm(n, ne), "agrees" if not resolved(n - 2, ne) else
                            f"disagrees ({sigmas((n - 2) / ne)})")
             self.w(f"**Verdict (Re² collapse):** n = {n:.2f} ± {ne:.2f} (weighted mean of {len(ns)} resolved "
                    f"point{'s' if len(ns) > 1 else ''}; paper: f ∝ Re², n = 2): "
-                   + (f"agrees ({(n - 2) / ne:+.1f} σ)" if abs(n - 2) < 2 * ne else
+                   + (f"agrees ({(n - 2) / ne:+.1f} σ)" if not resolved(n - 2, ne) else
                       f"disagrees by {(n - 2) / ne:+.1f} σ")
                    + f", at r/R = {', '.join(f'{r:g}' for r in sorted(set(radii)))}"
                    + (". The paper claims the collapse near the axis (Fig. 10: \"close to the centerline\"); "
@@ -429,12 +429,12 @@ class LiftSection(Document):
             rows.append([f"Re = {short.key.re:g}, a/R = {short.key.a:g}, r/R = {short.key.r:g}, {short.key.force()}",
                          f"{short.key.L / short.key.R:g} R: {fs.fmt()}", f"{long_.key.L / long_.key.R:g} R: {fl.fmt()}",
                          f"{d:+.3g} ± {de:.2g} ({abs(d) / de:.1f} σ)",
-                         "harmless (within 2 σ)" if abs(d) < 2 * de else "NOT harmless",
+                         "harmless (within 2 σ)" if not resolved(d, de) else "NOT harmless",
                          f"{short.cpu_hours + long_.cpu_hours:.2f}"])
             self.cost_rows.append((f"length check a/R = {short.key.a:g}", short.cpu_hours + long_.cpu_hours))
             self.summarize("—", f"lift at L = {short.key.L / short.key.R:g} R against {long_.key.L / long_.key.R:g} R, "
                            f"a/R = {short.key.a:g}, r/R = {short.key.r:g}", "10 R (its choice)", pm(d, de),
-                           "harmless (within 2 σ)" if abs(d) < 2 * de else "NOT harmless")
+                           "harmless (within 2 σ)" if not resolved(d, de) else "NOT harmless")
         self.table(["point", "f/(ρν²) short", "f/(ρν²) long", "long − short", "verdict", "CPU h"], rows)
 
 

@@ -9,7 +9,7 @@ import numpy as np
 
 from .document import Document
 from .results import same_point_pairs, velocity_ratio, weighted_mean
-from .text import pm, sentence, sigmas
+from .text import pm, resolved, sentence, sigmas
 
 
 class ResolutionSection(Document):
@@ -31,7 +31,7 @@ class ResolutionSection(Document):
         rows = []
         for small, big in pairs:
             fs, fb = small.est("lift_force_scaled"), big.est("lift_force_scaled")
-            if abs(fb.mean) > 2.0 * fb.error and abs(fs.mean) > 2.0 * fs.error:
+            if resolved(fb.mean, fb.error) and resolved(fs.mean, fs.error):
                 ratio = fs.mean / fb.mean
                 ratio_txt = pm(ratio, abs(ratio) * math.hypot(fs.error / fs.mean, fb.error / fb.mean))
             else:
@@ -56,14 +56,14 @@ class ResolutionSection(Document):
             diff, err = fs.mean - fb.mean, math.hypot(fs.error, fb.error)
             z = abs(diff) / err if err > 0 else math.inf
             where = f"r/R = {small.key.r:g}"
-            if abs(fb.mean) > 2.0 * fb.error and abs(fs.mean) > 2.0 * fs.error:
+            if resolved(fb.mean, fb.error) and resolved(fs.mean, fs.error):
                 ratio = fs.mean / fb.mean
                 rerr = abs(ratio) * math.hypot(fs.error / fs.mean, fb.error / fb.mean)
                 ratios.append((ratio, rerr))
                 said.append(f"{where}: the reduced lift is {pm(ratio, rerr)} times the one at the paper's resolution (the sizes "
                             f"differ by {z:.1f} σ)")
             else:
-                weak, which = (fb, "at the paper's resolution") if abs(fb.mean) <= 2.0 * fb.error else (fs, "reduced")
+                weak, which = (fb, "at the paper's resolution") if not resolved(fb.mean, fb.error) else (fs, "reduced")
                 blind = 0.2 * abs(fb.mean) < err
                 said.append(f"{where}: the sizes are consistent ({z:.1f} σ apart, difference {pm(diff, err)}), "
                             f"but the lift {which} ({weak.fmt()}) is not resolved, so no ratio is measured"
@@ -76,16 +76,16 @@ class ResolutionSection(Document):
             expect = self.spec_ratio(small.key.a * small.key.R / small.key.lc)
             from_one, from_spec = (q - 1) / qe, (q - expect) / qe
             self.summarize("—", "resolution bias: lift at R = 12 over R = 25", f"{expect:.2f} (SPEC §8)", pm(q, qe),
-                           ("a bias" if abs(from_one) >= 2 else "no bias resolved")
-                           + ("; SPEC's value excluded" if abs(from_spec) >= 2 else ""))
+                           ("a bias" if resolved(from_one) else "no bias resolved")
+                           + ("; SPEC's value excluded" if resolved(from_spec) else ""))
             text += (f"**Measured** ratio reduced / paper resolution: {pm(q, qe)} ({len(ratios)} point"
                      f"{'s' if len(ratios) > 1 else ''} with both lifts resolved), {sigmas(from_one)} from 1 "
                      f"(no bias) and {sigmas(from_spec)} from the {expect:.2f} that SPEC §8 expects at "
                      f"a = {small.key.a * small.key.R / small.key.lc:.1f} lc: "
                      + ("a bias, " + ("the reduced lift stronger" if q > 1 else "the reduced lift weaker")
-                        if abs(from_one) >= 2 else
+                        if resolved(from_one) else
                         "no bias resolved; " + ("SPEC's expectation is excluded at 2 σ"
-                                                 if abs(from_spec) >= 2 else
+                                                 if resolved(from_spec) else
                                                  f"SPEC's expectation is not excluded either: an error of "
                                                  f"{(1 - expect) / 2:.2g} on the ratio would tell the two apart"))
                      + ".")
@@ -110,7 +110,7 @@ class ResolutionSection(Document):
                    + ("the coarser sphere lags the flow " + ("less" if d > 0 else "more") + ", by "
                       f"{abs(d) * 100:.1f} % of u(r)" + (" — as a hydrodynamic radius a fraction of a cell "
                                                          "below a would make it (SPEC §8)" if d > 0 else "")
-                      if abs(d) >= 2 * de else "no difference resolved") + ".")
+                      if resolved(d, de) else "no difference resolved") + ".")
         self.w()
 
     @staticmethod

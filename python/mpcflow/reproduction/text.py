@@ -32,6 +32,22 @@ def sigmas(z: float, signed: bool = True) -> str:
     return f"{z:{'+' if signed else ''}.1f} σ"
 
 
+#: the report's one rule: a difference of at least this many σ is resolved (agrees/disagrees at 2 σ)
+Z_RESOLVED = 2.0
+
+
+def resolved(d: float, error: float = 1.0) -> bool:
+    """A difference `d` with standard error `error` is resolved: |d| >= Z_RESOLVED σ."""
+    return abs(d) >= Z_RESOLVED * error
+
+
+def agreement(z: float) -> str:
+    """A verdict on a difference of z σ (the 2 σ rule; 1.5–2 σ named marginal)."""
+    if resolved(z):
+        return f"disagrees ({sigmas(z)})"
+    return f"agrees within 2 σ ({sigmas(z)}{', marginal' if abs(z) >= 1.5 else ''})"
+
+
 def sentence(clauses) -> str:
     """Clauses joined by "; ", the first letter capitalised (no full stop added)."""
     text = "; ".join(clauses)

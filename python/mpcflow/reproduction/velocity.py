@@ -11,7 +11,7 @@ from ..stats import fit_power_law
 from .document import Document
 from .paper import PAPER
 from .results import Est, force_text, size_text, velocity_ratio
-from .text import fmt_g, legend_below, pm, sigmas
+from .text import agreement, fmt_g, legend_below, pm, resolved, sigmas
 
 
 class Lag(NamedTuple):
@@ -94,7 +94,7 @@ class VelocitySection(Document):
                 d, de = v0 - v1, math.hypot(e0, e1)
                 text += (f"; near the axis it falls by {pm(d, de)} from r/R = 0 to {r1:g} (the error of v̄_z "
                          "alone: that of u cancels) "
-                         + ("— flat within 2 σ, as the paper's Fig. 11 near the axis" if abs(d) < 2 * de else
+                         + ("— flat within 2 σ, as the paper's Fig. 11 near the axis" if not resolved(d, de) else
                             f"— {d / v0 * 100:.1f} % of its axis value, {sigmas(d / de)}: resolved, and "
                             + ("small, as the paper's nearly horizontal curves near the axis" if d / v0 < 0.05
                                else "larger than the paper's nearly horizontal curves near the axis")))
@@ -133,13 +133,13 @@ class VelocitySection(Document):
                        f"sizes a/R (σ_mean: {stat:.2f} from v̄_z, {shared:.2f} from the u_max all of them share"
                        f"{f'; χ² {fit.chi2:.1f} for {fit.dof} dof' if fit.dof else ''}); paper {PAPER['lag_exponent']} "
                        "(no error given): "
-                       + _agreement((ex - PAPER['lag_exponent']) / exe)
+                       + agreement((ex - PAPER['lag_exponent']) / exe)
                        + f"; the error is statistical only (the spheres are {cells} cells here, and no "
                        "resolution systematic of the exponent is measured); "
                        f"{cpu:.2f} CPU h.")
                 self.summarize("11", f"lag exponent of 1 − v̄_z(0)/u_max ∝ (a/R)^γ, {force_text(mg)}, "
                                f"{size_text(*ch[:3])}", f"{PAPER['lag_exponent']}", pm(ex, exe),
-                               _agreement((ex - PAPER['lag_exponent']) / exe) + ", statistical error only")
+                               agreement((ex - PAPER['lag_exponent']) / exe) + ", statistical error only")
                 self.cost_rows.append((f"Fig. 11 lag exponent, {force_text(mg)}, {size_text(*ch[:3])}", cpu))
                 drawn_lags.append((f"{force_text(mg)}, Re = {ch[3]:g}, {size_text(*ch[:3])}", a,
                                    np.array([x[1].value for x in items]), np.array([x[1].error for x in items]),
@@ -188,9 +188,3 @@ class VelocitySection(Document):
         fig.tight_layout()
         self.save(fig, "fig11_lag", "Lag against sphere size")
 
-
-def _agreement(z: float) -> str:
-    """A verdict on a difference of z σ (the report's 2 σ rule; 1.5–2 σ named marginal)."""
-    if abs(z) >= 2:
-        return f"disagrees ({sigmas(z)})"
-    return f"agrees within 2 σ ({sigmas(z)}{', marginal' if abs(z) >= 1.5 else ''})"
