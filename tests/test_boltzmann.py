@@ -18,6 +18,7 @@ from mpcflow.boltzmann import (
     LiftForceInterpolant,
     LiftForceTable,
     accessible_radius,
+    annulus_test,
     boltzmann_distribution,
     boltzmann_uncertainty,
     colloid_mass,
@@ -506,6 +507,116 @@ def test_comparison_with_samples_from_the_model_is_within_noise():
     assert propagated.l1_error > same.l1_error
 
 
+def langevin_runs(kBT, n_runs, length, seed, friction=20.0):
+    """Radii of ``n_runs`` Langevin runs (eq. 13, M = 1) in the analytic force at temperature kBT,
+    started from their own stationary distribution, one sample every 8 steps (τ_int ≈ 19 samples)."""
+    langevin = CrossSectionLangevin(table_with(40).with_zero_axis_force(), mass=1.0, friction=friction,
+                                    kBT=kBT, r_wall=R_WALL, dt=0.005)
+    rng = np.random.default_rng(seed)
+    radii = langevin.run((length - 1) * 8, langevin.boltzmann().sample_positions(n_runs, rng), rng=rng,
+                         save_every=8).radii()
+    return [radii[:, j] for j in range(n_runs)]
+
+
+def model_run_comparison(dist, runs, rng, n_null=100):
+    from mpcflow.stats import autocorrelation_time
+
+    tau = float(np.mean([autocorrelation_time(x).tau_int for x in runs]))
+    comparison = compare_with_samples(dist, np.concatenate(runs), tau_int=tau, run_lengths=[x.size for x in runs],
+                                      n_null=n_null, n_bootstrap=20, rng=rng)
+    return comparison, tau
+
+
+def test_model_runs_give_the_noise_of_correlated_runs():
+    """Runs of inertial Langevin dynamics (M/ξ = 0.05 against τ ≈ 0.15 time units) agree with
+    their own Boltzmann P(r); the model runs reach their τ_int; too short runs cannot tell."""
+    dist = boltzmann_distribution(table_with(40).with_zero_axis_force(), 1.0, R_WALL)
+    same, tau = model_run_comparison(dist, langevin_runs(1.0, 2, 400, seed=3), rng=4)
+    assert same.null_kind == "model runs"
+    # Sokal's error of one run's τ_int is ~100 % here: calibrated on 1024 runs (~3 %), checked on 200
+    # sets of 2 (~5 %): 3 σ ≈ 15 %
+    assert same.tau_model == pytest.approx(tau, rel=0.15)
+    assert same.power() >= 0.8 and same.verdict() == "agree"
+    assert 0.0 < same.p_value() <= 1.0 and same.threshold() > same.l1_null_mean
+    # a much hotter sphere (kBT × 4: the P(r) twice as wide) is told apart
+    hot, _ = model_run_comparison(dist, langevin_runs(4.0, 2, 400, seed=5), rng=6)
+    assert hot.verdict() == "disagree" and hot.p_value() < 0.05
+    # runs shorter than τ_int: the test would not even tell no focusing, and says so
+    short, _ = model_run_comparison(dist, langevin_runs(1.0, 2, 16, seed=7), rng=8)
+    assert short.power() < 0.8 and short.verdict() == "cannot tell"
+
+
+def test_model_run_comparison_refuses_bad_input():
+    dist = boltzmann_distribution(table_with(40), 1.0, R_WALL)
+    radii = dist.sample_radii(100, rng=1)
+    with pytest.raises(ValueError, match="run_lengths"):
+        compare_with_samples(dist, radii, tau_int=5.0, run_lengths=[60, 30])
+    with pytest.raises(ValueError, match="tau_int"):
+        compare_with_samples(dist, radii, tau_int=-1.0)
+    with pytest.raises(ValueError, match="n_null"):
+        compare_with_samples(dist, radii, n_null=5)
+    off_axis = boltzmann_distribution(LiftForceTable([0.0, 0.5, 1.0], [0.3, 0.0, -1.0]), 1.0, R_WALL)
+    with pytest.raises(ValueError, match=r"f\(0\) = 0"):
+        compare_with_samples(off_axis, radii, tau_int=5.0)
+
+
+def free_langevin_runs(n_runs, length, seed):
+    """Radii of Langevin runs with no lift at all (uniform over the disc, no focusing)."""
+    langevin = CrossSectionLangevin(LiftForceTable([0.0, R_WALL], [0.0, 0.0]), mass=1.0, friction=20.0,
+                                    kBT=1.0, r_wall=R_WALL, dt=0.005)
+    rng = np.random.default_rng(seed)
+    radius, angle = R_WALL * np.sqrt(rng.random(n_runs)), rng.uniform(0, 2 * np.pi, n_runs)
+    x0 = np.column_stack([radius * np.cos(angle), radius * np.sin(angle)])
+    radii = langevin.run((length - 1) * 8, x0, rng=rng, save_every=8).radii()
+    return [radii[:, j] for j in range(n_runs)]
+
+
+def run_annulus_test(runs, rng, n_null=200):
+    from mpcflow.stats import autocorrelation_time
+
+    tau = float(np.mean([autocorrelation_time(x).tau_int for x in runs]))
+    return annulus_test(np.concatenate(runs), R_WALL, tau, run_lengths=[x.size for x in runs], n_null=n_null,
+                        rng=rng), tau
+
+
+def test_annulus_test_tells_an_annulus_from_no_focusing():
+    """The analytic force focuses on r = 0.6 r_wall; at kBT = 0.3 its runs leave the axis region
+    (U 4-10 kBT above the well) nearly empty; runs with no lift spend the area fraction there and show
+    no annulus."""
+    ring, _ = run_annulus_test(langevin_runs(0.3, 2, 400, seed=11), rng=12)
+    assert ring.uniform_fraction == pytest.approx(1 / 16)
+    assert ring.depletion < 0.2 and ring.resolved() and ring.p_value < 0.05
+    flat, tau = run_annulus_test(free_langevin_runs(2, 400, seed=13), rng=14)
+    assert flat.tau_model == pytest.approx(tau, rel=0.15)  # as in the test above
+    assert not flat.resolved() and flat.p_value > 0.05
+    assert abs(np.mean(flat.null_fractions) - 1 / 16) < 3 * np.std(flat.null_fractions) / math.sqrt(200)
+
+
+def test_annulus_runs_needed_scale_as_the_null_spread():
+    """A depletion just at the 5 % point of the null needs the runs it has; a quarter of that excess
+    needs 16 times as many; no depletion none."""
+    from mpcflow.boltzmann import AnnulusTest
+
+    null = 1 / 16 + 0.01 * np.random.default_rng(3).standard_normal(100000)
+    spread = np.std(null, ddof=1)
+    at_level = AnnulusTest(0.25, 1.0, 1 / 16 - 1.6448536 * spread, null, 10.0)
+    assert at_level.p_value == pytest.approx(0.05, abs=0.003)
+    assert at_level.runs_needed(4) == pytest.approx(4.0, rel=1e-6)
+    quarter = 1 - 0.25 * (1 - at_level.depletion)
+    assert at_level.runs_needed(4, quarter) == pytest.approx(64.0, rel=1e-6)
+    assert at_level.runs_needed(4, 1.0) == math.inf
+
+
+def test_annulus_test_refuses_bad_input():
+    radii = np.linspace(0.1, 0.9, 100)
+    with pytest.raises(ValueError, match="inner_fraction"):
+        annulus_test(radii, R_WALL, 5.0, inner_fraction=1.0)
+    with pytest.raises(ValueError, match="r_wall"):
+        annulus_test(radii, 0.5, 5.0)
+    with pytest.raises(ValueError, match="run_lengths"):
+        annulus_test(radii, R_WALL, 5.0, run_lengths=[50, 40])
+
+
 def test_comparison_with_a_density_on_a_grid():
     dist = boltzmann_distribution(table_with(40), 1.0, R_WALL)
     grid = np.linspace(0.0, R_WALL, 501)
@@ -540,6 +651,31 @@ def test_plot_mimics_figure_12():
 # ------------------------------------------------------------------------------------------------
 # Long validations (pytest -m validate)
 # ------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.validate
+def test_validate_model_run_test_has_its_nominal_size():
+    """Over 200 independent pairs of correlated runs drawn from the model, the test at the 5 % level
+    rejects about 5 % (binomial 3 σ: at most 9.6 %) and the p-values are about uniform."""
+    dist = boltzmann_distribution(table_with(40).with_zero_axis_force(), 1.0, R_WALL)
+    p_values = []
+    for k in range(200):
+        comparison, _ = model_run_comparison(dist, langevin_runs(1.0, 2, 400, seed=1000 + k), rng=k, n_null=200)
+        p_values.append(comparison.p_value())
+    p_values = np.array(p_values)
+    print(f"L1 test on model samples: p <= 0.05 in {np.mean(p_values <= 0.05):.3f}, p <= 0.5 in "
+          f"{np.mean(p_values <= 0.5):.3f} of 200")
+    assert np.mean(p_values <= 0.05) <= 0.05 + 3 * math.sqrt(0.05 * 0.95 / 200)
+    assert abs(np.mean(p_values <= 0.5) - 0.5) <= 3 * math.sqrt(0.25 / 200)
+
+
+@pytest.mark.validate
+def test_validate_annulus_test_has_its_nominal_size():
+    """Over 200 pairs of correlated runs with no focusing, the test at 5 % finds an annulus in about
+    5 % (binomial 3 σ: at most 9.6 %)."""
+    found = [run_annulus_test(free_langevin_runs(2, 400, seed=3000 + k), rng=k)[0].resolved() for k in range(200)]
+    print(f"annulus test on no focusing: resolved in {np.mean(found):.3f} of 200")
+    assert np.mean(found) <= 0.05 + 3 * math.sqrt(0.05 * 0.95 / 200)
 
 
 @pytest.mark.validate

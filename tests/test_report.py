@@ -117,18 +117,20 @@ def test_report_figures_and_tables(runs, tmp_path):
 def test_fig12_comparison_treats_the_free_samples_as_correlated(runs, tmp_path):
     """Regression: the Boltzmann-vs-simulation distance was bootstrapped as if the r samples were
     independent (noise level too small, a false disagreement); now in blocks of 2 tau_int, with the
-    lift-force errors propagated, and the noise-only level is that of N/block samples."""
+    lift-force errors propagated, and the noise level from model runs with the free runs' tau_int."""
     import re
 
     rep = make_report([str(runs)], str(tmp_path / "rep"))
     row = next(r for r in rep.rows if r["quantity"] == "L1 distance Boltzmann vs simulated")
-    m = re.search(r"block bootstrap \((\d+) samples = 2 tau_int, lift-force errors propagated\); sampling noise "
-                  r"alone: ([0-9.]+) \+- ([0-9.]+)", row["error_kind"])
+    m = re.search(r"block bootstrap \((\d+) samples = 2 tau_int, lift-force errors propagated\); noise alone "
+                  r"\(model runs of tau_int ([0-9.]+) samples\) below ([0-9.]+) in 95 %, p = ([0-9.]+), no "
+                  r"focusing told in (\d+) %: (agree|disagree|cannot tell)", row["error_kind"])
     assert m, row["error_kind"]
-    block, null = int(m.group(1)), float(m.group(2))
-    assert block > 1 and row["error"] > 0
-    # 40 bins, N_eff = 256 / block samples: the noise-only L1 of a multinomial draw is large
-    assert null > 0.5
+    block, tau, threshold, p = int(m.group(1)), float(m.group(2)), float(m.group(3)), float(m.group(4))
+    assert block > 1 and row["error"] > 0 and threshold > 0 and 0 < p <= 1
+    # the model runs are as correlated as the free runs: block = ceil(2 tau_int) of their mean tau_int;
+    # calibrated within Sokal's noise of short runs
+    assert tau == pytest.approx(block / 2, rel=0.3), row["error_kind"]
 
 
 def test_report_only_what_exists(runs, tmp_path):

@@ -75,8 +75,10 @@ distribution. This module provides the three pieces of that argument.
    times) but not the stationary distribution, which is independent of ξ.
 
 3. **Comparison** of a Boltzmann P(r) with a simulated one: L1 distance and overlap coefficient of
-   the bin probabilities, with bootstrap errors (moving-block bootstrap for correlated samples), and
-   a plot in the style of the paper's Fig. 12.
+   the bin probabilities, with bootstrap errors (moving-block bootstrap for correlated samples), a
+   test of agreement whose noise level for correlated runs comes from model runs (Langevin runs of
+   part 2 in the model's potential, as long as the simulated runs and calibrated to their τ_int)
+   together with its power against no focusing, and a plot in the style of the paper's Fig. 12.
 
 Units: any consistent set; in mpcflow the MPCD units of SPEC (m = 1, kBT = 1, MPCD unit length).
 Forces in energy/length, U in energy, P in 1/length², times in the unit of ``length sqrt(M/energy)``.
@@ -95,7 +97,7 @@ from scipy import interpolate, optimize
 from .checks import positive as _positive
 from .params import colloid_mass  # noqa: F401 (part of this module's API)
 from .kde import PeakShape
-from .stats import moving_block_indices, sokal_window
+from .stats import autocorrelation_time, moving_block_indices, sokal_window
 
 __all__ = [
     "INTERPOLATION_METHODS",
@@ -117,6 +119,8 @@ __all__ = [
     "overdamped_mean_first_passage_time",
     "DistributionComparison",
     "compare_with_samples",
+    "AnnulusTest",
+    "annulus_test",
     "compare_with_density",
     "plot_boltzmann_comparison",
 ]
@@ -1179,15 +1183,22 @@ def overdamped_mean_first_passage_time(
 
 @dataclass(frozen=True)
 class DistributionComparison:
-    """Distance between a Boltzmann P(r) and a simulated one.
+    """Distance between a Boltzmann P(r) and a simulated one, and what noise alone would give.
 
     ``l1 = Σ_i |p_i - q_i|`` (in [0, 2]) and ``overlap = Σ_i min(p_i, q_i)`` (in [0, 1]) of the bin
     probabilities p (model) and q (samples) — the L1 distance and overlap coefficient of the two
     densities ``P 2πr`` at the resolution of the bins; for normalised q, ``overlap = 1 - l1/2``.
     Errors are bootstrap standard deviations (moving blocks of ``block_size`` samples).
-    ``l1_null_mean ± l1_null_std`` is the L1 distance expected from sampling noise alone if the
-    samples were drawn from the model (multinomial draws of ``n_effective`` samples); an
-    ``l1`` within a few ``l1_null_std`` of ``l1_null_mean`` means agreement within statistics.
+
+    The test: ``null_l1`` are L1 distances to the model of samples that *are* drawn from it (with
+    the lift errors propagated: to a model redrawn within σ_k), as many and as correlated as the
+    simulated ones; ``flat_l1`` the distances to the model of as many samples with no focusing at all
+    (uniform over the accessible disc). ``null_kind`` says how they were drawn:
+    ``"multinomial"`` (``n_effective`` independent draws; exact for independent samples) or
+    ``"model runs"`` (Langevin runs in the model's potential with the runs' lengths and their τ_int,
+    ``tau_model`` realised; each set's distance carried to the runs' τ_int estimate by the square
+    root of its ratio to the set's own estimate, see :func:`compare_with_samples`). :meth:`verdict`
+    reads them.
     """
 
     edges: np.ndarray
@@ -1199,10 +1210,109 @@ class DistributionComparison:
     l1_error: float
     overlap: float
     overlap_error: float
-    l1_null_mean: float
-    l1_null_std: float
     n_samples: int
     n_effective: float
+    null_l1: np.ndarray
+    flat_l1: np.ndarray
+    null_kind: str = "multinomial"
+    tau_model: float = math.nan
+
+    @property
+    def l1_null_mean(self) -> float:
+        """Mean L1 distance from noise alone."""
+        return float(np.mean(self.null_l1))
+
+    @property
+    def l1_null_std(self) -> float:
+        """Spread of the L1 distance from noise alone."""
+        return float(np.std(self.null_l1, ddof=1))
+
+    def threshold(self, level: float = 0.05) -> float:
+        """The L1 distance that noise alone exceeds with probability ``level``."""
+        return float(np.quantile(self.null_l1, 1.0 - level))
+
+    def p_value(self) -> float:
+        """Fraction of noise-alone distances at least as large as ``l1`` (counting ``l1`` itself)."""
+        return float((1 + np.sum(self.null_l1 >= self.l1)) / (1 + self.null_l1.size))
+
+    def power(self, level: float = 0.05) -> float:
+        """Fraction of no-focusing samples the test at ``level`` tells from the model."""
+        return float(np.mean(self.flat_l1 > self.threshold(level)))
+
+    def verdict(self, level: float = 0.05, min_power: float = 0.8) -> str:
+        """``"agree"`` (l1 below the noise threshold), ``"disagree"`` (above it), or ``"cannot tell"``
+        when the test would miss even no focusing at all more often than ``1 - min_power``."""
+        if self.power(level) < min_power:
+            return "cannot tell"
+        return "agree" if self.l1 <= self.threshold(level) else "disagree"
+
+
+def _uniform_positions(r_wall: float, n: int, rng: np.random.Generator) -> np.ndarray:
+    radii = r_wall * np.sqrt(rng.random(n))
+    angle = rng.uniform(0.0, 2.0 * np.pi, n)
+    return np.column_stack([radii * np.cos(angle), radii * np.sin(angle)])
+
+
+def _model_run_radii(table: LiftForceTable, kBT: float, r_wall: float, method: str, lengths: np.ndarray,
+                     friction: float, tau_target: float, x0: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Radii, shape ``(max(lengths), len(x0))``, of Langevin runs from ``x0`` sampled once per unit
+    time, with an inertial time M/ξ of 5 % of ``tau_target`` (overdamped) and dt at most M/ξ."""
+    mass = friction * 0.05 * tau_target
+    k_max = LiftForceInterpolant(table, r_wall, method).max_stiffness()
+    dt_max = math.inf if k_max == 0.0 else 2.0 * math.sqrt(mass / k_max)
+    save_every = int(math.ceil(1.0 / min(mass / friction, 0.5 * dt_max, 1.0)))
+    langevin = CrossSectionLangevin(table, mass=mass, friction=friction, kBT=kBT, r_wall=r_wall,
+                                    dt=1.0 / save_every, method=method)
+    run = langevin.run((int(lengths.max()) - 1) * save_every, x0, rng=rng, save_every=save_every)
+    return run.radii()
+
+
+def _calibrated_model_runs(table: LiftForceTable, kBT: float, r_wall: float, method: str, lengths: np.ndarray,
+                           tau_int: float, n_sets: int, start, variance: float,
+                           rng: np.random.Generator) -> Tuple[np.ndarray, float, np.ndarray]:
+    """``n_sets`` sets of model runs (columns, set j // len(lengths)) with their friction calibrated
+    so that their mean τ_int is within 3 % of ``tau_int``; ``start(n, rng)`` draws n start positions,
+    ``variance`` (of r in the model) sets the first guess τ ≈ ξ var(r) / kBT of overdamped relaxation.
+    Returns ``(radii, friction, each set's mean τ_int)``."""
+    friction = tau_int * kBT / max(variance, 1e-300)
+    n_runs = lengths.size
+    # τ ∝ ξ for overdamped motion; Sokal's error of one run's τ_int is ~100 % for runs of 20 τ, so the
+    # mean over 1024 runs has ~3 % of noise
+    n_cal = max(1, 1024 // n_runs)
+    for _ in range(3):
+        cal = _model_run_radii(table, kBT, r_wall, method, lengths, friction, tau_int, start(n_cal * n_runs, rng), rng)
+        ratio = tau_int / float(np.mean(_set_taus(cal, lengths)))
+        friction *= ratio
+        if abs(ratio - 1.0) < 0.03:
+            break
+    radii = _model_run_radii(table, kBT, r_wall, method, lengths, friction, tau_int, start(n_sets * n_runs, rng), rng)
+    return radii, friction, _set_taus(radii, lengths)
+
+
+def _set_taus(radii: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """Each set's mean τ_int (Sokal's window, :func:`mpcflow.stats.autocorrelation_time`) of its model
+    runs, each cut to the length of its simulated run, as the runs' own τ_int is measured."""
+    n_runs = lengths.size
+    taus = [autocorrelation_time(radii[: lengths[j % n_runs], j]).tau_int for j in range(radii.shape[1])]
+    return np.mean(np.reshape(taus, (-1, n_runs)), axis=1)
+
+
+def _studentised(values: np.ndarray, centre, set_taus: np.ndarray, tau_int: float) -> np.ndarray:
+    """Noise of model sets carried to the runs' own τ_int estimate: ``centre + (values - centre)
+    sqrt(tau_int / τ̂_set)``. Sampling noise grows as sqrt(τ_int); scaled by each set's own estimate the
+    statistic is nearly free of τ, so the test allows for the noise of the runs' τ_int (with the set's
+    true τ in place of its estimate the null would be too narrow whenever the runs' τ_int came out low)."""
+    return centre + (values - centre) * np.sqrt(tau_int / set_taus)
+
+
+def _set_probabilities(radii: np.ndarray, lengths: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """Bin probabilities of each set of model runs (column j belongs to set j // len(lengths))."""
+    n_runs = lengths.size
+    n_sets = radii.shape[1] // n_runs
+    counts = np.zeros((n_sets, edges.size - 1))
+    for j in range(radii.shape[1]):
+        counts[j // n_runs] += np.histogram(radii[: lengths[j % n_runs], j], bins=edges)[0]
+    return counts / lengths.sum()
 
 
 def compare_with_samples(
@@ -1214,20 +1324,41 @@ def compare_with_samples(
     n_effective: Optional[float] = None,
     propagate_force_errors: bool = False,
     rng=None,
+    tau_int: Optional[float] = None,
+    run_lengths: Optional[Sequence[int]] = None,
+    n_null: int = 200,
 ) -> DistributionComparison:
     """Compare the Boltzmann P(r) with radial samples (e.g. colloid positions from a simulation).
 
+    The noise level: without ``tau_int``, multinomial draws of ``n_effective`` independent samples
+    (exact for independent samples, and only a rough guess for correlated ones: a histogram bin
+    decorrelates on its own time, not on that of r). With ``tau_int`` (the runs' integrated
+    autocorrelation time of r, in samples), *model runs*: Langevin runs (eq. 13,
+    :class:`CrossSectionLangevin`) in the model's own potential, ``n_null`` sets of as many runs, as
+    long, as the simulation had (``run_lengths``), started from the model, overdamped (M/ξ = 5 % of
+    τ), with the friction calibrated (up to three times, on 1024 runs, τ ∝ ξ) so that their mean
+    τ_int, measured run by run as the simulated runs' is, comes within 3 % of ``tau_int``; and as
+    many runs with no lift at all (started uniform: no focusing), calibrated the same way, for the
+    test's power. This follows the runs' correlations bin by bin.
+    Sampling noise grows as sqrt(τ_int), and ``tau_int`` is itself an estimate from a few runs: each
+    model set's distance is multiplied by sqrt(tau_int / its own τ_int estimate), which makes the
+    test allow for that (its size checked in the ``validate`` tests).
+
     Args:
-        distribution: the Boltzmann distribution.
-        radii: radial samples, in time order if correlated (1-D).
+        distribution: the Boltzmann distribution (with ``tau_int``: its table's f(0) must vanish, as
+            for :class:`CrossSectionLangevin`).
+        radii: radial samples, in time order if correlated (1-D; several runs one after another).
         edges: bin edges (default: 40 equal bins on [0, r_wall]).
         n_bootstrap: bootstrap replicates (>= 2).
         block_size: moving-block length for correlated samples (about 2 τ_int; 1 = independent).
-        n_effective: effective number of independent samples for the null distribution (default
-            ``len(radii) / block_size``).
-        propagate_force_errors: also redraw the lift-force table within σ_k in every replicate,
-            so that the error includes the uncertainty of the model.
+        n_effective: effective number of independent samples for the multinomial noise level
+            (default ``len(radii) / block_size``).
+        propagate_force_errors: also redraw the lift-force table within σ_k in every bootstrap
+            replicate and every noise-alone draw, so that the uncertainty of the model counts.
         rng: numpy Generator or seed.
+        tau_int: τ_int of the simulated runs, in samples (> 0): noise level from model runs.
+        run_lengths: samples per simulated run, in the order of ``radii`` (default: one run).
+        n_null: number of noise-alone (and no-focusing) draws (>= 20).
 
     Returns:
         :class:`DistributionComparison`.
@@ -1242,14 +1373,31 @@ def compare_with_samples(
         raise ValueError("edges must be strictly increasing, non-negative, with at least 2 entries")
     if int(n_bootstrap) < 2:
         raise ValueError(f"n_bootstrap must be >= 2, got {n_bootstrap!r}")
+    if int(n_null) < 20:
+        raise ValueError(f"n_null must be >= 20, got {n_null!r}")
+    n_null = int(n_null)
     block_size = int(block_size)
     if not 1 <= block_size <= samples.size:
         raise ValueError(f"block_size must be in [1, len(radii) = {samples.size}], got {block_size!r}")
+    lengths = np.array([samples.size] if run_lengths is None else run_lengths, dtype=int)
+    if lengths.ndim != 1 or lengths.size < 1 or np.any(lengths < 8) or lengths.sum() != samples.size:
+        raise ValueError(f"run_lengths must be lengths >= 8 that add up to len(radii) = {samples.size}, "
+                         f"got {run_lengths!r}")
+    if tau_int is not None:
+        tau_int = _positive("tau_int", tau_int)
     generator = _generator(rng)
     n_eff = samples.size / block_size if n_effective is None else _positive("n_effective", n_effective)
 
     def sample_probabilities(values):
         return np.histogram(values, bins=edges)[0] / values.size
+
+    lift = distribution.lift
+
+    def model_probabilities(perturb: bool) -> np.ndarray:
+        if not perturb:
+            return distribution.bin_probabilities(edges)
+        perturbed = LiftForceInterpolant(lift.table.perturbed(generator), lift.r_wall, lift.method)
+        return BoltzmannDistribution(perturbed, distribution.kBT, n_grid=1001).bin_probabilities(edges)
 
     model = distribution.bin_probabilities(edges)
     observed = sample_probabilities(samples)
@@ -1260,16 +1408,38 @@ def compare_with_samples(
     for b in range(int(n_bootstrap)):
         replicate = samples[moving_block_indices(samples.size, block_size, generator)]
         q = sample_probabilities(replicate)
-        p = model
-        if propagate_force_errors:
-            lift = distribution.lift
-            perturbed = LiftForceInterpolant(lift.table.perturbed(generator), lift.r_wall, lift.method)
-            p = BoltzmannDistribution(perturbed, distribution.kBT, n_grid=1001).bin_probabilities(edges)
+        p = model_probabilities(propagate_force_errors)
         boot_l1[b] = np.sum(np.abs(p - q))
         boot_overlap[b] = np.sum(np.minimum(p, q))
-    null_draws = generator.multinomial(max(int(round(n_eff)), 1), model / model.sum(), size=500)
-    null_l1 = np.sum(np.abs(null_draws / null_draws.sum(axis=1, keepdims=True) - model), axis=1)
     area = np.pi * np.diff(edges**2)
+    uniform = area / (np.pi * distribution.r_wall**2)
+    tau_model = math.nan
+    if tau_int is None:
+        draws = max(int(round(n_eff)), 1)
+        null_q = generator.multinomial(draws, model / model.sum(), size=n_null) / draws
+        flat_q = generator.multinomial(draws, uniform / uniform.sum(), size=n_null) / draws
+        kind = "multinomial"
+    else:
+        if abs(lift.table.f[0]) > 0.0:
+            raise ValueError("with tau_int the model's lift table must have f(0) = 0 (model runs need the "
+                             "force e_r f(r) continuous on the axis); use table.with_zero_axis_force()")
+        model_runs, _, null_taus = _calibrated_model_runs(
+            lift.table, distribution.kBT, lift.r_wall, lift.method, lengths, tau_int, n_null,
+            distribution.sample_positions, float(np.var(distribution.sample_radii(4000, generator))), generator)
+        tau_model = float(np.mean(null_taus))
+        null_q = _set_probabilities(model_runs, lengths, edges)
+        # no focusing, as correlated: runs with no lift, started uniform, calibrated to tau_int as well
+        flat_table = LiftForceTable(lift.table.r, np.zeros_like(lift.table.f))
+        flat_runs, _, flat_taus = _calibrated_model_runs(
+            flat_table, distribution.kBT, lift.r_wall, lift.method, lengths, tau_int, n_null,
+            lambda n, g: _uniform_positions(lift.r_wall, n, g), lift.r_wall**2 / 18.0, generator)
+        flat_q = _set_probabilities(flat_runs, lengths, edges)
+        kind = "model runs"
+    null_l1 = np.array([np.sum(np.abs(q - model_probabilities(propagate_force_errors))) for q in null_q])
+    flat_l1 = np.array([np.sum(np.abs(q - model_probabilities(propagate_force_errors))) for q in flat_q])
+    if tau_int is not None:
+        null_l1 = _studentised(null_l1, 0.0, null_taus, tau_int)
+        flat_l1 = _studentised(flat_l1, 0.0, flat_taus, tau_int)
     return DistributionComparison(
         edges=edges,
         model_probabilities=model,
@@ -1280,11 +1450,111 @@ def compare_with_samples(
         l1_error=float(np.std(boot_l1, ddof=1)),
         overlap=overlap,
         overlap_error=float(np.std(boot_overlap, ddof=1)),
-        l1_null_mean=float(np.mean(null_l1)),
-        l1_null_std=float(np.std(null_l1, ddof=1)),
         n_samples=int(samples.size),
         n_effective=float(n_eff),
+        null_l1=null_l1,
+        flat_l1=flat_l1,
+        null_kind=kind,
+        tau_model=tau_model,
     )
+
+
+@dataclass(frozen=True)
+class AnnulusTest:
+    """Is the colloid depleted at the axis beyond chance, i.e. on an annulus (paper Figs. 5–7)?
+
+    The statistic is the fraction of samples within ``inner_radius`` ρ of the axis. Any P(r) that
+    does not rise away from the axis (no annulus: P non-increasing in r) puts at least the area
+    fraction ``(ρ/r_wall)²`` there, uniform P exactly that, so uniform is the least favourable case of
+    "no annulus": ``null_fractions`` are the fractions of model runs with no lift at all (uniform over
+    the disc), as many and as long as the simulated runs and calibrated to their τ_int
+    (``tau_model`` realised; each set's deviation from the area fraction carried to the runs' τ_int
+    estimate by the square root of its ratio to the set's own estimate, as in
+    :func:`compare_with_samples`), and ``p_value`` the share of them at most as small as ``fraction``.
+    """
+
+    inner_radius: float
+    r_wall: float
+    fraction: float
+    null_fractions: np.ndarray
+    tau_model: float
+
+    @property
+    def uniform_fraction(self) -> float:
+        """The area fraction ``(ρ/r_wall)²``: what no focusing puts within ρ."""
+        return (self.inner_radius / self.r_wall) ** 2
+
+    @property
+    def depletion(self) -> float:
+        """``fraction / uniform_fraction``: 1 for no focusing, 0 for an empty axis region."""
+        return self.fraction / self.uniform_fraction
+
+    @property
+    def p_value(self) -> float:
+        """Share of no-focusing model sets with a fraction at most ``fraction`` (counting this one)."""
+        return float((1 + np.sum(self.null_fractions <= self.fraction)) / (1 + self.null_fractions.size))
+
+    def resolved(self, level: float = 0.05) -> bool:
+        """An annulus at this level: the axis region emptier than no focusing leaves it, p <= level."""
+        return self.p_value <= level
+
+    def runs_needed(self, n_runs: int, depletion: Optional[float] = None, level: float = 0.05) -> float:
+        """Runs of the same length that would resolve a ``depletion`` (default: the measured one) at
+        ``level``, if the null's spread falls as 1/√runs (normal approximation, one-sided); inf if
+        ``depletion >= 1``."""
+        from scipy.stats import norm
+
+        d = self.depletion if depletion is None else float(depletion)
+        spread = float(np.std(self.null_fractions, ddof=1))
+        if d >= 1.0 or spread <= 0.0:
+            return math.inf
+        z = (1.0 - d) * self.uniform_fraction / spread
+        return float(int(n_runs) * (norm.isf(level) / z) ** 2)
+
+
+def annulus_test(radii, r_wall: float, tau_int: float, run_lengths: Optional[Sequence[int]] = None,
+                 inner_fraction: float = 0.25, n_null: int = 400, rng=None) -> AnnulusTest:
+    """Test correlated radial samples for an annulus against no focusing (see :class:`AnnulusTest`).
+
+    Args:
+        radii: radial samples of the colloid centre, the runs one after another, each in time order.
+        r_wall: accessible radius ``R - a`` (> 0).
+        tau_int: τ_int of r of the runs, in samples (> 0), e.g. the mean over the runs.
+        run_lengths: samples per run in the order of ``radii`` (default: one run).
+        inner_fraction: ρ / r_wall of the axis region (in (0, 1); default 1/4, 1/16 of the area),
+            to be fixed before looking at the data.
+        n_null: number of no-focusing model sets (>= 20).
+        rng: numpy Generator or seed.
+
+    Returns:
+        :class:`AnnulusTest`.
+    """
+    r_wall = _positive("r_wall", r_wall)
+    samples = _finite_1d("radii", radii)
+    if np.any(samples < 0.0) or np.any(samples > r_wall * (1.0 + 1e-9)):
+        raise ValueError(f"radii must lie in [0, r_wall = {r_wall!r}]")
+    lengths = np.array([samples.size] if run_lengths is None else run_lengths, dtype=int)
+    if lengths.ndim != 1 or lengths.size < 1 or np.any(lengths < 8) or lengths.sum() != samples.size:
+        raise ValueError(f"run_lengths must be lengths >= 8 that add up to len(radii) = {samples.size}, "
+                         f"got {run_lengths!r}")
+    tau_int = _positive("tau_int", tau_int)
+    if not 0.0 < inner_fraction < 1.0:
+        raise ValueError(f"inner_fraction must lie in (0, 1), got {inner_fraction!r}")
+    if int(n_null) < 20:
+        raise ValueError(f"n_null must be >= 20, got {n_null!r}")
+    generator = _generator(rng)
+    rho = inner_fraction * r_wall
+    flat = LiftForceTable([0.0, r_wall], [0.0, 0.0])
+    runs, _, set_taus = _calibrated_model_runs(
+        flat, 1.0, r_wall, "linear", lengths, tau_int, int(n_null),
+        lambda n, g: _uniform_positions(r_wall, n, g), r_wall**2 / 18.0, generator)  # var(r) of uniform
+    inside = np.zeros(int(n_null))
+    for j in range(runs.shape[1]):
+        inside[j // lengths.size] += np.count_nonzero(runs[: lengths[j % lengths.size], j] < rho)
+    uniform = inner_fraction**2
+    return AnnulusTest(inner_radius=rho, r_wall=r_wall, fraction=float(np.mean(samples < rho)),
+                       null_fractions=_studentised(inside / lengths.sum(), uniform, set_taus, tau_int),
+                       tau_model=float(np.mean(set_taus)))
 
 
 def compare_with_density(

@@ -870,22 +870,33 @@ class _Builder:
             if rk[0] > 0:
                 rk, fk, sk = np.r_[0.0, rk], np.r_[0.0, fk], np.r_[0.0, sk]
             ro = self.r_outer(fp)
+            # f(0) = 0 by the rotational symmetry
+            table = boltzmann.LiftForceTable(rk, fk, sk).with_zero_axis_force()
             try:
-                dist = boltzmann.boltzmann_distribution(boltzmann.LiftForceTable(rk, fk, sk), kBT=1.0, r_wall=ro)
+                dist = boltzmann.boltzmann_distribution(table, kBT=1.0, r_wall=ro)
             except (ValueError, ArithmeticError):
                 continue
             r = self.pooled_r(fp)
-            # the samples are correlated: moving blocks of 2 tau_int (and N_eff = N / block) for the
-            # bootstrap and the noise-only distance; the lift-force errors are propagated into the model
+            # the samples are correlated: moving blocks of 2 tau_int for the bootstrap, and the noise
+            # level from model runs as many, as long and as correlated as the free runs; the lift-force
+            # errors are propagated into the model
             block = _block_length(fp, r.size)
+            tau = _mean_tau(fp)
+            lengths = [int(np.count_nonzero(np.asarray(d.samples["r"], dtype=float) > 0)) for d in fp.runs]
+            model_runs = math.isfinite(tau) and min(lengths) >= 8
             cmp_ = boltzmann.compare_with_samples(dist, r, n_bootstrap=50, block_size=block,
-                                                  propagate_force_errors=True, rng=0)
+                                                  propagate_force_errors=True, rng=0,
+                                                  tau_int=tau if model_runs else None,
+                                                  run_lengths=lengths if model_runs else None)
             cpu = fp.cpu_seconds + sum(p.cpu_seconds for p in cps)
             tag = self.tag(fp)
+            noise = (f"model runs of tau_int {cmp_.tau_model:.1f} samples" if model_runs else
+                     f"multinomial of {cmp_.n_effective:.0f} draws")
             self.row("fig12", "L1 distance Boltzmann vs simulated", tag, cmp_.l1, cmp_.l1_error, math.nan,
-                     f"block bootstrap ({block} samples = 2 tau_int, lift-force errors propagated); sampling "
-                     f"noise alone: {cmp_.l1_null_mean:.3f} +- {cmp_.l1_null_std:.3f}", len(fp.runs), cpu)
-            unc = boltzmann.boltzmann_uncertainty(boltzmann.LiftForceTable(rk, fk, sk), kBT=1.0, r_wall=ro,
+                     f"block bootstrap ({block} samples = 2 tau_int, lift-force errors propagated); noise "
+                     f"alone ({noise}) below {cmp_.threshold():.3f} in 95 %, p = {cmp_.p_value():.2f}, no "
+                     f"focusing told in {100 * cmp_.power():.0f} %: {cmp_.verdict()}", len(fp.runs), cpu)
+            unc = boltzmann.boltzmann_uncertainty(table, kBT=1.0, r_wall=ro,
                                                   n_samples=100, rng=0)
             self.row("fig12", "Boltzmann r_max/R", tag, dist.r_max / R, unc.r_max_error / R, math.nan,
                      f"from the lift force at {len(cps)} positions (kBT = 1); error: the lift-force errors "
@@ -1081,17 +1092,22 @@ def _legend_below(ax, fontsize="x-small", **kw):
         ax.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.16), fontsize=fontsize, **kw)
 
 
-def _block_length(point, n_pooled: int) -> int:
-    """ceil(2 τ_int) of the r series of a free point (mean τ_int over its runs), at most n/4."""
-
+def _mean_tau(point) -> float:
+    """Mean τ_int of the r series of a free point's runs (NaN if none is long enough)."""
     taus = []
     for d in point.runs:
         x = np.asarray(d.samples["r"], float)
         if x.size >= 16 and np.ptp(x) > 0:
             taus.append(autocorrelation_time(x).tau_int)
-    if not taus:
+    return float(np.mean(taus)) if taus else math.nan
+
+
+def _block_length(point, n_pooled: int) -> int:
+    """ceil(2 τ_int) of the r series of a free point (mean τ_int over its runs), at most n/4."""
+    tau = _mean_tau(point)
+    if not math.isfinite(tau):
         return 1
-    return int(min(max(1, math.ceil(2.0 * float(np.mean(taus)))), max(1, n_pooled // 4)))
+    return int(min(max(1, math.ceil(2.0 * tau)), max(1, n_pooled // 4)))
 
 
 def _histogram_errors(series, hist, r_outer, min_batches: int = 8):

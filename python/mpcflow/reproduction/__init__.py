@@ -42,7 +42,8 @@ Derived numbers
   errors by sampling the lift table (:func:`mpcflow.boltzmann.boltzmann_uncertainty`); r_max, b.
 * free runs: the weighted KDE P(r) of the pooled r series (:func:`mpcflow.kde.radial_kde`); r_max, b
   per run and their spread; the L1 distance to the Boltzmann P(r) with its block-bootstrap error
-  and the distance that sampling noise alone gives (:func:`mpcflow.boltzmann.compare_with_samples`).
+  and the distances that noise alone and no focusing give in model runs as long and as correlated
+  as the free runs (:func:`mpcflow.boltzmann.compare_with_samples`).
 """
 
 from .build import Reproduction, make_reproduction

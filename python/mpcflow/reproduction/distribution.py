@@ -15,7 +15,7 @@ from ..stats import autocorrelation_time, fit_power_law
 from .document import Document
 from .paper import PAPER, PAPER_FLUID
 from .results import Curve, force_text, size_text
-from .text import fmt_g, legend_below, pm, sigmas
+from .text import Z_RESOLVED, agreement, fmt_g, legend_below, pm, resolved, sigmas
 
 
 SAMPLING_SEED = 20120080
@@ -71,7 +71,7 @@ class DistributionSection(Document):
                 z = (unc.fwhm / R - law) / (unc.fwhm_error / R)
                 rel = unc.fwhm_error / unc.fwhm
                 law_txt = f"{law:.3f} ({sigmas(z)}: " + (
-                    "disagrees" if abs(z) >= 2 else "agrees" if rel < 0.25 else
+                    "disagrees" if resolved(z) else "agrees" if rel < 0.25 else
                     f"consistent, but b is known only to ± {100 * rel:.0f} %") + ")"
             on_axis[c.name()] = float(np.mean(unc.r_max_samples < 0.5 * (rr[1] - rr[0]) + 1e-12))
             rows.append([c.label(), c.key.size(), pm(unc.r_max / R, unc.r_max_error / R),
@@ -96,34 +96,38 @@ class DistributionSection(Document):
             ax.fill_between(P.r / R, lo * R**2, hi * R**2, color=line.get_color(), alpha=0.12, lw=0,
                             hatch="..")
             rm, b = p.est("r_max", 1.0 / R), p.est("b", 1.0 / R)
-            # an annulus: the pooled P(r) peaks off the axis, the band's lower edge at the peak above
-            # its upper edge on the axis (Figs. 5-7 show one for every size and Re)
+            # an annulus (Figs. 5-7 show one for every size and Re): the axis region emptier than no
+            # focusing leaves it, tested against no-focusing model runs as correlated as the free runs
             k = int(np.argmax(P.P))
-            annuli.append((p, P.r[k] / R, bool(P.r[k] > 0 and lo[k] > hi[0]), lo[k] * R**2, hi[0] * R**2))
+            pos = [x[x > 0] for x in runs]
+            test = bz.annulus_test(np.concatenate(pos), R - a, float(np.mean(taus)),
+                                   run_lengths=[x.size for x in pos], rng=SAMPLING_SEED)
             match = [c for c in usable if c.key.setting() == p.key.setting()]
+            # what the Boltzmann route of the same point puts in the axis region, against no focusing
+            predicted = (float(boltzmann[match[0].key.curve()].distribution.cdf(test.inner_radius))
+                         / test.uniform_fraction if match else math.nan)
+            annuli.append((p, P.r[k] / R, test, predicted))
             dist = "no lift curve of the same point"
             diff = "—"
             if match:
                 unc = boltzmann[match[0].key.curve()]
-                cmp = bz.compare_with_samples(unc.distribution, r[r > 0], block_size=block, rng=SAMPLING_SEED)
-                # the test's power: the L1 distance from the Boltzmann P(r) to no focusing at all (uniform
-                # over the accessible cross-section); noise alone as large as that tells nothing
-                uniform = np.diff(cmp.edges**2) / (cmp.edges[-1] ** 2 - cmp.edges[0] ** 2)
-                l1_flat = float(np.sum(np.abs(cmp.model_probabilities - uniform)))
-                obs_flat = float(np.sum(np.abs(cmp.sample_probabilities - uniform)))
-                if cmp.l1_null_mean + 2 * cmp.l1_null_std >= l1_flat:
-                    verdict = (f"cannot tell: noise alone (from {cmp.n_effective:.0f} independent blocks) is as "
-                               f"large as the distance from Boltzmann to no focusing at all ({l1_flat:.3f}); the "
-                               f"free runs' histogram is {obs_flat:.3f} from no focusing, {cmp.l1:.3f} ± "
-                               f"{cmp.l1_error:.3f} (block bootstrap) from Boltzmann; longer free runs would tell")
-                else:
-                    verdict = ("agree" if cmp.l1 <= cmp.l1_null_mean + 3 * cmp.l1_null_std + 2 * cmp.l1_error
-                               else "disagree")
-                dist = (f"L1 = {cmp.l1:.3f} ± {cmp.l1_error:.3f}; from noise alone "
-                        f"{cmp.l1_null_mean:.3f} ± {cmp.l1_null_std:.3f}: " + verdict)
+                # the noise level from model runs: Langevin runs in the Boltzmann potential as many, as
+                # long and as correlated (mean τ_int) as the free runs, the lift errors propagated
+                cmp = bz.compare_with_samples(unc.distribution, np.concatenate(pos), block_size=block,
+                                              rng=SAMPLING_SEED, tau_int=float(np.mean(taus)),
+                                              run_lengths=[x.size for x in pos], propagate_force_errors=True,
+                                              n_bootstrap=100)
+                verdict = cmp.verdict()
+                power = cmp.power()
+                dist = (f"L1 = {cmp.l1:.3f} ± {cmp.l1_error:.3f} (block bootstrap); noise alone stays below "
+                        f"{cmp.threshold():.3f} in 95 % (model runs of τ_int {cmp.tau_model:.0f} samples, the "
+                        f"free runs' {np.mean(taus):.0f}; p = {cmp.p_value():.2f}); no focusing would be "
+                        f"{np.mean(cmp.flat_l1):.2f} ± {np.std(cmp.flat_l1, ddof=1):.2f}, told in "
+                        f"{100 * power:.0f} %: **{verdict}**"
+                        + ("; longer free runs would tell" if verdict == "cannot tell" else ""))
                 self.summarize("12", f"free P(r) against Boltzmann, Re = {p.key.re:g}, a/R = {p.key.a:g}, "
                                f"{p.key.force()}, {p.key.size()}", "they agree",
-                               f"L1 = {cmp.l1:.3f} (noise alone {cmp.l1_null_mean:.3f})", verdict.split(":")[0])
+                               f"L1 = {cmp.l1:.3f} (noise alone < {cmp.threshold():.3f} in 95 %)", verdict)
                 # r_max and b side by side: the free runs' σ_mean from their eq. 11 spread (N ≥ 2),
                 # the Boltzmann one from the sampled lift errors
                 parts = []
@@ -172,6 +176,19 @@ class DistributionSection(Document):
             self.table(["free point", "size", "runs", "r_max/R (KDE)", "b/R (KDE)",
                         "free − Boltzmann (σ_mean of the free runs and of the Boltzmann route)",
                         "L1 distance of P(r) to Boltzmann", "CPU h"], comp_rows)
+            self.w("The distance test (`mpcflow.boltzmann.compare_with_samples`): L1 = Σ |p − q| of "
+                   "the 40-bin histograms of the free runs and of the Boltzmann P(r). Its noise level comes "
+                   "from model runs: 200 sets of Langevin runs (eq. 13, overdamped) in the Boltzmann "
+                   "potential, as many and as long as the free runs, their friction calibrated so that "
+                   "their τ_int of r is the free runs' mean, each set's distance taken to a Boltzmann P(r) "
+                   "redrawn within the lift errors and carried to the free runs' τ_int by √(τ_int / the "
+                   "set's own estimate), so that the noise of τ_int itself, estimated from few runs, is "
+                   "allowed for. They agree when L1 stays below the 95 % point of those distances; the test "
+                   "counts only if it would tell no focusing at all (as many runs, as correlated, without "
+                   "lift: uniform over the cross-section) in at least 80 % of draws, else it cannot tell. "
+                   "A multinomial of n/(2 τ_int) independent draws would overstate the "
+                   "noise: a correlated run sweeps through several bins within one τ_int.")
+            self.w()
         else:
             self.w("No free runs yet: the Boltzmann-versus-free comparison (paper Fig. 12) **cannot tell**.")
             self.summarize("12", "free P(r) against Boltzmann", "they agree", "—", "cannot tell (no free runs)")
@@ -231,8 +248,8 @@ class DistributionSection(Document):
                 d, de = (v1 - v0) / R, math.hypot(e0, e1) / R
                 z = d / de if de > 0 else math.inf * np.sign(d)
                 said.append(f"{name} {v0 / R:.3f} → {v1 / R:.3f} ({pm(d, de)}, {sigmas(z)}): "
-                            + ("as the paper's, it " + paper if z <= -2 else
-                               "opposite to the paper's" if z >= 2 else "not resolved"))
+                            + ("as the paper's, it " + paper if z <= -Z_RESOLVED else
+                               "opposite to the paper's" if z >= Z_RESOLVED else "not resolved"))
             self.w(f"- **Size trend (Figs. 6b, 7; Boltzmann route)**, Re = {ch[3]:g}, {force_text(mg)}, "
                    f"{size_text(*ch[:3])}, a/R = {a0:g} → {a1:g}: " + "; ".join(said) + ".")
             self.w()
@@ -247,29 +264,51 @@ class DistributionSection(Document):
             self.w()
             return
         found = {}
-        for p, r_pk, ring, lo_pk, hi_0 in annuli:
+        for p, r_pk, test, predicted in annuli:
+            ring = test.resolved()
             found.setdefault(p.key.mg, []).append(ring)
             self.summarize("5–7", f"annulus of the free sphere, Re = {p.key.re:g}, a/R = {p.key.a:g}, "
-                           f"{p.key.force()}, {p.key.size()}", "an annulus", f"P(r) peaks at r/R = {r_pk:.2f}",
-                           "an annulus" if ring else "no annulus resolved")
+                           f"{p.key.force()}, {p.key.size()}", "an annulus",
+                           f"P(r) peaks at r/R = {r_pk:.2f}; axis region at {test.depletion:.2f} of no "
+                           f"focusing (p = {test.p_value:.2f})", "an annulus" if ring else "no annulus resolved")
+            rho = test.inner_radius / p.key.R
             self.w(f"- **Annulus** (free sphere, Re = {p.key.re:g}, a/R = {p.key.a:g}, {p.key.force()}, "
-                   f"{p.key.size()}): the pooled P(r) peaks at r/R = {r_pk:.2f}; "
-                   + (f"the lower edge of its band there ({lo_pk:.2f}) is above the upper edge on the axis "
-                      f"({hi_0:.2f}): **an annulus**, as in the paper's Figs. 5–7." if ring else
-                      f"the band at the peak (lower edge {lo_pk:.2f}) overlaps the band on the axis (upper "
-                      f"edge {hi_0:.2f}): **no annulus resolved**" +
-                      (" (P(r) is largest on the axis)." if r_pk == 0 else "; longer runs would tell.")))
+                   f"{p.key.size()}): the pooled P(r) peaks at r/R = {r_pk:.2f}; within r/R < {rho:.3f} (a "
+                   f"quarter of the accessible radius, 1/16 of its area) the runs spent {100 * test.fraction:.1f} % "
+                   f"of their samples, no focusing would spend {100 * test.uniform_fraction:.2f} % (any P(r) "
+                   f"without an annulus at least that): {test.depletion:.2f} of it, p = {test.p_value:.2f} "
+                   f"against no-focusing model runs as long and as correlated (τ_int {test.tau_model:.0f} "
+                   "samples)" + (f"; the Boltzmann route of this point predicts {predicted:.2f}"
+                                 if math.isfinite(predicted) else "") + ": "
+                   + ("**an annulus**, as in the paper's Figs. 5–7." if ring else
+                                   "**no annulus resolved** at 95 %" + (
+                                       " (P(r) is largest on the axis)." if r_pk == 0 else
+                                       "; " + self.annulus_cost(p, test, predicted) + ".")))
         said = []
         for mg in sorted(found):
             name = force_text(mg)
             rings = found[mg]
             said.append(f"{name}: " + ("an annulus at every free point run" if all(rings) else
-                                       "no annulus at any free point run" if not any(rings) else
+                                       "no annulus resolved yet at any free point run" if not any(rings) else
                                        f"an annulus at {sum(rings)} of {len(rings)} free points"))
         self.w("- **Which convention gives the paper's picture** (an annulus in Figs. 5–7, an off-axis "
                "r_eq in Fig. 9): " + "; ".join(said) + ". The r_eq of each convention is in the force "
                "section above.")
         self.w()
+
+    @staticmethod
+    def annulus_cost(p, test, predicted: float) -> str:
+        """What would resolve an annulus: runs (and CPU hours) at the measured depletion and at the
+        Boltzmann route's prediction."""
+        per_run = p.cpu_hours / p.n
+        said = []
+        for what, d in (("if the measured depletion holds", None), ("at the Boltzmann route's", predicted)):
+            if d is not None and not math.isfinite(d):
+                continue
+            n = test.runs_needed(p.n, d)
+            said.append(f"{what}, about {math.ceil(n)} runs ({math.ceil(n) * per_run:.0f} CPU h)"
+                        if math.isfinite(n) else f"{what}, none (no depletion)")
+        return "what would resolve it at 95 % (normal approximation): " + "; ".join(said)
 
     def width_exponents(self, usable: List["Curve"], boltzmann: Dict[Tuple, Any]):
         """Fig. 7 from the Boltzmann route: b/R = A (a/R)^α Re^β per force convention and size."""
@@ -294,7 +333,7 @@ class DistributionSection(Document):
                 (al, be_), (ale, bee) = fit.exponents, fit.exponents_err
                 self.summarize("7", f"width exponents of b/R, R = {R:g}, {force}", f"{pa:g}, {pr:g}",
                                f"{pm(al, ale)}, {pm(be_, bee)}",
-                               "agree" if abs(al - pa) < 2 * ale and abs(be_ - pr) < 2 * bee else "disagree")
+                               "disagree" if resolved(al - pa, ale) or resolved(be_ - pr, bee) else "agree")
                 self.w(f"- **Width exponents** (Boltzmann route, R = {R:g}, {force}, {len(items)} curves): "
                        f"b/R ∝ (a/R)^{al:.2f} ± {ale:.2f} Re^{be_:.2f} ± {bee:.2f}; paper {pa:g} and {pr:g}: "
                        f"{(al - pa) / ale:+.1f} σ and {(be_ - pr) / bee:+.1f} σ.")
@@ -307,7 +346,7 @@ class DistributionSection(Document):
                     fit = fit_power_law(b[m], a[m], y_err=be[m], absolute_sigma=True)
                     al, ale = fit.exponents[0], fit.exponents_err[0]
                     self.summarize("7", f"width exponent of b/R in a/R, R = {R:g}, Re = {r0:g}, {force}", f"{pa:g}",
-                                   pm(al, ale), "agrees" if abs(al - pa) < 2 * ale else f"disagrees ({sigmas((al - pa) / ale)})")
+                                   pm(al, ale), agreement((al - pa) / ale))
                     self.w(f"- **Width exponent in a/R** (Boltzmann route, R = {R:g}, Re = {r0:g}, {force}, "
                            f"{int(m.sum())} sizes): b/R ∝ (a/R)^{al:.2f} ± {ale:.2f}; paper {pa:g}: "
                            f"{(al - pa) / ale:+.1f} σ. The Re exponent needs one size at two Re.")
