@@ -1247,6 +1247,22 @@ class DistributionComparison:
         return "agree" if self.l1 <= self.threshold(level) else "disagree"
 
 
+def _run_lengths(run_lengths, n_samples: int) -> np.ndarray:
+    """The samples per run of a test on model runs: lengths >= 8 that add up to the samples."""
+    lengths = np.array([n_samples] if run_lengths is None else run_lengths, dtype=int)
+    if lengths.ndim != 1 or lengths.size < 1 or np.any(lengths < 8) or lengths.sum() != n_samples:
+        raise ValueError(f"run_lengths must be lengths >= 8 that add up to len(radii) = {n_samples}, "
+                         f"got {run_lengths!r}")
+    return lengths
+
+
+def _n_null(n_null) -> int:
+    """The number of noise-alone draws of a test: at least 20."""
+    if int(n_null) < 20:
+        raise ValueError(f"n_null must be >= 20, got {n_null!r}")
+    return int(n_null)
+
+
 def _uniform_positions(r_wall: float, n: int, rng: np.random.Generator) -> np.ndarray:
     radii = r_wall * np.sqrt(rng.random(n))
     angle = rng.uniform(0.0, 2.0 * np.pi, n)
@@ -1373,16 +1389,11 @@ def compare_with_samples(
         raise ValueError("edges must be strictly increasing, non-negative, with at least 2 entries")
     if int(n_bootstrap) < 2:
         raise ValueError(f"n_bootstrap must be >= 2, got {n_bootstrap!r}")
-    if int(n_null) < 20:
-        raise ValueError(f"n_null must be >= 20, got {n_null!r}")
-    n_null = int(n_null)
+    n_null = _n_null(n_null)
     block_size = int(block_size)
     if not 1 <= block_size <= samples.size:
         raise ValueError(f"block_size must be in [1, len(radii) = {samples.size}], got {block_size!r}")
-    lengths = np.array([samples.size] if run_lengths is None else run_lengths, dtype=int)
-    if lengths.ndim != 1 or lengths.size < 1 or np.any(lengths < 8) or lengths.sum() != samples.size:
-        raise ValueError(f"run_lengths must be lengths >= 8 that add up to len(radii) = {samples.size}, "
-                         f"got {run_lengths!r}")
+    lengths = _run_lengths(run_lengths, samples.size)
     if tau_int is not None:
         tau_int = _positive("tau_int", tau_int)
     generator = _generator(rng)
@@ -1533,22 +1544,18 @@ def annulus_test(radii, r_wall: float, tau_int: float, run_lengths: Optional[Seq
     samples = _finite_1d("radii", radii)
     if np.any(samples < 0.0) or np.any(samples > r_wall * (1.0 + 1e-9)):
         raise ValueError(f"radii must lie in [0, r_wall = {r_wall!r}]")
-    lengths = np.array([samples.size] if run_lengths is None else run_lengths, dtype=int)
-    if lengths.ndim != 1 or lengths.size < 1 or np.any(lengths < 8) or lengths.sum() != samples.size:
-        raise ValueError(f"run_lengths must be lengths >= 8 that add up to len(radii) = {samples.size}, "
-                         f"got {run_lengths!r}")
+    lengths = _run_lengths(run_lengths, samples.size)
     tau_int = _positive("tau_int", tau_int)
     if not 0.0 < inner_fraction < 1.0:
         raise ValueError(f"inner_fraction must lie in (0, 1), got {inner_fraction!r}")
-    if int(n_null) < 20:
-        raise ValueError(f"n_null must be >= 20, got {n_null!r}")
+    n_null = _n_null(n_null)
     generator = _generator(rng)
     rho = inner_fraction * r_wall
     flat = LiftForceTable([0.0, r_wall], [0.0, 0.0])
     runs, _, set_taus = _calibrated_model_runs(
-        flat, 1.0, r_wall, "linear", lengths, tau_int, int(n_null),
+        flat, 1.0, r_wall, "linear", lengths, tau_int, n_null,
         lambda n, g: _uniform_positions(r_wall, n, g), r_wall**2 / 18.0, generator)  # var(r) of uniform
-    inside = np.zeros(int(n_null))
+    inside = np.zeros(n_null)
     for j in range(runs.shape[1]):
         inside[j // lengths.size] += np.count_nonzero(runs[: lengths[j % lengths.size], j] < rho)
     uniform = inner_fraction**2
