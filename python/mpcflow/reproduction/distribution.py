@@ -106,7 +106,10 @@ class DistributionSection(Document):
             # what the Boltzmann route of the same point puts in the axis region, against no focusing
             predicted = (float(boltzmann[match[0].key.curve()].distribution.cdf(test.inner_radius))
                          / test.uniform_fraction if match else math.nan)
-            annuli.append((p, P.r[k] / R, test, predicted))
+            # the first radius off the axis that lift curve has: the Boltzmann P(r) there is the linear
+            # interpolation of the lift between r = 0 and it
+            first = float(match[0].r[match[0].r > 0].min()) if match else math.nan
+            annuli.append((p, P.r[k] / R, test, predicted, first))
             dist = "no lift curve of the same point"
             diff = "—"
             if match:
@@ -264,7 +267,7 @@ class DistributionSection(Document):
             self.w()
             return
         found = {}
-        for p, r_pk, test, predicted in annuli:
+        for p, r_pk, test, predicted, first in annuli:
             ring = test.resolved()
             found.setdefault(p.key.mg, []).append(ring)
             self.summarize("5–7", f"annulus of the free sphere, Re = {p.key.re:g}, a/R = {p.key.a:g}, "
@@ -278,8 +281,9 @@ class DistributionSection(Document):
                    f"of their samples, no focusing would spend {100 * test.uniform_fraction:.2f} % (any P(r) "
                    f"without an annulus at least that): {test.depletion:.2f} of it, p = {test.p_value:.2f} "
                    f"against no-focusing model runs as long and as correlated (τ_int {test.tau_model:.0f} "
-                   "samples)" + (f"; the Boltzmann route of this point predicts {predicted:.2f}"
-                                 if math.isfinite(predicted) else "") + ": "
+                   "samples)" + (f"; the Boltzmann route of this point predicts {predicted:.2f} (its lift "
+                                 f"interpolated linearly from the axis to r/R = {first:g}, the first radius "
+                                 "run off it)" if math.isfinite(predicted) else "") + ": "
                    + ("**an annulus**, as in the paper's Figs. 5–7." if ring else
                                    "**no annulus resolved** at 95 %" + (
                                        " (P(r) is largest on the axis)." if r_pk == 0 else
