@@ -592,6 +592,28 @@ def test_annulus_test_tells_an_annulus_from_no_focusing():
     assert abs(np.mean(flat.null_fractions) - 1 / 16) < 3 * np.std(flat.null_fractions) / math.sqrt(200)
 
 
+def test_annulus_test_against_the_boltzmann_prediction():
+    """Runs at kBT = 1 match their own Boltzmann P(r) in the axis region; runs at kBT = 0.3 (axis
+    region empty) do not match the prediction of a lift 50 times weaker (P(r) nearly uniform). The
+    same-mobility null is the wider one (a sphere with no lift decorrelates more slowly), and p
+    takes the larger."""
+    from mpcflow.boltzmann import AnnulusTest
+    from mpcflow.stats import autocorrelation_time
+
+    table = table_with(40).with_zero_axis_force()
+    own = boltzmann_distribution(table, 1.0, R_WALL)
+    weak = boltzmann_distribution(LiftForceTable(table.r, 0.02 * table.f), 1.0, R_WALL)
+    for kBT, reference, agrees in ((1.0, own, True), (0.3, weak, False)):
+        runs = langevin_runs(kBT, 2, 400, seed=21)
+        tau = float(np.mean([autocorrelation_time(x).tau_int for x in runs]))
+        test = annulus_test(np.concatenate(runs), R_WALL, tau, run_lengths=[400, 400], rng=22, n_null=200,
+                            reference=reference)
+        assert test.reference_fraction == pytest.approx(float(reference.cdf(0.25)))
+        assert (test.reference_p_value > 0.05) == agrees, (kBT, test.fraction, test.reference_fraction, test.reference_p_value)
+        assert np.std(test.mobility_fractions) > np.std(test.null_fractions)
+        assert test.p_value >= AnnulusTest._lower_p(test.null_fractions, test.fraction)
+
+
 def test_annulus_runs_needed_scale_as_the_null_spread():
     """A depletion just at the 5 % point of the null needs the runs it has; a quarter of that excess
     needs 16 times as many; no depletion none."""
@@ -601,9 +623,11 @@ def test_annulus_runs_needed_scale_as_the_null_spread():
     spread = np.std(null, ddof=1)
     at_level = AnnulusTest(0.25, 1.0, 1 / 16 - 1.6448536 * spread, null, 10.0)
     assert at_level.p_value == pytest.approx(0.05, abs=0.003)
-    assert at_level.runs_needed(4) == pytest.approx(4.0, rel=1e-6)
+    # at 50 % power the runs it has; at 80 % power ((z_0.05 + z_0.8) / z_0.05)² as many
+    assert at_level.runs_needed(4, power=0.5) == pytest.approx(4.0, rel=1e-6)
+    assert at_level.runs_needed(4) == pytest.approx(4.0 * ((1.6448536 + 0.8416212) / 1.6448536) ** 2, rel=1e-6)
     quarter = 1 - 0.25 * (1 - at_level.depletion)
-    assert at_level.runs_needed(4, quarter) == pytest.approx(64.0, rel=1e-6)
+    assert at_level.runs_needed(4, quarter, power=0.5) == pytest.approx(64.0, rel=1e-6)
     assert at_level.runs_needed(4, 1.0) == math.inf
 
 

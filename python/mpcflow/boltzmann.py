@@ -1473,15 +1473,23 @@ def compare_with_samples(
 @dataclass(frozen=True)
 class AnnulusTest:
     """Is the colloid depleted at the axis beyond chance, i.e. on an annulus (paper Figs. 5–7)?
+    And, given the Boltzmann P(r) of its lift, does that predict the axis region right?
 
-    The statistic is the fraction of samples within ``inner_radius`` ρ of the axis. Any P(r) that
-    does not rise away from the axis (no annulus: P non-increasing in r) puts at least the area
-    fraction ``(ρ/r_wall)²`` there, uniform P exactly that, so uniform is the least favourable case of
-    "no annulus": ``null_fractions`` are the fractions of model runs with no lift at all (uniform over
-    the disc), as many and as long as the simulated runs and calibrated to their τ_int
-    (``tau_model`` realised; each set's deviation from the area fraction carried to the runs' τ_int
-    estimate by the square root of its ratio to the set's own estimate, as in
-    :func:`compare_with_samples`), and ``p_value`` the share of them at most as small as ``fraction``.
+    The statistic is the fraction of samples within ``inner_radius`` ρ of the axis. Any P(r) per
+    unit area that does not rise away from the axis (no annulus) puts at least the area fraction
+    ``(ρ/r_wall)²`` there, uniform P exactly that, so uniform is the least favourable mean of "no
+    annulus". ``null_fractions``: the fractions of model runs with no lift at all (uniform over the
+    disc), as many and as long as the simulated runs, calibrated to their τ_int (``tau_model``
+    realised; each set's deviation from the area fraction carried to the runs' τ_int estimate by
+    the square root of its ratio to the set's own estimate, as in :func:`compare_with_samples`).
+    A sphere with no lift decorrelates more slowly than a focused one of the same mobility, which
+    widens the null; so with a ``reference`` Boltzmann distribution also ``mobility_fractions``:
+    runs with no lift and the friction that gives the runs' τ_int in the reference's potential
+    (not rescaled). ``p_value`` is the larger of the two one-sided p (share of null sets at most as
+    small as ``fraction``): the conservative one. ``reference_fractions``: model runs in the
+    reference's potential, calibrated and rescaled like the null, for the two-sided
+    ``reference_p_value`` of the measured fraction against the Boltzmann prediction
+    ``reference_fraction`` (NaN without a reference).
     """
 
     inner_radius: float
@@ -1489,6 +1497,9 @@ class AnnulusTest:
     fraction: float
     null_fractions: np.ndarray
     tau_model: float
+    mobility_fractions: Optional[np.ndarray] = None
+    reference_fraction: float = math.nan
+    reference_fractions: Optional[np.ndarray] = None
 
     @property
     def uniform_fraction(self) -> float:
@@ -1500,19 +1511,36 @@ class AnnulusTest:
         """``fraction / uniform_fraction``: 1 for no focusing, 0 for an empty axis region."""
         return self.fraction / self.uniform_fraction
 
+    @staticmethod
+    def _lower_p(null: np.ndarray, value: float) -> float:
+        return float((1 + np.sum(null <= value)) / (1 + null.size))
+
     @property
     def p_value(self) -> float:
-        """Share of no-focusing model sets with a fraction at most ``fraction`` (counting this one)."""
-        return float((1 + np.sum(self.null_fractions <= self.fraction)) / (1 + self.null_fractions.size))
+        """One-sided p of no annulus: the larger over the τ_int-calibrated and the same-mobility null."""
+        p = self._lower_p(self.null_fractions, self.fraction)
+        if self.mobility_fractions is not None:
+            p = max(p, self._lower_p(self.mobility_fractions, self.fraction))
+        return p
+
+    @property
+    def reference_p_value(self) -> float:
+        """Two-sided p of the measured fraction against the reference's model runs (NaN without)."""
+        if self.reference_fractions is None:
+            return math.nan
+        low = self._lower_p(self.reference_fractions, self.fraction)
+        high = float((1 + np.sum(self.reference_fractions >= self.fraction)) / (1 + self.reference_fractions.size))
+        return min(1.0, 2.0 * min(low, high))
 
     def resolved(self, level: float = 0.05) -> bool:
         """An annulus at this level: the axis region emptier than no focusing leaves it, p <= level."""
         return self.p_value <= level
 
-    def runs_needed(self, n_runs: int, depletion: Optional[float] = None, level: float = 0.05) -> float:
+    def runs_needed(self, n_runs: int, depletion: Optional[float] = None, level: float = 0.05,
+                    power: float = 0.8) -> float:
         """Runs of the same length that would resolve a ``depletion`` (default: the measured one) at
-        ``level``, if the null's spread falls as 1/√runs (normal approximation, one-sided); inf if
-        ``depletion >= 1``."""
+        ``level`` with probability ``power``, if the null's spread falls as 1/√runs (normal
+        approximation, one-sided, the τ_int-calibrated null); inf if ``depletion >= 1``."""
         from scipy.stats import norm
 
         d = self.depletion if depletion is None else float(depletion)
@@ -1520,12 +1548,22 @@ class AnnulusTest:
         if d >= 1.0 or spread <= 0.0:
             return math.inf
         z = (1.0 - d) * self.uniform_fraction / spread
-        return float(int(n_runs) * (norm.isf(level) / z) ** 2)
+        return float(int(n_runs) * ((norm.isf(level) + norm.ppf(power)) / z) ** 2)
+
+
+def _inner_fractions(radii: np.ndarray, lengths: np.ndarray, rho: float) -> np.ndarray:
+    """Fraction of each set's samples (column j belongs to set j // len(lengths)) within ``rho``."""
+    inside = np.zeros(radii.shape[1] // lengths.size)
+    for j in range(radii.shape[1]):
+        inside[j // lengths.size] += np.count_nonzero(radii[: lengths[j % lengths.size], j] < rho)
+    return inside / lengths.sum()
 
 
 def annulus_test(radii, r_wall: float, tau_int: float, run_lengths: Optional[Sequence[int]] = None,
-                 inner_fraction: float = 0.25, n_null: int = 400, rng=None) -> AnnulusTest:
-    """Test correlated radial samples for an annulus against no focusing (see :class:`AnnulusTest`).
+                 inner_fraction: float = 0.25, n_null: int = 400, rng=None,
+                 reference: Optional[BoltzmannDistribution] = None) -> AnnulusTest:
+    """Test correlated radial samples for an annulus against no focusing, and, with a
+    ``reference``, their axis region against its Boltzmann prediction (see :class:`AnnulusTest`).
 
     Args:
         radii: radial samples of the colloid centre, the runs one after another, each in time order.
@@ -1534,8 +1572,10 @@ def annulus_test(radii, r_wall: float, tau_int: float, run_lengths: Optional[Seq
         run_lengths: samples per run in the order of ``radii`` (default: one run).
         inner_fraction: ρ / r_wall of the axis region (in (0, 1); default 1/4, 1/16 of the area),
             to be fixed before looking at the data.
-        n_null: number of no-focusing model sets (>= 20).
+        n_null: number of model sets per null (>= 20).
         rng: numpy Generator or seed.
+        reference: the Boltzmann distribution of the same point (its r_wall must be ``r_wall`` and
+            its table's f(0) = 0), or None.
 
     Returns:
         :class:`AnnulusTest`.
@@ -1549,19 +1589,37 @@ def annulus_test(radii, r_wall: float, tau_int: float, run_lengths: Optional[Seq
     if not 0.0 < inner_fraction < 1.0:
         raise ValueError(f"inner_fraction must lie in (0, 1), got {inner_fraction!r}")
     n_null = _n_null(n_null)
+    if reference is not None and abs(reference.r_wall - r_wall) > 1e-9 * r_wall:
+        raise ValueError(f"reference.r_wall = {reference.r_wall!r} must be r_wall = {r_wall!r}")
     generator = _generator(rng)
     rho = inner_fraction * r_wall
-    flat = LiftForceTable([0.0, r_wall], [0.0, 0.0])
-    runs, _, set_taus = _calibrated_model_runs(
-        flat, 1.0, r_wall, "linear", lengths, tau_int, n_null,
-        lambda n, g: _uniform_positions(r_wall, n, g), r_wall**2 / 18.0, generator)  # var(r) of uniform
-    inside = np.zeros(n_null)
-    for j in range(runs.shape[1]):
-        inside[j // lengths.size] += np.count_nonzero(runs[: lengths[j % lengths.size], j] < rho)
     uniform = inner_fraction**2
+    flat = LiftForceTable([0.0, r_wall], [0.0, 0.0])
+
+    def uniform_start(n, g):
+        return _uniform_positions(r_wall, n, g)
+
+    runs, _, set_taus = _calibrated_model_runs(flat, 1.0, r_wall, "linear", lengths, tau_int, n_null,
+                                               uniform_start, r_wall**2 / 18.0, generator)  # var(r) of uniform
+    null = _studentised(_inner_fractions(runs, lengths, rho), uniform, set_taus, tau_int)
+    extra = {}
+    if reference is not None:
+        lift = reference.lift
+        if abs(lift.table.f[0]) > 0.0:
+            raise ValueError("the reference's lift table must have f(0) = 0; use table.with_zero_axis_force()")
+        model, friction, model_taus = _calibrated_model_runs(
+            lift.table, reference.kBT, r_wall, lift.method, lengths, tau_int, n_null, reference.sample_positions,
+            float(np.var(reference.sample_radii(4000, generator))), generator)
+        expected = float(reference.cdf(rho))
+        # the same mobility with no lift: the friction found in the reference's potential, unscaled;
+        # the inertial time kept at the model runs' (M/ξ = 5 % of tau_int)
+        same = _model_run_radii(flat, reference.kBT, r_wall, "linear", lengths, friction, tau_int,
+                                uniform_start(n_null * lengths.size, generator), generator)
+        extra = dict(mobility_fractions=_inner_fractions(same, lengths, rho), reference_fraction=expected,
+                     reference_fractions=_studentised(_inner_fractions(model, lengths, rho), expected,
+                                                      model_taus, tau_int))
     return AnnulusTest(inner_radius=rho, r_wall=r_wall, fraction=float(np.mean(samples < rho)),
-                       null_fractions=_studentised(inside / lengths.sum(), uniform, set_taus, tau_int),
-                       tau_model=float(np.mean(set_taus)))
+                       null_fractions=null, tau_model=float(np.mean(set_taus)), **extra)
 
 
 def compare_with_density(

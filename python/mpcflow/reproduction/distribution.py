@@ -97,19 +97,18 @@ class DistributionSection(Document):
                             hatch="..")
             rm, b = p.est("r_max", 1.0 / R), p.est("b", 1.0 / R)
             # an annulus (Figs. 5-7 show one for every size and Re): the axis region emptier than no
-            # focusing leaves it, tested against no-focusing model runs as correlated as the free runs
+            # focusing leaves it, tested against no-focusing model runs as correlated as the free runs;
+            # and that region against the Boltzmann route of the same point
             k = int(np.argmax(P.P))
             pos = [x[x > 0] for x in runs]
-            test = bz.annulus_test(np.concatenate(pos), R - a, float(np.mean(taus)),
-                                   run_lengths=[x.size for x in pos], rng=SAMPLING_SEED)
             match = [c for c in usable if c.key.setting() == p.key.setting()]
-            # what the Boltzmann route of the same point puts in the axis region, against no focusing
-            predicted = (float(boltzmann[match[0].key.curve()].distribution.cdf(test.inner_radius))
-                         / test.uniform_fraction if match else math.nan)
+            test = bz.annulus_test(np.concatenate(pos), R - a, float(np.mean(taus)),
+                                   run_lengths=[x.size for x in pos], rng=SAMPLING_SEED,
+                                   reference=boltzmann[match[0].key.curve()].distribution if match else None)
             # the first radius off the axis that lift curve has: the Boltzmann P(r) there is the linear
             # interpolation of the lift between r = 0 and it
             first = float(match[0].r[match[0].r > 0].min()) if match else math.nan
-            annuli.append((p, P.r[k] / R, test, predicted, first))
+            annuli.append((p, P.r[k] / R, test, first))
             dist = "no lift curve of the same point"
             diff = "—"
             if match:
@@ -121,16 +120,25 @@ class DistributionSection(Document):
                                               run_lengths=[x.size for x in pos], propagate_force_errors=True,
                                               n_bootstrap=100)
                 verdict = cmp.verdict()
-                power = cmp.power()
-                dist = (f"L1 = {cmp.l1:.3f} ± {cmp.l1_error:.3f} (block bootstrap); noise alone stays below "
-                        f"{cmp.threshold():.3f} in 95 % (model runs of τ_int {cmp.tau_model:.0f} samples, the "
-                        f"free runs' {np.mean(taus):.0f}; p = {cmp.p_value():.2f}); no focusing would be "
-                        f"{np.mean(cmp.flat_l1):.2f} ± {np.std(cmp.flat_l1, ddof=1):.2f}, told in "
-                        f"{100 * power:.0f} %: **{verdict}**"
+                said = {"agree": "not rejected", "disagree": "rejected", "cannot tell": "cannot tell"}[verdict]
+                dist = (f"L1 = {cmp.l1:.3f} (± {cmp.l1_error:.3f}, its block-bootstrap spread); noise alone "
+                        f"stays below {cmp.threshold():.3f} in 95 % of model runs (τ_int {cmp.tau_model:.0f} "
+                        f"samples, the free runs' {np.mean(taus):.0f}); p = {cmp.p_value():.2f} (the share of "
+                        f"noise-alone distances at least as large); no focusing would give "
+                        f"{np.mean(cmp.flat_l1):.2f} ± {np.std(cmp.flat_l1, ddof=1):.2f} (power "
+                        f"{100 * cmp.power():.0f} %): **{said}**"
                         + ("; longer free runs would tell" if verdict == "cannot tell" else ""))
+                # the whole-P(r) distance and the axis region, where equal-width bins in r hold little
+                axis_p = test.reference_p_value
+                axis_ok = axis_p > 0.05
+                overall = ("cannot tell" if verdict == "cannot tell" else
+                           "agree" if verdict == "agree" and axis_ok else
+                           "disagree" + ("" if verdict == "disagree" else " near the axis"))
                 self.summarize("12", f"free P(r) against Boltzmann, Re = {p.key.re:g}, a/R = {p.key.a:g}, "
-                               f"{p.key.force()}, {p.key.size()}", "they agree",
-                               f"L1 = {cmp.l1:.3f} (noise alone < {cmp.threshold():.3f} in 95 %)", verdict)
+                               f"{p.key.force()}, {p.key.size()} ({p.n} run{'s' if p.n != 1 else ''})",
+                               "they agree", f"L1 = {cmp.l1:.3f} (noise alone < {cmp.threshold():.3f} in 95 %); "
+                               f"axis region {test.fraction / test.reference_fraction:.2f} of Boltzmann's "
+                               f"(p = {axis_p:.2f})", overall)
                 # r_max and b side by side: the free runs' σ_mean from their eq. 11 spread (N ≥ 2),
                 # the Boltzmann one from the sampled lift errors
                 parts = []
@@ -186,10 +194,13 @@ class DistributionSection(Document):
                    "their τ_int of r is the free runs' mean, each set's distance taken to a Boltzmann P(r) "
                    "redrawn within the lift errors and carried to the free runs' τ_int by √(τ_int / the "
                    "set's own estimate), so that the noise of τ_int itself, estimated from few runs, is "
-                   "allowed for. They agree when L1 stays below the 95 % point of those distances; the test "
-                   "counts only if it would tell no focusing at all (as many runs, as correlated, without "
-                   "lift: uniform over the cross-section) in at least 80 % of draws, else it cannot tell. "
-                   "A multinomial of n/(2 τ_int) independent draws would overstate the "
+                   "allowed for. L1 lies in [0, 2] (L1/2 is the share of probability that would have to move). "
+                   "The distance is not rejected when L1 stays below the 95 % point of those distances; the "
+                   "test counts only if it would tell no focusing at all (as many runs, as correlated, without "
+                   "lift: uniform over the cross-section) in at least 80 % of draws (its power), else it cannot "
+                   "tell. Equal bins in r give the axis region little weight, so the summary's verdict also "
+                   "asks whether the fraction of samples near the axis matches the Boltzmann route (the "
+                   "annulus bullets below): they agree only if both do. A multinomial of n/(2 τ_int) independent draws would overstate the "
                    "noise: a correlated run sweeps through several bins within one τ_int.")
             self.w()
         else:
@@ -267,34 +278,47 @@ class DistributionSection(Document):
             self.w()
             return
         found = {}
-        for p, r_pk, test, predicted, first in annuli:
+        for p, r_pk, test, first in annuli:
             ring = test.resolved()
-            found.setdefault(p.key.mg, []).append(ring)
+            runs = f"{p.n} run{'s' if p.n != 1 else ''}"
+            found.setdefault(p.key.mg, []).append((ring, p.n))
             self.summarize("5–7", f"annulus of the free sphere, Re = {p.key.re:g}, a/R = {p.key.a:g}, "
-                           f"{p.key.force()}, {p.key.size()}", "an annulus",
-                           f"P(r) peaks at r/R = {r_pk:.2f}; axis region at {test.depletion:.2f} of no "
-                           f"focusing (p = {test.p_value:.2f})", "an annulus" if ring else "no annulus resolved")
+                           f"{p.key.force()}, {p.key.size()} ({runs})", "an annulus",
+                           f"axis region at {test.depletion:.2f} of no focusing (p = {test.p_value:.2f})",
+                           "an annulus" if ring else "no annulus resolved")
             rho = test.inner_radius / p.key.R
+            predicted = test.reference_fraction / test.uniform_fraction
             self.w(f"- **Annulus** (free sphere, Re = {p.key.re:g}, a/R = {p.key.a:g}, {p.key.force()}, "
-                   f"{p.key.size()}): the pooled P(r) peaks at r/R = {r_pk:.2f}; within r/R < {rho:.3f} (a "
-                   f"quarter of the accessible radius, 1/16 of its area) the runs spent {100 * test.fraction:.1f} % "
-                   f"of their samples, no focusing would spend {100 * test.uniform_fraction:.2f} % (any P(r) "
-                   f"without an annulus at least that): {test.depletion:.2f} of it, p = {test.p_value:.2f} "
-                   f"against no-focusing model runs as long and as correlated (τ_int {test.tau_model:.0f} "
-                   "samples)" + (f"; the Boltzmann route of this point predicts {predicted:.2f} (its lift "
-                                 f"interpolated linearly from the axis to r/R = {first:g}, the first radius "
-                                 "run off it)" if math.isfinite(predicted) else "") + ": "
-                   + ("**an annulus**, as in the paper's Figs. 5–7." if ring else
-                                   "**no annulus resolved** at 95 %" + (
-                                       " (P(r) is largest on the axis)." if r_pk == 0 else
-                                       "; " + self.annulus_cost(p, test, predicted) + ".")))
+                   f"{p.key.size()}, {runs}): the KDE of the pooled runs peaks at r/R = {r_pk:.2f} (the table "
+                   f"gives the mean of each run's own peak). Within r/R < {rho:.3f} (a quarter of the accessible "
+                   f"radius R − a, 1/16 of its area) the runs spent {100 * test.fraction:.1f} % of their "
+                   f"samples; any P(r) per unit area that does not rise away from the axis puts at least "
+                   f"{100 * test.uniform_fraction:.2f} % there (uniform: no focusing), so the depletion, "
+                   f"measured / {100 * test.uniform_fraction:.2f} %, is {test.depletion:.2f}. p = "
+                   f"{test.p_value:.2f}: the share of no-focusing model runs (as many, as long, τ_int "
+                   f"{test.tau_model:.0f} samples" + (", and, the larger p, with the same mobility as the "
+                                                       "free sphere" if test.mobility_fractions is not None
+                                                       else "") + ") whose fraction came out as small or "
+                   "smaller: " + ("**an annulus**, as in the paper's Figs. 5–7" if ring else
+                                  "**no annulus resolved** at 95 %" + (
+                                      " (P(r) is largest on the axis)" if r_pk == 0 else
+                                      "; " + self.annulus_cost(p, test, predicted)))
+                   + (f". The Boltzmann route of this point predicts a depletion of {predicted:.2f} (its lift "
+                      f"interpolated linearly from the axis to r/R = {first:g}, the first radius run off it); "
+                      f"against its model runs the measured fraction has p = {test.reference_p_value:.2f} "
+                      "(two-sided): " + ("consistent" if test.reference_p_value > 0.05 else
+                                         "**they differ near the axis**, which the L1 distance of 40 "
+                                         "equal bins in r, with little weight there, does not see")
+                      if math.isfinite(predicted) else "") + ".")
         said = []
         for mg in sorted(found):
             name = force_text(mg)
             rings = found[mg]
-            said.append(f"{name}: " + ("an annulus at every free point run" if all(rings) else
-                                       "no annulus resolved yet at any free point run" if not any(rings) else
-                                       f"an annulus at {sum(rings)} of {len(rings)} free points"))
+            count = ", ".join(f"{n} run{'s' if n != 1 else ''}" for _, n in rings)
+            said.append(f"{name}: " + ("an annulus at every free point run" if all(r for r, _ in rings) else
+                                       "no annulus resolved yet at any free point run" if not any(r for r, _ in rings)
+                                       else f"an annulus at {sum(r for r, _ in rings)} of {len(rings)} free points")
+                        + f" ({count})")
         self.w("- **Which convention gives the paper's picture** (an annulus in Figs. 5–7, an off-axis "
                "r_eq in Fig. 9): " + "; ".join(said) + ". The r_eq of each convention is in the force "
                "section above.")
@@ -312,7 +336,7 @@ class DistributionSection(Document):
             n = test.runs_needed(p.n, d)
             said.append(f"{what}, about {math.ceil(n)} runs ({math.ceil(n) * per_run:.0f} CPU h)"
                         if math.isfinite(n) else f"{what}, none (no depletion)")
-        return "what would resolve it at 95 % (normal approximation): " + "; ".join(said)
+        return "what would resolve it at 95 % with 80 % power (normal approximation): " + "; ".join(said)
 
     def width_exponents(self, usable: List["Curve"], boltzmann: Dict[Tuple, Any]):
         """Fig. 7 from the Boltzmann route: b/R = A (a/R)^α Re^β per force convention and size."""
