@@ -1358,7 +1358,9 @@ def compare_with_samples(
     test's power. This follows the runs' correlations bin by bin.
     Sampling noise grows as sqrt(τ_int), and ``tau_int`` is itself an estimate from a few runs: each
     model set's distance is multiplied by sqrt(tau_int / its own τ_int estimate), which makes the
-    test allow for that (its size checked in the ``validate`` tests).
+    test allow for that (its size checked in the ``validate`` tests); the share of the distance that
+    comes from the redrawn lift errors does not grow with τ but is scaled with it (an approximation,
+    small where sampling noise dominates).
 
     Args:
         distribution: the Boltzmann distribution (with ``tau_int``: its table's f(0) must vanish, as

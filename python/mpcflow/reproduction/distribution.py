@@ -45,6 +45,7 @@ class DistributionSection(Document):
         plt = self.plt()
         fig, ax = plt.subplots(figsize=(6, 4))
         rows = []
+        colours: Dict[Tuple, str] = {}
         for c in usable:
             R, a = c.key.R, c.key.a * c.key.R
             scale = np.array([p.force_unit for p in c.points])
@@ -59,6 +60,7 @@ class DistributionSection(Document):
             rr = unc.r_eval
             W = unc.pdf * R**2
             line, = ax.plot(rr / R, W, "-" if c.key.mg else "--", lw=1.2, label=f"Boltzmann, {c.name()}")
+            colours[c.key.setting()] = line.get_color()   # the free runs of the same point share it
             ax.fill_between(rr / R, np.maximum(unc.pdf - unc.pdf_error, 0) * R**2, (unc.pdf + unc.pdf_error) * R**2,
                             color=line.get_color(), alpha=0.2, lw=0)
             # the radii the lift was measured at: the curve between them is the linear interpolation
@@ -89,7 +91,7 @@ class DistributionSection(Document):
             taus = [autocorrelation_time(x).tau_int for x in runs]
             block = max(1, int(math.ceil(2 * max(taus))))
             lo, hi, _ = kde.radial_kde_band(runs, R - a, P.bandwidth, block, P.r, seed=SAMPLING_SEED)
-            line, = ax.plot(P.r / R, P.P * R**2, ":", lw=1.5,
+            line, = ax.plot(P.r / R, P.P * R**2, ":", lw=1.5, color=colours.get(p.key.setting()),
                             label=f"free runs, Re = {p.key.re:g}, a/R = {p.key.a:g}, {p.key.force()}, "
                                   f"{p.key.size()} ({p.n} run{'s' if p.n != 1 else ''}; KDE, band: block "
                                   f"bootstrap, {r.size // block} blocks of 2 τ_int)")
@@ -153,10 +155,17 @@ class DistributionSection(Document):
                               f"{rm.mean:.3f} (σ eq. 11 {fmt_g(rm.spread, 2)})", f"{b.mean:.3f} (σ eq. 11 {fmt_g(b.spread, 2)})",
                               diff, dist, f"{p.cpu_hours:.2f}"])
             self.cost_rows.append((f"Fig. 12 free Re = {p.key.re:g} a/R = {p.key.a:g} {p.key.force()}", p.cpu_hours))
+        # what no focusing gives (uniform over the accessible disc) and the axis region of the annulus test
+        for a_R in sorted({p.key.a for p in self.free}):
+            ax.axhline(1 / (math.pi * (1 - a_R) ** 2), color="grey", lw=0.6, ls="-.",
+                       label=f"no focusing (uniform), a/R = {a_R:g}")
+            ax.axvline((1 - a_R) / 4, color="grey", lw=0.6, ls=(0, (1, 3)),
+                       label=f"annulus test: the axis region r < (R − a)/4, a/R = {a_R:g}")
         ax.set_xlabel("r / R")
         ax.set_ylabel("P(r) R²  (per unit cross-section area)")
-        ax.set_title("Boltzmann P(r) of the lift force, ∫ P 2πr dr = 1 (band: ± σ from σ_mean of the lift,\n"
-                     "cut at 0; ticks: the radii the lift was measured at; P = 0 beyond R − a)", fontsize=9)
+        ax.set_title("Boltzmann P(r) of the lift force, ∫ P 2πr dr = 1 (band: pointwise ± σ from σ_mean of the\n"
+                     "lift, cut at 0; ticks: the radii the lift was measured at, f(0) = 0 by symmetry; P = 0 "
+                     "beyond R − a)", fontsize=9)
         legend_below(ax)
         # nothing lies beyond the largest accessible radius, 1 − a/R of the smallest sphere
         ax.set_xlim(0, min(1.0, max([1 - c.key.a for c in usable] + [1 - p.key.a for p in self.free]) + 0.05))
