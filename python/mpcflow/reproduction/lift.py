@@ -247,7 +247,9 @@ class LiftSection(Document):
             z = (fit.exponents[0] - PAPER["m"]) / fit.exponents_err[0]
             self.summarize("10", f"exponent m at r/R = {k[5]:g}, Re = {k[3]:g}, {force_text(k[4])}, {size_text(*k[:3])}",
                            f"{PAPER['m']}", f"{fit.exponents[0]:.2f} ± {fit.exponents_err[0]:.2f}",
-                           "agrees" if not resolved(z) else f"disagrees ({sigmas(z)})")
+                           f"disagrees ({sigmas(z)})" if resolved(z) else "agrees" if fit.exponents_err[0] < M_TELL
+                           else f"consistent, but σ_m > {M_TELL:.2f} cannot tell {PAPER['m']} from "
+                                f"{PAPER['m_asymptotic']:g} (its cost: What is left)")
         if not fits:
             self.summarize("10", "exponent m of f ∝ (a/R)^m near the axis", f"{PAPER['m']}", "—",
                            "cannot tell (its cost: What is left)")
