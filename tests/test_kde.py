@@ -217,6 +217,17 @@ def _ring_samples(rng, n):
     return np.concatenate(out)[:n]
 
 
+def test_analysed_radii_clips_at_the_wall_and_drops_the_axis():
+    # a sample a few ulp beyond R − a is the wall itself; r = 0 has an infinite weight 1/(2πr)
+    r_outer = 8.4
+    r = np.array([0.0, 1.0, np.nextafter(r_outer, 9.0), 3.0, 0.0, r_outer])
+    out = kde.analysed_radii(r, r_outer)
+    np.testing.assert_array_equal(out, [1.0, r_outer, 3.0, r_outer])
+    assert np.all(out > 0) and out.max() <= r_outer
+    P = kde.radial_kde(out, r_outer)  # what the radial KDE accepts
+    assert np.isfinite(P.P).all()
+
+
 def test_radial_kde_normalisation_and_w():
     rng = np.random.default_rng(1)
     r = _ring_samples(rng, 3000)

@@ -118,6 +118,24 @@ def test_autocorrelation_time_ar1(phi):
     assert res.error_of_mean == pytest.approx(_ar1_error_of_mean(n, phi), rel=6 * res.tau_int_err / res.tau_int)
 
 
+def test_mean_autocorrelation_time_of_runs_and_its_block():
+    # four AR(1) runs of different length: the mean of their Sokal estimates is the true τ within the
+    # error of a mean of four; runs too short or constant are left out, none usable gives NaN
+    phi, rng = 0.9, np.random.default_rng(11)
+    runs = [_ar1(rng, n, phi) for n in (2**14, 2**14, 2**15, 2**13)]
+    tau_true = (1 + phi) / (2 * (1 - phi))
+    each = [stats.autocorrelation_time(x) for x in runs]
+    err = math.sqrt(sum(e.tau_int_err**2 for e in each)) / len(each)
+    tau = stats.mean_autocorrelation_time(runs + [np.ones(100), np.arange(10.0)])
+    assert tau == pytest.approx(np.mean([e.tau_int for e in each]), rel=1e-15)
+    assert abs(tau - tau_true) < 3 * err
+    assert math.isnan(stats.mean_autocorrelation_time([np.ones(100)]))
+    # blocks of 2 τ: whole samples, at least one, one without a measured correlation
+    assert stats.block_length(tau) == math.ceil(2 * tau)
+    assert stats.block_length(0.2) == 1
+    assert stats.block_length(math.nan) == 1
+
+
 # ----------------------------------------------------------------------------------------------
 # power laws
 

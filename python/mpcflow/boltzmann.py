@@ -1448,8 +1448,11 @@ def compare_with_samples(
             lambda n, g: _uniform_positions(lift.r_wall, n, g), lift.r_wall**2 / 18.0, generator)
         flat_q = _set_probabilities(flat_runs, lengths, edges)
         kind = "model runs"
-    null_l1 = np.array([np.sum(np.abs(q - model_probabilities(propagate_force_errors))) for q in null_q])
-    flat_l1 = np.array([np.sum(np.abs(q - model_probabilities(propagate_force_errors))) for q in flat_q])
+    # one model (redrawn within the lift errors if asked) per draw, shared by the noise-alone and the
+    # no-focusing draw of that index: each set of distances is still drawn as it should be
+    models = [model_probabilities(propagate_force_errors) for _ in range(n_null)]
+    null_l1 = np.array([np.sum(np.abs(q - p)) for q, p in zip(null_q, models)])
+    flat_l1 = np.array([np.sum(np.abs(q - p)) for q, p in zip(flat_q, models)])
     if tau_int is not None:
         null_l1 = _studentised(null_l1, 0.0, null_taus, tau_int)
         flat_l1 = _studentised(flat_l1, 0.0, flat_taus, tau_int)

@@ -838,6 +838,14 @@ def _check_radii(r, r_outer, name: str = "r") -> Tuple[np.ndarray, float]:
     return r, r_outer
 
 
+def analysed_radii(r, r_outer: float) -> np.ndarray:
+    """The radial samples of a run as the radial analyses take them: clipped at ``r_outer`` = R − a
+    (the centre cannot pass it; rounding at the bounce-back can put a sample a few ulp beyond) and
+    r = 0 dropped (the weight 1/(2πr) diverges there), in time order."""
+    r = np.clip(np.asarray(r, dtype=float), None, r_outer)
+    return r[r > 0]
+
+
 def radial_weights(r) -> np.ndarray:
     """The weights w_i = 1/(2π r_i) of the paper's sect. 2.4.
 
@@ -987,8 +995,7 @@ def radial_kde_band(series: Sequence, r_outer: float, bandwidth: float, block: i
     replicate's P(r) read at `r_eval`. Returns (lower, upper, replicates used); with no usable
     replicate the band is empty (NaN)."""
     r_eval = np.asarray(r_eval, dtype=float)
-    series = [np.clip(np.asarray(x, dtype=float), None, r_outer) for x in series]
-    series = [x[x > 0] for x in series if np.any(x > 0)]
+    series = [x for x in (analysed_radii(x, r_outer) for x in series) if x.size]
     rng = np.random.default_rng(seed)
     reps = []
     for _ in range(n_boot):

@@ -115,7 +115,8 @@ from .plotting import pyplot
 from .sweep import SUMMARY_FORMAT, Point, _h5open, find_run_files, group_runs, point_estimates
 from .profile import fit_parabolic_profile
 from .reproduction import is_results_input, make_reproduction
-from .stats import autocorrelation_time, blocking_analysis, fit_power_law
+from .stats import (autocorrelation_time, block_length, blocking_analysis, fit_power_law,
+                    mean_autocorrelation_time)
 
 MIN_PREFIX = 32
 #: the observables of the error-against-time analysis per kind: name → how to get the series
@@ -390,9 +391,14 @@ class _Builder:
     def r_outer(p):
         return p.scene.channel.radius * (1.0 - p.scene.colloid.a_over_R)
 
+    def run_radii(self, p):
+        """Each run's radial samples as analysed (:func:`mpcflow.kde.analysed_radii`)."""
+        from .kde import analysed_radii
+
+        return [analysed_radii(d.samples["r"], self.r_outer(p)) for d in p.runs]
+
     def pooled_r(self, p):
-        r = np.concatenate([np.asarray(d.samples["r"], dtype=float) for d in p.runs])
-        return np.clip(r[r > 0], None, self.r_outer(p))
+        return np.concatenate(self.run_radii(p))
 
     @staticmethod
     def tag(p):
@@ -543,10 +549,9 @@ class _Builder:
         h = kde.radial_histogram(r, ro, bins=bins)
         # the samples of a run are correlated: multinomial errors would be too small by about
         # sqrt(2 tau_int); use batch means over blocks of 2 tau_int (or inflate, with too few blocks)
-        series = [np.clip(np.asarray(d.samples["r"], float), None, ro) for d in p.runs]
-        series = [x[x > 0] for x in series]
+        series = self.run_radii(p)
         err, how = _histogram_errors(series, h, ro)
-        block = _block_length(p, r.size)
+        block = _block_length(series)
         n_eff = r.size / block
         area = math.pi * (h.edges[1:] ** 2 - h.edges[:-1] ** 2)
         full = h.counts > 0
@@ -664,9 +669,9 @@ class _Builder:
         if key in self.bands:  # fig06 and fig12 draw the same point's band
             return self.bands[key]
         ro = self.r_outer(p)
-        series = [np.asarray(d.samples["r"], float) for d in p.runs]
-        total = sum(int(np.sum(x > 0)) for x in series)   # the samples the band uses
-        block = _block_length(p, total)
+        series = self.run_radii(p)
+        total = sum(x.size for x in series)
+        block = _block_length(series)
         lo, hi, used = kde.radial_kde_band(series, ro, P.bandwidth, block, P.r, n_boot=n_boot, seed=0)
         if not used:
             return P.P, P.P, block, 0
@@ -876,13 +881,14 @@ class _Builder:
                 dist = boltzmann.boltzmann_distribution(table, kBT=1.0, r_wall=ro)
             except (ValueError, ArithmeticError):
                 continue
-            r = self.pooled_r(fp)
+            series = self.run_radii(fp)
+            r = np.concatenate(series)
             # the samples are correlated: moving blocks of 2 tau_int for the bootstrap, and the noise
             # level from model runs as many, as long and as correlated as the free runs; the lift-force
             # errors are propagated into the model
-            block = _block_length(fp, r.size)
-            tau = _mean_tau(fp)
-            lengths = [int(np.count_nonzero(np.asarray(d.samples["r"], dtype=float) > 0)) for d in fp.runs]
+            block = _block_length(series)
+            tau = mean_autocorrelation_time(series)
+            lengths = [x.size for x in series]
             model_runs = math.isfinite(tau) and min(lengths) >= 8
             cmp_ = boltzmann.compare_with_samples(dist, r, n_bootstrap=50, block_size=block,
                                                   propagate_force_errors=True, rng=0,
@@ -1092,22 +1098,11 @@ def _legend_below(ax, fontsize="x-small", **kw):
         ax.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.16), fontsize=fontsize, **kw)
 
 
-def _mean_tau(point) -> float:
-    """Mean τ_int of the r series of a free point's runs (NaN if none is long enough)."""
-    taus = []
-    for d in point.runs:
-        x = np.asarray(d.samples["r"], float)
-        if x.size >= 16 and np.ptp(x) > 0:
-            taus.append(autocorrelation_time(x).tau_int)
-    return float(np.mean(taus)) if taus else math.nan
-
-
-def _block_length(point, n_pooled: int) -> int:
-    """ceil(2 τ_int) of the r series of a free point (mean τ_int over its runs), at most n/4."""
-    tau = _mean_tau(point)
-    if not math.isfinite(tau):
-        return 1
-    return int(min(max(1, math.ceil(2.0 * tau)), max(1, n_pooled // 4)))
+def _block_length(series) -> int:
+    """The bootstrap block of a free point's runs (their analysed r series): 2 τ_int with the mean
+    τ_int over the runs (:func:`mpcflow.stats.block_length`), at most a quarter of the samples."""
+    n_pooled = sum(np.asarray(x).size for x in series)
+    return min(block_length(mean_autocorrelation_time(series)), max(1, n_pooled // 4))
 
 
 def _histogram_errors(series, hist, r_outer, min_batches: int = 8):
@@ -1124,7 +1119,7 @@ def _histogram_errors(series, hist, r_outer, min_batches: int = 8):
             continue
         tau = max(autocorrelation_time(x).tau_int, 0.5)
         taus.append(tau)
-        L = max(1, int(math.ceil(2.0 * tau)))
+        L = block_length(tau)
         for b in range(x.size // L):
             seg = x[b * L:(b + 1) * L]
             counts, _ = np.histogram(seg, bins=edges)

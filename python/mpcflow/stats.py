@@ -380,6 +380,22 @@ def autocorrelation_time(series, c: float = 5.0) -> AutocorrelationTime:
     )
 
 
+def mean_autocorrelation_time(runs, min_size: int = 16) -> float:
+    """Mean τ_int (:func:`autocorrelation_time`, in samples) over the runs of a point that have at
+    least ``min_size`` samples and are not constant; NaN if none has. The one τ_int of a set of runs
+    (their lengths differ little, so the plain mean serves)."""
+    taus = [autocorrelation_time(x).tau_int for x in (np.asarray(r, dtype=float) for r in runs)
+            if x.size >= min_size and np.ptp(x) > 0]
+    return float(np.mean(taus)) if taus else math.nan
+
+
+def block_length(tau_int: float) -> int:
+    """Moving-block (and batch) length of a bootstrap of a series with integrated autocorrelation
+    time ``tau_int`` samples: ceil(2 τ_int), at least 1 (1 for NaN: no correlation measured); blocks
+    of 2 τ_int are about independent."""
+    return max(1, int(math.ceil(2.0 * tau_int))) if math.isfinite(tau_int) else 1
+
+
 # ----------------------------------------------------------------------------------------------
 # equilibration detection
 

@@ -109,7 +109,7 @@ import numpy as np
 from .errors import MpcflowError, ParameterError, StateError
 from .scene import Scene, load_scene
 from .scene import tomllib
-from .stats import autocorrelation_time, blocking_analysis, mean_over_runs
+from .stats import autocorrelation_time, block_length, blocking_analysis, mean_over_runs
 
 MANIFEST = "sweep.json"
 SUMMARY = "summary.h5"
@@ -533,8 +533,7 @@ def _free_derived(data) -> Dict[str, float]:
 
     R = data.scene.channel.radius
     r_outer = R - data.scene.colloid.a_over_R * R
-    r = np.asarray(data.samples["r"], dtype=float)
-    r = np.clip(r[r > 0], None, r_outer)
+    r = kde.analysed_radii(data.samples["r"], r_outer)
     out = {"r_max": math.nan, "b": math.nan}
     if r.size >= 8 and np.ptp(r) > 0:
         try:
@@ -572,14 +571,13 @@ def free_peak_bootstrap(data, n_resamples: int = BOOTSTRAP_RESAMPLES, seed: int 
 
     R = data.scene.channel.radius
     r_outer = R - data.scene.colloid.a_over_R * R
-    r = np.asarray(data.samples["r"], dtype=float)
-    r = np.clip(r[r > 0], None, r_outer)
+    r = kde.analysed_radii(data.samples["r"], r_outer)
     out = {"r_max_error": math.nan, "b_error": math.nan, "blocks": 0, "block_length": 0, "reason": ""}
     if r.size < 16 or np.ptp(r) == 0:
         out["reason"] = "too few samples"
         return out
     tau = autocorrelation_time(r).tau_int
-    L = max(1, int(math.ceil(2.0 * tau)))
+    L = block_length(tau)
     blocks = r.size // L
     out.update(blocks=blocks, block_length=L)
     if blocks < BOOTSTRAP_MIN_BLOCKS:

@@ -11,7 +11,7 @@ import numpy as np
 
 from .. import boltzmann as bz
 from .. import kde
-from ..stats import autocorrelation_time, fit_power_law
+from ..stats import block_length, fit_power_law, mean_autocorrelation_time
 from .document import Document
 from .paper import PAPER, PAPER_FLUID
 from .results import Curve, force_text, size_text
@@ -84,12 +84,12 @@ class DistributionSection(Document):
         comp_rows, annuli = [], []
         for p in self.free:
             R, a = p.key.R, p.key.a * p.key.R
-            # the centre cannot pass R − a; clipped as the run's own r_max and b are (sweep._free_derived)
-            runs = [np.clip(p.series(i)["r"], None, R - a) for i in range(p.n)]
+            # as the run's own r_max and b are (sweep._free_derived)
+            runs = [kde.analysed_radii(p.series(i)["r"], R - a) for i in range(p.n)]
             r = np.concatenate(runs)
-            P = kde.radial_kde(r[r > 0], r_outer=R - a)
-            taus = [autocorrelation_time(x).tau_int for x in runs]
-            block = max(1, int(math.ceil(2 * max(taus))))
+            P = kde.radial_kde(r, r_outer=R - a)
+            tau = mean_autocorrelation_time(runs)
+            block = block_length(tau)
             lo, hi, _ = kde.radial_kde_band(runs, R - a, P.bandwidth, block, P.r, seed=SAMPLING_SEED)
             line, = ax.plot(P.r / R, P.P * R**2, ":", lw=1.5, color=colours.get(p.key.setting()),
                             label=f"free runs, Re = {p.key.re:g}, a/R = {p.key.a:g}, {p.key.force()}, "
@@ -102,10 +102,8 @@ class DistributionSection(Document):
             # focusing leaves it, tested against no-focusing model runs as correlated as the free runs;
             # and that region against the Boltzmann route of the same point
             k = int(np.argmax(P.P))
-            pos = [x[x > 0] for x in runs]
             match = [c for c in usable if c.key.setting() == p.key.setting()]
-            test = bz.annulus_test(np.concatenate(pos), R - a, float(np.mean(taus)),
-                                   run_lengths=[x.size for x in pos], rng=SAMPLING_SEED,
+            test = bz.annulus_test(r, R - a, tau, run_lengths=[x.size for x in runs], rng=SAMPLING_SEED,
                                    reference=boltzmann[match[0].key.curve()].distribution if match else None)
             # the first radius off the axis that lift curve has: the Boltzmann P(r) there is the linear
             # interpolation of the lift between r = 0 and it
@@ -117,15 +115,15 @@ class DistributionSection(Document):
                 unc = boltzmann[match[0].key.curve()]
                 # the noise level from model runs: Langevin runs in the Boltzmann potential as many, as
                 # long and as correlated (mean τ_int) as the free runs, the lift errors propagated
-                cmp = bz.compare_with_samples(unc.distribution, np.concatenate(pos), block_size=block,
-                                              rng=SAMPLING_SEED, tau_int=float(np.mean(taus)),
-                                              run_lengths=[x.size for x in pos], propagate_force_errors=True,
+                cmp = bz.compare_with_samples(unc.distribution, r, block_size=block,
+                                              rng=SAMPLING_SEED, tau_int=tau,
+                                              run_lengths=[x.size for x in runs], propagate_force_errors=True,
                                               n_bootstrap=100)
                 verdict = cmp.verdict()
                 said = {"agree": "not rejected", "disagree": "rejected", "cannot tell": "cannot tell"}[verdict]
                 dist = (f"L1 = {cmp.l1:.3f} (± {cmp.l1_error:.3f}, its block-bootstrap spread); noise alone "
                         f"stays below {cmp.threshold():.3f} in 95 % of model runs (τ_int {cmp.tau_model:.0f} "
-                        f"samples, the free runs' {np.mean(taus):.0f}); p = {cmp.p_value():.2f} (the share of "
+                        f"samples, the free runs' {tau:.0f}); p = {cmp.p_value():.2f} (the share of "
                         f"noise-alone distances at least as large); no focusing would give "
                         f"{np.mean(cmp.flat_l1):.2f} ± {np.std(cmp.flat_l1, ddof=1):.2f} (power "
                         f"{100 * cmp.power():.0f} %): **{said}**"
