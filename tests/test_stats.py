@@ -134,6 +134,22 @@ def test_mean_autocorrelation_time_of_runs_and_its_block():
     assert stats.block_length(tau) == math.ceil(2 * tau)
     assert stats.block_length(0.2) == 1
     assert stats.block_length(math.nan) == 1
+    assert stats.block_length(tau, n_samples=40) == 10 < math.ceil(2 * tau)  # four blocks at least
+
+
+def test_inverse_sqrt_regime_of_blocking_errors_against_time():
+    # the blocking error of growing prefixes of one long AR(1) series falls as t^-1/2 once the
+    # prefixes span many τ_int, and not (too slowly) while they span few
+    x = _ar1(np.random.default_rng(5), 2**16, 0.95)
+
+    def slope(lengths):
+        err = [stats.blocking_analysis(x[:n], warn=False).error for n in lengths]
+        fit = np.polyfit(np.log(lengths), np.log(err), 1, cov=True)
+        return fit[0][0], math.sqrt(fit[1][0, 0])
+
+    assert stats.in_inverse_sqrt_regime(*slope([2**12, 2**13, 2**14, 2**15, 2**16]))
+    assert not stats.in_inverse_sqrt_regime(-0.2, 0.02)
+    assert stats.in_inverse_sqrt_regime(-0.6, 0.01) and not stats.in_inverse_sqrt_regime(-0.7, 0.05)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -116,7 +116,7 @@ from .sweep import SUMMARY_FORMAT, Point, _h5open, find_run_files, group_runs, p
 from .profile import fit_parabolic_profile
 from .reproduction import is_results_input, make_reproduction
 from .stats import (autocorrelation_time, block_length, blocking_analysis, fit_power_law,
-                    mean_autocorrelation_time)
+                    in_inverse_sqrt_regime, mean_autocorrelation_time)
 
 MIN_PREFIX = 32
 #: the observables of the error-against-time analysis per kind: name → how to get the series
@@ -1100,9 +1100,8 @@ def _legend_below(ax, fontsize="x-small", **kw):
 
 def _block_length(series) -> int:
     """The bootstrap block of a free point's runs (their analysed r series): 2 τ_int with the mean
-    τ_int over the runs (:func:`mpcflow.stats.block_length`), at most a quarter of the samples."""
-    n_pooled = sum(np.asarray(x).size for x in series)
-    return min(block_length(mean_autocorrelation_time(series)), max(1, n_pooled // 4))
+    τ_int over the runs, at most a quarter of the samples (:func:`mpcflow.stats.block_length`)."""
+    return block_length(mean_autocorrelation_time(series), sum(np.asarray(x).size for x in series))
 
 
 def _histogram_errors(series, hist, r_outer, min_batches: int = 8):
@@ -1132,10 +1131,11 @@ def _histogram_errors(series, hist, r_outer, min_batches: int = 8):
 
 
 def _regime_note(sw: ErrorScaling) -> str:
-    """"ok" if the free exponent agrees with −1/2 within 3 standard errors (and 0.15), else a warning."""
+    """"ok" if the free exponent agrees with −1/2 (:func:`mpcflow.stats.in_inverse_sqrt_regime`), else a
+    warning."""
     if not math.isfinite(sw.exponent):
         return "too few prefixes to check the exponent"
-    if abs(sw.exponent + 0.5) <= max(3 * sw.exponent_err, 0.15):
+    if in_inverse_sqrt_regime(sw.exponent, sw.exponent_err):
         return "ok"
     return "NOT in the t^-1/2 regime (correlation time not resolved or not stationary): prediction unreliable"
 

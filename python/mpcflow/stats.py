@@ -389,11 +389,20 @@ def mean_autocorrelation_time(runs, min_size: int = 16) -> float:
     return float(np.mean(taus)) if taus else math.nan
 
 
-def block_length(tau_int: float) -> int:
+def block_length(tau_int: float, n_samples: Optional[int] = None) -> int:
     """Moving-block (and batch) length of a bootstrap of a series with integrated autocorrelation
-    time ``tau_int`` samples: ceil(2 τ_int), at least 1 (1 for NaN: no correlation measured); blocks
-    of 2 τ_int are about independent."""
-    return max(1, int(math.ceil(2.0 * tau_int))) if math.isfinite(tau_int) else 1
+    time ``tau_int`` samples: ceil(2 τ_int), at least 1 (1 for NaN: no correlation measured), and
+    with ``n_samples`` at most a quarter of them (a bootstrap needs a few blocks); blocks of 2 τ_int
+    are about independent."""
+    length = max(1, int(math.ceil(2.0 * tau_int))) if math.isfinite(tau_int) else 1
+    return length if n_samples is None else min(length, max(1, int(n_samples) // 4))
+
+
+def in_inverse_sqrt_regime(exponent: float, exponent_error: float) -> bool:
+    """Whether a free fit σ ∝ t^exponent of an error against run time agrees with the t^−½ of
+    independent blocks: within 3 of its standard errors or 0.15, whichever is larger (the prefixes
+    of one set of runs are correlated, so their fit's error is itself an estimate)."""
+    return abs(exponent + 0.5) <= max(3.0 * exponent_error, 0.15)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -7,7 +7,7 @@ import warnings
 
 import numpy as np
 
-from ..stats import blocking_analysis, fit_power_law
+from ..stats import blocking_analysis, fit_power_law, in_inverse_sqrt_regime
 from .document import Document
 from .results import Point
 from .text import fmt_g, legend_below
@@ -86,7 +86,7 @@ class ConvergenceSection(Document):
             handles.append(pts)
             color = pts[0].get_color()
             single = not math.isfinite(expo)      # one run: no free exponent (error_against_time)
-            ok = single or abs(expo + 0.5) <= max(2 * expo_err, 0.1)
+            ok = single or in_inverse_sqrt_regime(expo, expo_err)
             tt = np.geomspace(t.min(), t.max(), 20)
             # A in units of the observable × CPU h^½ (t is plotted in CPU hours)
             handles += ax.plot(tt / 3600, A / np.sqrt(tt), "-", lw=0.8, color=color,

@@ -89,7 +89,7 @@ class DistributionSection(Document):
             r = np.concatenate(runs)
             P = kde.radial_kde(r, r_outer=R - a)
             tau = mean_autocorrelation_time(runs)
-            block = block_length(tau)
+            block = block_length(tau, r.size)
             lo, hi, _ = kde.radial_kde_band(runs, R - a, P.bandwidth, block, P.r, seed=SAMPLING_SEED)
             line, = ax.plot(P.r / R, P.P * R**2, ":", lw=1.5, color=colours.get(p.key.setting()),
                             label=f"free runs, Re = {p.key.re:g}, a/R = {p.key.a:g}, {p.key.force()}, "
