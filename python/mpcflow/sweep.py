@@ -109,7 +109,7 @@ import numpy as np
 from .errors import MpcflowError, ParameterError, StateError
 from .scene import Scene, load_scene
 from .scene import tomllib
-from .stats import autocorrelation_time, block_length, blocking_analysis, mean_over_runs
+from .stats import autocorrelation_time, block_length, blocking_analysis, mean_over_runs, moving_block_indices
 
 MANIFEST = "sweep.json"
 SUMMARY = "summary.h5"
@@ -560,9 +560,9 @@ BOOTSTRAP_MIN_BLOCKS = 8
 
 
 def free_peak_bootstrap(data, n_resamples: int = BOOTSTRAP_RESAMPLES, seed: int = 0) -> Dict[str, Any]:
-    """Errors of r_max and b of ONE free run from its own correlated r series, by a circular
-    moving-block bootstrap: blocks of L = ceil(2 τ_int) samples (τ_int of r by Sokal's window,
-    :func:`mpcflow.stats.autocorrelation_time`, in samples), ceil(N/L) random blocks per replicate,
+    """Errors of r_max and b of ONE free run from its own correlated r series, by a moving-block
+    bootstrap (:func:`mpcflow.stats.moving_block_indices`): blocks of L = ceil(2 τ_int) samples
+    (τ_int of r by Sokal's window, :func:`mpcflow.stats.autocorrelation_time`, in samples),
     the KDE bandwidth of the whole run kept fixed; error = spread of the replicates. With fewer than
     BOOTSTRAP_MIN_BLOCKS blocks (the run spans too few correlation times) the errors are NaN and
     ``reason`` says so. Returns ``{"r_max_error", "b_error", "blocks", "block_length", "reason"}``.
@@ -590,11 +590,9 @@ def free_peak_bootstrap(data, n_resamples: int = BOOTSTRAP_RESAMPLES, seed: int 
         out["reason"] = "no KDE of the run"
         return out
     rng = np.random.default_rng(seed)
-    n, k = r.size, int(math.ceil(r.size / L))
     reps = np.full((int(n_resamples), 2), np.nan)
     for i in range(reps.shape[0]):
-        starts = rng.integers(0, n, k)
-        idx = (starts[:, None] + np.arange(L)[None, :]).ravel()[:n] % n
+        idx = moving_block_indices(r.size, L, rng)
         try:
             P = kde.radial_kde(r[idx], r_outer=r_outer, bandwidth=h)
             shape = kde.peak_features(P.r, P.P)
