@@ -28,7 +28,6 @@ from mpcflow.boltzmann import (
     integrated_autocorrelation_time,
     overdamped_mean_first_passage_time,
     plot_boltzmann_comparison,
-    radial_histogram,
     stokes_friction,
 )
 
@@ -476,13 +475,6 @@ def test_autocorrelation_time_of_an_ar1_process():
         series[i] = phi * series[i - 1] + noise[i]
     expected = 0.5 + phi / (1 - phi)  # 1/2 + Σ φ^t
     assert integrated_autocorrelation_time(series) == pytest.approx(expected, rel=0.1)
-
-
-def test_radial_histogram_density_per_area():
-    edges = np.array([0.0, 1.0, 2.0])
-    density, error = radial_histogram([0.5, 1.5, 1.5, 1.9], edges)
-    np.testing.assert_allclose(density, [0.25 / np.pi, 0.75 / (3 * np.pi)])
-    assert np.all(error > 0)
 
 
 # ------------------------------------------------------------------------------------------------

@@ -306,6 +306,20 @@ def test_peak_features_of_a_known_curve():
     assert axis.b == pytest.approx(2 * 0.1 * math.sqrt(2 * math.log(2)), rel=1e-5)
 
 
+def test_radial_histogram_on_given_edges_is_density_per_area():
+    # counts over the annulus areas, normalised by all samples (also those beyond the last edge)
+    r = np.array([0.5, 1.5, 1.5, 1.9, 2.5])
+    h = kde.radial_histogram(r, 3.0, edges=[0.0, 1.0, 2.0])
+    np.testing.assert_allclose(h.P, [0.2 / np.pi, 0.6 / (3 * np.pi)], rtol=1e-15)
+    np.testing.assert_allclose(h.P_err * np.pi * np.array([1.0, 3.0]), np.sqrt([0.2 * 0.8 / 5, 0.6 * 0.4 / 5]))
+    with pytest.raises(ValueError, match="edges must be strictly increasing within"):
+        kde.radial_histogram(r, 3.0, edges=[0.0, 2.0, 1.0])
+    with pytest.raises(ValueError, match="edges must be strictly increasing within"):
+        kde.radial_histogram(r, 3.0, edges=[0.0, 4.0])
+    with pytest.raises(ValueError, match="one of bin_width, bins and edges"):
+        kde.radial_histogram(r, 3.0, bins=4, edges=[0.0, 1.0])
+
+
 def test_radial_histogram_matches_truth_by_chi2():
     # The histogram's bins are exact annulus areas; compare with the bin-averaged true P by χ².
     rng = np.random.default_rng(9)

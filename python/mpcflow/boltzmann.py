@@ -96,7 +96,7 @@ from scipy import interpolate, optimize
 
 from .checks import positive as _positive
 from .params import colloid_mass  # noqa: F401 (part of this module's API)
-from .kde import PeakShape
+from .kde import PeakShape, analysed_radii, radial_histogram
 from .stats import autocorrelation_time, moving_block_indices, sokal_window
 
 __all__ = [
@@ -115,7 +115,6 @@ __all__ = [
     "FirstPassageResult",
     "initial_positions_at_radius",
     "integrated_autocorrelation_time",
-    "radial_histogram",
     "overdamped_mean_first_passage_time",
     "DistributionComparison",
     "compare_with_samples",
@@ -786,29 +785,6 @@ def integrated_autocorrelation_time(series, window_factor: float = 5.0) -> float
     return sokal_window(autocov / autocov[0], window_factor)[0]
 
 
-def radial_histogram(radii, edges) -> Tuple[np.ndarray, np.ndarray]:
-    """Histogram estimate of P(r) per unit area, ``count_i / (N π (r_{i+1}² - r_i²))``.
-
-    Args:
-        radii: radial samples (any shape, flattened).
-        edges: bin edges (strictly increasing, >= 0).
-
-    Returns:
-        ``(density, error)`` per bin; error is the binomial standard error for independent samples
-        (scale it by ``sqrt(2 τ_int)`` for correlated ones).
-    """
-    samples = np.asarray(radii, dtype=float).ravel()
-    edges = _finite_1d("edges", edges)
-    if edges.size < 2 or np.any(np.diff(edges) <= 0.0) or edges[0] < 0.0:
-        raise ValueError("edges must be strictly increasing, non-negative, with at least 2 entries")
-    if samples.size == 0 or not np.all(np.isfinite(samples)):
-        raise ValueError("radii must be a non-empty array of finite values")
-    counts, _ = np.histogram(samples, bins=edges)
-    area = np.pi * np.diff(edges**2)
-    fraction = counts / samples.size
-    return fraction / area, np.sqrt(fraction * (1.0 - fraction) / samples.size) / area
-
-
 @dataclass(frozen=True)
 class LangevinTrajectories:
     """Saved states of a Langevin run.
@@ -845,14 +821,6 @@ class LangevinTrajectories:
             raise ValueError(f"stride must be >= 1, got {stride!r}")
         selected = self.times >= t_min
         return self.radii()[selected][:: int(stride)].ravel()
-
-    def radial_histogram(self, edges, t_min: float = 0.0, stride: int = 1):
-        """Stationary histogram of P(r) per unit area from the states at ``t >= t_min``.
-
-        Returns:
-            ``(density, error)`` as :func:`radial_histogram` (error for independent samples).
-        """
-        return radial_histogram(self.stationary_radii(t_min, stride), edges)
 
 
 @dataclass(frozen=True)
@@ -1725,9 +1693,8 @@ def plot_boltzmann_comparison(
         if isinstance(sim, tuple):
             r_sim, p_sim = (np.asarray(item, dtype=float) for item in sim)
         else:
-            edges = np.linspace(0.0, dist.r_wall, int(bins) + 1)
-            p_sim, _ = radial_histogram(sim, edges)
-            r_sim = 0.5 * (edges[1:] + edges[:-1])
+            hist = radial_histogram(analysed_radii(sim, dist.r_wall), dist.r_wall, bins=int(bins))
+            r_sim, p_sim = hist.centres, hist.P
         ax.plot(r_sim / scale, p_sim * scale**2, "--", color=colour)
     ax.set_xlabel("r" if scale == 1.0 else "r / R")
     ax.set_ylabel("P(r)" if scale == 1.0 else "P(r) R²")

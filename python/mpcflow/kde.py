@@ -1011,22 +1011,33 @@ def radial_kde_band(series: Sequence, r_outer: float, bandwidth: float, block: i
     return lo, hi, len(reps)
 
 
-def radial_histogram(r, r_outer: float, bin_width: Optional[float] = None, bins: Optional[int] = None):
+def radial_histogram(r, r_outer: float, bin_width: Optional[float] = None, bins: Optional[int] = None,
+                     edges=None):
     """Histogram of P(r) and W(r) on annuli of [0, R − a] (paper Fig. 4).
+
+    Counts are divided by the number of all samples, also where ``edges`` cover only part of
+    [0, R − a]; the errors are multinomial, for independent samples (for correlated ones scale them
+    by about √(2 τ_int), or take batch means).
 
     Args:
         r: radial positions r_i ∈ (0, R − a].
         r_outer: R − a.
         bin_width: radial bin width dr (the last bin is shortened to end at R − a).
-        bins: number of equal bins instead of bin_width (default 50 if neither is given).
+        bins: number of equal bins instead of bin_width (default 50 if none is given).
+        edges: the bin edges instead (strictly increasing, within [0, R − a]).
 
     Returns:
         A `RadialHistogram`.
     """
     r, r_outer = _check_radii(r, r_outer)
-    if bin_width is not None and bins is not None:
-        raise ValueError("give either bin_width or bins, not both")
-    if bin_width is not None:
+    if sum(x is not None for x in (bin_width, bins, edges)) > 1:
+        raise ValueError("give one of bin_width, bins and edges, not several")
+    if edges is not None:
+        edges = _as_samples(edges, "edges", min_size=2)
+        if np.any(np.diff(edges) <= 0) or edges[0] < 0 or edges[-1] > r_outer:
+            raise ValueError(f"edges must be strictly increasing within [0, r_outer = {r_outer}], got "
+                             f"[{edges[0]!r} … {edges[-1]!r}] ({edges.size} edges)")
+    elif bin_width is not None:
         dr = _positive_scalar(bin_width, "bin_width")
         edges = np.arange(0.0, r_outer, dr)
         edges = np.append(edges, r_outer) if edges[-1] < r_outer else edges
