@@ -276,3 +276,58 @@ def test_equilibration_start_removes_an_initial_transient():
 def test_bad_input_raises_clear_value_error(call, fragment):
     with pytest.raises(ValueError, match=fragment):
         call()
+
+
+# ----------------------------------------------------------------------------------------------
+# one curve as a multiple of another
+
+
+def _lift_like(r):
+    return 3.0 * r * (0.45 - r) / (0.75 - r)
+
+
+def test_fit_scale_interval_covers_at_its_nominal_rate():
+    # a lift-like curve at 5 radii and a quarter of it (Re halved), both noisy, errors of the
+    # size the campaign has (the lower curve's relative errors large): the Δχ² = 1 interval holds the
+    # true 1/4 in 68.3 % of 2000 fits (within 3 binomial σ), and the shape test rejects at its level
+    rng = np.random.default_rng(3)
+    r = np.array([0.15, 0.3, 0.4, 0.5, 0.6])
+    x_true = _lift_like(r) * 4
+    ex, ey = np.full(5, 0.15) + 0.1 * np.abs(x_true), np.full(5, 0.12)
+    hits, rejected, n = 0, 0, 2000
+    for _ in range(n):
+        x = x_true + ex * rng.normal(size=5)
+        y = 0.25 * x_true + ey * rng.normal(size=5)
+        fit = stats.fit_scale(x, ex, y, ey)
+        hits += fit.lower <= 0.25 <= fit.upper
+        rejected += fit.p_value < 0.05
+        assert fit.sigmas_from(fit.scale) == 0.0
+    cover = 3 * math.sqrt(0.683 * 0.317 / n)
+    assert abs(hits / n - 0.683) < cover
+    assert abs(rejected / n - 0.05) < 3 * math.sqrt(0.05 * 0.95 / n)
+
+
+def test_fit_scale_tells_a_wrong_scale_and_a_wrong_shape():
+    r = np.linspace(0.1, 0.6, 6)
+    x = _lift_like(r) * 4
+    e = np.full(6, 0.02)
+    exact = stats.fit_scale(x, e, 0.25 * x, e)
+    assert exact.scale == pytest.approx(0.25, abs=1e-9) and exact.chi2 == pytest.approx(0.0, abs=1e-12)
+    # the Δχ² = 1 bounds: χ² is 1 above the least there, and sigmas_from counts from the least
+    for b in (exact.lower, exact.upper):
+        assert exact.sigmas_from(b) == pytest.approx(1.0, rel=1e-6)
+    assert exact.sigmas_from(0.5) > 10
+    # another shape (a constant offset): no scale fits
+    assert stats.fit_scale(x, e, 0.25 * x + 0.3, e).p_value < 1e-6
+
+
+def test_fit_scale_unbounded_when_the_reference_is_noise_and_refuses_bad_input():
+    fit = stats.fit_scale([0.01, -0.02], [1.0, 1.0], [0.3, 0.2], [0.1, 0.1])
+    assert math.isinf(fit.upper) or math.isinf(fit.lower)
+    assert math.isinf(fit.error)
+    with pytest.raises(ValueError, match="same length"):
+        stats.fit_scale([1.0, 2.0], [0.1], [1.0, 2.0], [0.1, 0.1])
+    with pytest.raises(ValueError, match="y_err > 0"):
+        stats.fit_scale([1.0], [0.1], [1.0], [0.0])
+    with pytest.raises(ValueError, match="zero everywhere"):
+        stats.fit_scale([0.0, 0.0], [0.1, 0.1], [1.0, 2.0], [0.1, 0.1])

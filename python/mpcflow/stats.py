@@ -91,6 +91,8 @@ __all__ = [
     "fit_power_law",
     "Equilibration",
     "equilibration_start",
+    "ScaleFit",
+    "fit_scale",
 ]
 
 
@@ -613,3 +615,106 @@ def fit_power_law(
         p_value=p_value,
         scaled=scaled,
     )
+
+
+# ----------------------------------------------------------------------------------------------
+# one curve as a multiple of another
+
+
+@dataclass(frozen=True)
+class ScaleFit:
+    """Result of y = s x with errors in both (:func:`fit_scale`).
+
+    Attributes:
+        scale: s at the least χ².
+        lower, upper: where χ² is 1 above its least value (±inf where it never is: x consistent
+            with zero leaves s unbounded).
+        chi2, dof, p_value: the least χ², n − 1, and P(χ²_dof ≥ chi2): whether y is a multiple of x
+            at all (the shapes agree).
+        x, x_err, y, y_err: the data.
+    """
+
+    scale: float
+    lower: float
+    upper: float
+    chi2: float
+    dof: int
+    p_value: float
+    x: np.ndarray = field(repr=False)
+    x_err: np.ndarray = field(repr=False)
+    y: np.ndarray = field(repr=False)
+    y_err: np.ndarray = field(repr=False)
+
+    @property
+    def error(self) -> float:
+        """Half the width of the Δχ² = 1 interval (inf if it is unbounded)."""
+        return 0.5 * (self.upper - self.lower)
+
+    def sigmas_from(self, scale: float) -> float:
+        """√(χ²(scale) − χ²_min): how many σ (profile likelihood) the data put ``scale`` away."""
+        return math.sqrt(max(_scale_chi2(scale, self.x, self.x_err, self.y, self.y_err) - self.chi2, 0.0))
+
+
+def _scale_data(x, x_err, y, y_err):
+    x = _as_finite(x, "x")
+    y = _as_finite(y, "y")
+    ex = _as_finite(x_err, "x_err")
+    ey = _as_finite(y_err, "y_err")
+    if not x.size == y.size == ex.size == ey.size:
+        raise ValueError(f"x, x_err, y and y_err must have the same length, got {x.size}, {ex.size}, "
+                         f"{y.size}, {ey.size}")
+    if np.any(ex < 0) or np.any(ey <= 0):
+        raise ValueError("x_err must be >= 0 and y_err > 0")
+    return x, ex, y, ey
+
+
+def _scale_chi2(s: float, x, ex, y, ey) -> float:
+    return float(np.sum((y - s * x) ** 2 / (ey**2 + (s * ex) ** 2)))
+
+
+def fit_scale(x, x_err, y, y_err) -> ScaleFit:
+    """Fit y = s x (one curve a multiple of another, e.g. a lift curve at two Re) with errors in
+    both: the least χ²(s) = Σ (y_i − s x_i)² / (σ_y,i² + s² σ_x,i²), which for Gaussian errors is
+    the profile likelihood of s with the true x_i as nuisance parameters; its Δχ² = 1 interval.
+
+    Args:
+        x, x_err: the reference curve and its errors (>= 0).
+        y, y_err: the other curve at the same abscissae and its errors (> 0).
+
+    Returns:
+        A :class:`ScaleFit`.
+    """
+    from scipy import optimize
+
+    x, ex, y, ey = _scale_data(x, x_err, y, y_err)
+    w = 1.0 / ey**2
+    sxx = float(np.sum(w * x * x))
+    if sxx == 0.0:
+        raise ValueError("x is zero everywhere: no scale can be fitted")
+    s0 = float(np.sum(w * x * y)) / sxx
+
+    def chi2(s):
+        return _scale_chi2(s, x, ex, y, ey)
+
+    e0 = 1.0 / math.sqrt(float(np.sum(x * x / (ey**2 + (s0 * ex) ** 2))))
+    grid = s0 + e0 * np.linspace(-20.0, 20.0, 401)
+    values = np.array([chi2(s) for s in grid])
+    k = int(np.argmin(values))
+    lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
+    best = optimize.minimize_scalar(chi2, bounds=(lo, hi), method="bounded", options={"xatol": 1e-9 * e0})
+    s_min, c_min = float(best.x), float(best.fun)
+    target = c_min + 1.0
+
+    def bound(direction: float) -> float:
+        step = e0
+        for _ in range(80):
+            s = s_min + direction * step
+            if chi2(s) > target:
+                return float(optimize.brentq(lambda t: chi2(t) - target, *sorted((s_min, s)), xtol=1e-9 * e0))
+            step *= 2.0
+        return direction * math.inf
+
+    dof = x.size - 1
+    return ScaleFit(scale=s_min, lower=bound(-1.0), upper=bound(1.0), chi2=c_min, dof=dof,
+                    p_value=float(_sstats.chi2.sf(c_min, dof)) if dof > 0 else math.nan,
+                    x=x, x_err=ex, y=y, y_err=ey)

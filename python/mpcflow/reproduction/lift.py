@@ -8,10 +8,10 @@ from typing import Dict, List, Tuple
 
 import numpy as np
 
-from ..stats import fit_power_law
+from ..stats import fit_power_law, fit_scale
 from .document import Document
 from .paper import PAPER
-from .results import Est, force_text, same_point_pairs, size_text, weighted_mean
+from .results import Est, force_text, same_point_pairs, size_text
 from .text import Z_RESOLVED, fmt_g, legend_below, pm, resolved, sentence, sigmas
 
 
@@ -363,54 +363,87 @@ class LiftSection(Document):
             self.w()
 
     def re_collapse(self):
-        """The Re² scaling of Fig. 10: f(Re₂)/f(Re₁) = (Re₂/Re₁)^n with n = 2 expected, per point
-        whose lift is resolved at both Re."""
+        """The Re² scaling of Fig. 10 (f/(ρν²) = Re² (a/R)^m f_g(r), paper eq. 12): per pair of lift
+        curves of one a/R, force and size at two Re, the lower curve fitted as a multiple t of the
+        higher one over their shared radii off the axis (errors in both, :func:`mpcflow.stats.fit_scale`):
+        n = ln(1/t)/ln(Re₂/Re₁), Re² gives t = (Re₁/Re₂)²; the fit's χ² says whether the two curves
+        have one shape at all (the collapse itself)."""
         pairs = [(lo, hi) for lo, hi in same_point_pairs(self.points, "re") if lo.key.r > 0]  # f(0) = 0 by symmetry
         if not pairs:
             self.w("**Verdict (Re² collapse): cannot tell** — it needs one a/R at two Re (the campaign's "
                    "Re = 10 sweeps).")
             self.summarize("10", "Re exponent n of f ∝ Re^n", "2 (near the axis)", "—", "cannot tell (no Re = 10 runs)")
             return
-        rows, ns, radii = [], [], []
+        rows, curves = [], {}
         for lo, hi in pairs:
             fl, fh = lo.est("lift_force_scaled"), hi.est("lift_force_scaled")
-            both = resolved(fl.mean, fl.error) and resolved(fh.mean, fh.error) and fl.mean * fh.mean > 0
-            q = fh.mean / fl.mean if fl.mean else math.nan
-            if both:
-                # n = ln(f_hi/f_lo)/ln(Re_hi/Re_lo); its error from the relative errors of both lifts
-                n = math.log(q) / math.log(hi.key.re / lo.key.re)
-                ne = math.hypot(fl.error / fl.mean, fh.error / fh.mean) / math.log(hi.key.re / lo.key.re)
-                ns.append((n, ne))
-                radii.append(lo.key.r)
-                n_txt = f"{n:.2f} ± {ne:.2f} ({(n - 2) / ne:+.1f} σ from 2)"
-            else:
-                n_txt = "lift not resolved at both Re (or of opposite sign): cannot tell"
+            curves.setdefault((lo.key.curve(), hi.key.re), []).append((lo, hi, fl, fh))
+            ratio = (hi.key.re / lo.key.re) ** 2
             rows.append([f"a/R = {lo.key.a:g}, r/R = {lo.key.r:g}, {lo.key.force()}", lo.key.size(),
                          f"Re = {lo.key.re:g}: {fl.fmt()}", f"Re = {hi.key.re:g}: {fh.fmt()}",
-                         f"{q:.2f} (Re² gives {(hi.key.re / lo.key.re) ** 2:.2f})", n_txt,
+                         pm(fh.mean / ratio, fh.error / ratio),
+                         f"{(fl.mean - fh.mean / ratio) / math.hypot(fl.error, fh.error / ratio):+.1f} σ",
                          f"{lo.cpu_hours + hi.cpu_hours:.2f}"])
         used = {id(p): p for pair in pairs for p in pair}
         self.cost_rows.append(("Fig. 10 Re² collapse", sum(p.cpu_hours for p in used.values())))
-        self.table(["point", "size", "f/(ρν²) at the lower Re", "f/(ρν²) at the higher Re", "ratio",
-                    "n of f ∝ Re^n", "CPU h"], rows)
-        if ns:
-            n, ne = weighted_mean(ns)
-            self.summarize("10", "Re exponent n of f ∝ Re^n, at r/R = " + ", ".join(f"{r:g}" for r in sorted(set(radii))),
-                           "2 (near the axis)", pm(n, ne), "agrees" if not resolved(n - 2, ne) else
-                           f"disagrees ({sigmas((n - 2) / ne)})")
-            self.w(f"**Verdict (Re² collapse):** n = {n:.2f} ± {ne:.2f} (weighted mean of {len(ns)} resolved "
-                   f"point{'s' if len(ns) > 1 else ''}; paper: f ∝ Re², n = 2): "
-                   + (f"agrees ({(n - 2) / ne:+.1f} σ)" if not resolved(n - 2, ne) else
-                      f"disagrees by {(n - 2) / ne:+.1f} σ")
-                   + f", at r/R = {', '.join(f'{r:g}' for r in sorted(set(radii)))}"
-                   + (". The paper claims the collapse near the axis (Fig. 10: \"close to the centerline\"); "
-                      "these radii are nearer the wall, so they test Re² where the paper makes no claim, and "
-                      "the axis region needs the Re = 10 lift resolved at r/R ≤ 0.3." if min(radii) > 0.3 else "."))
-        else:
-            self.summarize("10", "Re exponent n of f ∝ Re^n", "2 (near the axis)", "—",
-                           "cannot tell (no lift resolved at both Re)")
-            self.w("**Verdict (Re² collapse): cannot tell** — no point has its lift resolved (> 2 σ) at both Re; "
-                   "more runs at the Re = 10 points would tell.")
+        self.table(["point", "size", "f/(ρν²) at the lower Re", "f/(ρν²) at the higher Re",
+                    "the higher Re's lift × (Re₁/Re₂)² (Re² scaling)", "lower − scaled", "CPU h"], rows)
+        self.w("Errors are σ_mean. Per curve pair, the lower-Re lifts are fitted as t times the higher-Re ones "
+               "over all their shared radii off the axis (least χ² with the errors of both; the profile "
+               "likelihood of t), so that no single point has to be resolved at both Re: Re² predicts "
+               "t = (Re₁/Re₂)², and the fit's χ² asks whether the two curves have one shape (the collapse).")
+        self.w()
+        for (curve, re_hi), items in curves.items():
+            lo0 = items[0][0]
+            name = f"a/R = {lo0.key.a:g}, {lo0.key.force()}, {lo0.key.size()}, Re = {lo0.key.re:g} against {re_hi:g}"
+            radii = ", ".join(f"{lo.key.r:g}" for lo, _, _, _ in items)
+            usable = [(fl, fh) for _, _, fl, fh in items if math.isfinite(fl.error) and fl.error > 0
+                      and math.isfinite(fh.error)]
+            if len(usable) < len(items) or not any(fh.mean != 0 for _, fh in usable):
+                self.summarize("10", f"Re exponent n of f ∝ Re^n, {name}", "2 (near the axis)", "—",
+                               "cannot tell (a point without an error)")
+                continue
+            fit = fit_scale([fh.mean for _, fh in usable], [fh.error for _, fh in usable],
+                            [fl.mean for fl, _ in usable], [fl.error for fl, _ in usable])
+            log_ratio = math.log(re_hi / lo0.key.re)
+            t_re2 = (lo0.key.re / re_hi) ** 2
+            z = fit.sigmas_from(t_re2)
+
+            def n_of(t):
+                return -math.log(t) / log_ratio if t > 0 else math.inf
+
+            bounded = math.isfinite(fit.lower) and math.isfinite(fit.upper) and fit.lower > 0
+            n = n_of(fit.scale) if fit.scale > 0 else math.nan
+            if bounded:
+                n_lo, n_hi = n_of(fit.upper), n_of(fit.lower)
+                n_val = f"{n:.2f} (+{n_hi - n:.2f} −{n - n_lo:.2f})"
+                n_txt = f"n = {n_val}, its Δχ² = 1 interval"
+                width = 0.5 * (n_hi - n_lo)
+            else:
+                n_txt = (f"t = {fit.scale:.3g} (Δχ² = 1 interval [{fmt_g(fit.lower, 2)}, {fmt_g(fit.upper, 2)}] "
+                         "reaches t ≤ 0: n unbounded)")
+                width = math.inf
+            shape = (f"χ² = {fit.chi2:.1f} for {fit.dof} dof (p = {fit.p_value:.2g})" if fit.dof > 0 else
+                     "one radius: no shape test")
+            if z >= Z_RESOLVED:
+                verdict = f"disagrees ({z:.1f} σ from Re²)"
+            elif fit.dof > 0 and fit.p_value < 0.05:
+                verdict = "cannot tell: the curves do not have one shape (p < 0.05)"
+            elif width > 0.5:
+                verdict = (f"consistent ({z:.1f} σ from Re²), but n is known only to ±{fmt_g(width, 2)}: "
+                           "cannot tell Re² from Re¹ or Re³")
+            else:
+                verdict = f"agrees ({z:.1f} σ from Re²)"
+            self.summarize("10", f"Re exponent n of f ∝ Re^n, {name}, r/R = {radii}", "2 (near the axis)",
+                           n_val if bounded else "unbounded", verdict)
+            near = min(lo.key.r for lo, _, _, _ in items)
+            self.w(f"- **Verdict (Re² collapse), {name}** (r/R = {radii}): the lower-Re lifts are t = "
+                   f"{fmt_g(fit.scale, 3)} times the higher-Re ones (Re² gives {t_re2:.3g}; {z:.1f} σ from it by "
+                   f"Δχ²); {n_txt}; {shape}: {verdict}."
+                   + (" The paper claims the collapse near the axis (Fig. 10: \"close to the centerline\"); "
+                      "these radii are nearer the wall, so they test Re² where the paper makes no claim."
+                      if near > 0.3 else ""))
+        self.w()
 
     def length_check(self):
         self.w("## Channel length: L = 4 R against 10 R")
