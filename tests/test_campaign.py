@@ -292,3 +292,20 @@ def test_a_signal_stops_the_whole_campaign(tmp_path):
     assert "FAILED" not in text and "Traceback" not in text
     assert "run 1: started" not in text and "stopped by signal 15" in text
     assert read_runs(res) == []
+
+
+def test_cpu_hours_of_a_row_count_the_calibration_in_cpu_seconds():
+    from mpcflow.campaign import row_cpu_hours
+
+    # a row that kept the calibration's CPU time adds it
+    row = {"cpu_seconds": 7000.0, "wall_seconds": 4000.0, "calibration_seconds": 30.0,
+           "calibration_cpu_seconds": 56.0}
+    assert row_cpu_hours(row) == pytest.approx((7000.0 + 56.0) / 3600.0, rel=1e-15)
+    # one recorded before that: the calibration's wall time at the run's own CPU per wall second
+    del row["calibration_cpu_seconds"]
+    assert row_cpu_hours(row) == pytest.approx((7000.0 + 30.0 * 7000.0 / 4000.0) / 3600.0, rel=1e-15)
+    row["calibration_cpu_seconds"] = ""   # as read back from a CSV where the column came later
+    assert row_cpu_hours(row) == pytest.approx((7000.0 + 52.5) / 3600.0, rel=1e-15)
+    # no calibration (reused, or the formula ν): the run alone
+    assert row_cpu_hours({"cpu_seconds": 3600.0, "wall_seconds": 2000.0, "calibration_seconds": 0.0,
+                          "calibration_cpu_seconds": 0.0}) == 1.0

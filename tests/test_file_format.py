@@ -473,9 +473,7 @@ def test_campaign_toml_keys(tmp_path):
             assert set(sw.get("target", {})) <= set(rows["`[sweep.target]`"]), path
 
 
-def test_report_files_and_the_poiseuille_writer():
+def test_report_files():
     text = _section("## Other files")
     named = set(re.findall(r"`([^`\s]+\.(?:md|csv|json))`", text))
     assert named == set(report._TABLES) | {report.REPORT_MANIFEST}
-    from mpcflow.poiseuille import write_hdf5
-    assert "`mpcflow.poiseuille.write_hdf5`" in text and '"format"' not in inspect.getsource(write_hdf5)

@@ -111,7 +111,7 @@ def test_the_committed_reproduction_report_is_what_the_committed_results_give(tm
 @pytest.mark.skipif(not rp.find_results([RESULTS]), reason="no committed campaign results")
 def test_what_is_left_counts_the_recorded_runs_of_each_campaign():
     # the report's last table: each campaign's "CPU h spent" is the process time of its runs.csv rows
-    from mpcflow.campaign import read_runs
+    from mpcflow.campaign import read_runs, row_cpu_hours
 
     with open(os.path.join(DOCS, rp.REPORT), encoding="utf-8") as f:
         text = f.read()
@@ -123,7 +123,7 @@ def test_what_is_left_counts_the_recorded_runs_of_each_campaign():
         row = [line for line in table if line.startswith(f"| `{name}` |")]
         assert len(row) == 1, name
         spent = float(row[0].split("|")[4])
-        hours = sum(float(r["cpu_seconds"]) + float(r.get("calibration_seconds") or 0.0) for r in read_runs(d)) / 3600
+        hours = sum(row_cpu_hours(r) for r in read_runs(d))
         assert spent == pytest.approx(hours, abs=0.05), name
 
 

@@ -59,7 +59,7 @@ of ``mpcflow run``). SIGINT (Ctrl-C) and SIGTERM end the running runs (they lose
 
 Results folder (``--results``), one set per campaign::
 
-    campaign.toml                 the campaign file as run (with its scenes resolved per sweep)
+    campaign.toml                 the campaign file as run (its scene references as given)
     runs.csv                      one row per complete run (columns below)
     series/<sweep>/<label>__run000.csv   the run's main series (constrained: lift_force and
                                   axial_velocity per block; free: r, phi, v_z; poiseuille: the profile)
@@ -68,9 +68,10 @@ Results folder (``--results``), one set per campaign::
 SHA-256 of the run's scene TOML), ``seed``, ``mpcflow_version``, the point's keys (``point.<path>``),
 ``recorded`` (1, 2, …: the order in which the runs were recorded), ``finished_utc``,
 ``steps`` (engine steps, warm-up included), ``warmup``, ``samples``, ``sample_every``,
-``cpu_seconds``, ``wall_seconds``, ``calibration_seconds``, ``particles``, the flow (``nu``,
-``nu_error``, ``nu_source``, ``body_force``, ``u_max_design``, ``reynolds``, ``mach``,
-``schmidt``), the scene (``scene.<path>`` for the keys of :data:`SCENE_COLUMNS`) and every numeric result of the run (``mpcflow.sweep.run_values``: e.g.
+``cpu_seconds``, ``wall_seconds``, ``calibration_seconds`` (wall) and ``calibration_cpu_seconds``
+of the viscosity calibration (paid by the first run of a process that needs that fluid, 0 for the
+others; :func:`row_cpu_hours`), ``particles``, the flow (``nu``, ``nu_error``, ``nu_formula``,
+``nu_source``, ``body_force``, ``u_max_design``, ``reynolds``, ``mach``, ``schmidt``, ``density``), the scene (``scene.<path>`` for the keys of :data:`SCENE_COLUMNS`) and every numeric result of the run (``mpcflow.sweep.run_values``: e.g.
 ``lift_force_scaled`` with ``lift_force_scaled_error`` from the run's blocking analysis).
 """
 
@@ -473,6 +474,7 @@ def run_record(spec: SweepSpec, task, data) -> Dict[str, Any]:
            "sample_every": int(a["sample_every"]), "cpu_seconds": float(a["cpu_seconds"]),
            "wall_seconds": float(a["wall_seconds"]),
            "calibration_seconds": float(a.get("calibration_wall_seconds", 0.0)),
+           "calibration_cpu_seconds": float(a.get("calibration_cpu_seconds", 0.0)),
            "particles": int(a["particle_count"])}
     for k, v in task.point.items():
         row[f"point.{k}"] = v
@@ -981,8 +983,21 @@ class PlanTotals:
 
 
 def row_cpu_hours(row: Dict[str, Any]) -> float:
-    """CPU hours of one recorded run (its process time and its viscosity calibration)."""
-    return (float(row.get("cpu_seconds", 0.0) or 0.0) + float(row.get("calibration_seconds", 0.0) or 0.0)) / 3600.0
+    """CPU hours of one recorded run: its process time and the CPU time of its viscosity
+    calibration; rows recorded before that was kept have only the calibration's wall time, which is
+    taken at the run's own CPU per wall second (the same threads ran both)."""
+
+    def number(key):
+        value = row.get(key, "")
+        return math.nan if value in ("", None) else float(value)
+
+    cpu, cal_cpu = number("cpu_seconds"), number("calibration_cpu_seconds")
+    cpu = 0.0 if math.isnan(cpu) else cpu
+    if math.isnan(cal_cpu):
+        cal_wall, wall = number("calibration_seconds"), number("wall_seconds")
+        cal_wall = 0.0 if math.isnan(cal_wall) else cal_wall
+        cal_cpu = cal_wall * (cpu / wall if wall > 0 else 1.0)
+    return (cpu + cal_cpu) / 3600.0
 
 
 def plan_totals(campaign: Campaign, out: str, results: str, only=None, lines: Optional[List[str]] = None

@@ -207,30 +207,3 @@ def _blocked(series):
         res = blocking_analysis(series[:, b])
         means[b], errors[b] = res.mean, res.error
     return means, errors
-
-
-def write_hdf5(result, path):
-    """Write a :class:`PoiseuilleResult` to HDF5: arrays as datasets, scalars as attributes."""
-    import h5py
-
-    from . import __version__
-
-    with h5py.File(path, "w") as f:
-        f.attrs["mpcflow_version"] = __version__
-        f.attrs["scene"] = "poiseuille"
-        for key in ("bounce", "ghosts", "rule", "seed", "particle_count", "warmup_steps",
-                    "sampled_steps", "samples", "wall_seconds", "cpu_seconds"):
-            f.attrs[key] = getattr(result, key)
-        for key, value in dataclasses.asdict(result.design).items():
-            if isinstance(value, (int, float, str, bool, np.number)) and value is not None:
-                f.attrs["design_" + key] = value
-        for key in ("edges", "density", "density_error", "velocity", "velocity_error",
-                    "temperature", "temperature_error"):
-            f.create_dataset(key, data=getattr(result, key))
-        g = f.create_group("fit")
-        for key in ("max_velocity", "max_velocity_error", "viscosity", "viscosity_error",
-                    "slip_velocity", "slip_velocity_error", "slip_fraction", "slip_fraction_error",
-                    "chi2", "dof", "p_value"):
-            value = getattr(result.fit, key)
-            if value is not None:
-                g.attrs[key] = value

@@ -45,7 +45,9 @@ Root attributes::
     steps_done                 engine steps behind the samples written
     wall_seconds, cpu_seconds  time spent on the kept work (all segments, calibration excluded;
                                CPU = process time of all threads)
-    calibration_wall_seconds   time of the viscosity calibration (0 without)
+    calibration_wall_seconds, calibration_cpu_seconds
+                               time of the viscosity calibration (0 without, and 0 where this
+                               process had calibrated the same fluid before: it is paid once)
     started_utc, updated_utc   ISO 8601 times
     resumes                    how many times the run was resumed
     checkpoint_step, checkpoint_samples   the last checkpoint (-1 if none yet)
@@ -693,12 +695,12 @@ class RunSummary:
 
 
 def _resolve_viscosity(scene, threads, progress):
-    """(viscosity or None, error, source, calibration, calibration seconds) for a fresh run."""
+    """(viscosity or None, error, source, calibration, its wall seconds, its CPU seconds) for a fresh run."""
     if scene.kind == "box":
-        return None, 0.0, None, None, 0.0
+        return None, 0.0, None, None, 0.0, 0.0
     nu = scene.flow.viscosity
     if nu == "formula":
-        return None, 0.0, "formula", None, 0.0
+        return None, 0.0, "formula", None, 0.0, 0.0
     if nu == "calibrate":
 
         key = (scene.fluid.lc, scene.fluid.n, scene.fluid.dt, scene.fluid.rule)
@@ -707,7 +709,7 @@ def _resolve_viscosity(scene, threads, progress):
             cal = _CALIBRATIONS[key]
             progress.note(f"{scene.name}: nu = {cal.viscosity:.5f} +- {cal.viscosity_error:.5f} "
                           "(calibrated earlier in this process)")
-            return cal.viscosity, cal.viscosity_error, "calibrated", cal, 0.0
+            return cal.viscosity, cal.viscosity_error, "calibrated", cal, 0.0, 0.0
         progress.note(f"{scene.name}: calibrating the viscosity (Kolmogorov flow, seed {CALIBRATION_SEED}) ...")
         t0 = time.perf_counter()
         cal = calibrate_viscosity(scene.params(), rule=scene.fluid.rule, seed=CALIBRATION_SEED,
@@ -716,8 +718,8 @@ def _resolve_viscosity(scene, threads, progress):
         _CALIBRATIONS[key] = cal
         progress.note(f"{scene.name}: nu = {cal.viscosity:.5f} +- {cal.viscosity_error:.5f} "
                       f"(formula {cal.viscosity_formula:.5f}) in {seconds:.1f} s")
-        return cal.viscosity, cal.viscosity_error, "calibrated", cal, seconds
-    return float(nu), 0.0, "measured", None, 0.0
+        return cal.viscosity, cal.viscosity_error, "calibrated", cal, seconds, cal.cpu_seconds
+    return float(nu), 0.0, "measured", None, 0.0, 0.0
 
 
 def check_bounds(scene: Scene, design) -> str:
@@ -809,14 +811,15 @@ class _Runner:
         self.resumed_from = None
         self.meta = {"resumes": 0, "started_utc": _utc_now(), "wall_base": 0.0, "cpu_base": 0.0}
         _precheck_bounds(scene)
-        nu, nu_err, source, cal, cal_seconds = _resolve_viscosity(scene, self.threads, self.progress)
+        nu, nu_err, source, cal, cal_seconds, cal_cpu = _resolve_viscosity(scene, self.threads, self.progress)
         self.design = None if scene.kind == "box" else scene.design(
             viscosity=nu, viscosity_error=nu_err, viscosity_source=source, calibration=cal)
         self.outside_bounds = check_bounds(scene, self.design)
         self.meta.update(outside_bounds=self.outside_bounds,
                          viscosity=None if self.design is None else self.design.viscosity,
                          viscosity_error=0.0 if self.design is None else self.design.viscosity_error,
-                         viscosity_source=source, calibration_wall_seconds=cal_seconds)
+                         viscosity_source=source, calibration_wall_seconds=cal_seconds,
+                         calibration_cpu_seconds=cal_cpu)
         self.warmup = scene.warmup_steps(None if self.design is None else self.design.viscosity)
         self.fluid, self.colloid_info = _build_fluid(scene, self.design, self.threads)
         self.observer = OBSERVERS[scene.kind](scene, self.design, self.fluid)
@@ -917,6 +920,7 @@ class _Runner:
             "steps_done": self.fluid.steps_done, "started_utc": self.meta["started_utc"],
             "updated_utc": _utc_now(), "resumes": self.meta["resumes"],
             "calibration_wall_seconds": self.meta.get("calibration_wall_seconds", 0.0),
+            "calibration_cpu_seconds": self.meta.get("calibration_cpu_seconds", 0.0),
             "checkpoint_step": self.meta.get("checkpoint_step", -1),
             "checkpoint_samples": self.meta.get("checkpoint_samples", -1),
             "outside_bounds": self.meta.get("outside_bounds", ""),
