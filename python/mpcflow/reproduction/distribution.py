@@ -139,7 +139,8 @@ class DistributionSection(Document):
                                "they agree", f"L1 = {cmp.l1:.3f} (noise alone < {cmp.threshold():.3f} in 95 %); "
                                f"axis region {test.fraction / test.reference_fraction:.2f} of Boltzmann's "
                                f"(p = {axis_p:.2f})", overall)
-                # r_max and b side by side: the free runs' σ_mean from their eq. 11 spread (N ≥ 2),
+                # r_max and b side by side: the free runs' σ/√N from their eq. 11 spread (N ≥ 2; no run
+                # keeps an error of its own r_max or b),
                 # the Boltzmann one from the sampled lift errors
                 parts = []
                 for name, free_est, bz_val, bz_err in (("r_max", rm, unc.r_max / R, unc.r_max_error / R),
@@ -192,7 +193,7 @@ class DistributionSection(Document):
         self.w()
         if comp_rows:
             self.table(["free point", "size", "runs", "r_max/R (KDE)", "b/R (KDE)",
-                        "free − Boltzmann (σ_mean of the free runs and of the Boltzmann route)",
+                        "free − Boltzmann (σ: the free runs' eq. 11 spread / √N and the Boltzmann route's sampled lift errors)",
                         "L1 distance of P(r) to Boltzmann", "CPU h"], comp_rows)
             self.w("The distance test (`mpcflow.boltzmann.compare_with_samples`): L1 = Σ |p − q| of "
                    "the 40-bin histograms of the free runs and of the Boltzmann P(r). Its noise level comes "
