@@ -115,6 +115,7 @@ from .plotting import pyplot
 from .sweep import SUMMARY_FORMAT, Point, _h5open, find_run_files, group_runs, point_estimates
 from .profile import fit_parabolic_profile
 from .reproduction import is_results_input, make_reproduction
+from .reproduction.results import resampled_crossing, zero_crossing
 from .stats import (autocorrelation_time, block_length, blocking_analysis, fit_power_law,
                     in_inverse_sqrt_regime, mean_autocorrelation_time)
 
@@ -822,19 +823,15 @@ class _Builder:
             figs["fig11"][1].errorbar(x, [e.mean for e in a],
                                       yerr=[e.error if math.isfinite(e.error) else 0 for e in a],
                                       fmt="o-", ms=3, label=tag)
-            # zero crossing from + to − (the stable equilibrium r_eq)
-            for i in range(len(x) - 1):
-                if y[i] > 0 >= y[i + 1]:
-                    t = y[i] / (y[i] - y[i + 1])
-                    r_eq = x[i] + t * (x[i + 1] - x[i])
-                    # error by propagating the two point errors through the linear interpolation
-                    dy = y[i] - y[i + 1]
-                    dr = x[i + 1] - x[i]
-                    g0, g1 = dr * (-y[i + 1]) / dy**2, dr * y[i] / dy**2
-                    err = math.hypot(g0 * ye[i], g1 * ye[i + 1])
-                    self.row("fig09", "r_eq/R (f_lift = 0)", tag, r_eq, err, math.nan, "linear interpolation",
-                             min(len(p.runs) for p in cps), sum(p.cpu_seconds for p in cps))
-                    break
+            # the stable equilibrium r_eq: the first + → − crossing, with f(0) = 0 ± 0 by the rotational
+            # symmetry (the measured f(0) is the check), as in the reproduction report
+            fs, es = np.where(x == 0, 0.0, y), np.where(x == 0, 0.0, ye)
+            crossing = zero_crossing(x, fs, es)
+            if crossing is not None:
+                err, share = resampled_crossing(x, fs, es)
+                self.row("fig09", "r_eq/R (f_lift = 0)", tag, crossing[0], err, math.nan,
+                         f"linear interpolation; σ from the lifts drawn within their errors ({100 * share:.0f} % "
+                         "of the draws cross)", min(len(p.runs) for p in cps), sum(p.cpu_seconds for p in cps))
         labels = {"fig09": ("f_lift / (ρν²)", "Fig. 9: lift force", "fig09_lift", "lift force against r"),
                   "fig10": ("f_lift / (ρν² Re²)", "Fig. 10: lift force over Re²", "fig10_lift_re2",
                             "lift force scaled by Re²"),
