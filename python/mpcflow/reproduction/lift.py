@@ -244,12 +244,16 @@ class LiftSection(Document):
                          f"{(fit.exponents[0] - PAPER['m']) / fit.exponents_err[0]:+.1f} σ", f"{cpu:.2f}"])
             self.cost_rows.append((f"Fig. 10 m at r/R = {k[5]:g}, Re = {k[3]:g}, {size_text(*k[:3])}", cpu))
         for k, fit in fits:
-            z = (fit.exponents[0] - PAPER["m"]) / fit.exponents_err[0]
+            m_fit, m_err = fit.exponents[0], fit.exponents_err[0]
+            z = (m_fit - PAPER["m"]) / m_err
+            # it agrees only where it also tells the paper's m from the asymptotic 4 (2 σ from it)
+            z4 = (m_fit - PAPER["m_asymptotic"]) / m_err
             self.summarize("10", f"exponent m at r/R = {k[5]:g}, Re = {k[3]:g}, {force_text(k[4])}, {size_text(*k[:3])}",
-                           f"{PAPER['m']}", f"{fit.exponents[0]:.2f} ± {fit.exponents_err[0]:.2f}",
-                           f"disagrees ({sigmas(z)})" if resolved(z) else "agrees" if fit.exponents_err[0] < M_TELL
-                           else f"consistent, but σ_m > {M_TELL:.2f} cannot tell {PAPER['m']} from "
-                                f"{PAPER['m_asymptotic']:g} (its cost: What is left)")
+                           f"{PAPER['m']}", f"{m_fit:.2f} ± {m_err:.2f}",
+                           f"disagrees ({sigmas(z)})" if resolved(z) else "agrees" if resolved(z4)
+                           else f"consistent, but {PAPER['m_asymptotic']:g} is {abs(z4):.1f} σ away too: cannot tell "
+                                f"{PAPER['m']} from {PAPER['m_asymptotic']:g} (σ_m ≤ {M_TELL:.2f} would; its cost: "
+                                "What is left)")
         if not fits:
             self.summarize("10", "exponent m of f ∝ (a/R)^m near the axis", f"{PAPER['m']}", "—",
                            "cannot tell (its cost: What is left)")
@@ -408,6 +412,8 @@ class LiftSection(Document):
             log_ratio = math.log(re_hi / lo0.key.re)
             t_re2 = (lo0.key.re / re_hi) ** 2
             z = fit.sigmas_from(t_re2)
+            # Re¹ and Re³, which an "agrees" must exclude (2 σ)
+            z_alt = {n_alt: fit.sigmas_from((lo0.key.re / re_hi) ** n_alt) for n_alt in (1, 3)}
 
             def n_of(t):
                 return -math.log(t) / log_ratio if t > 0 else math.inf
@@ -429,9 +435,11 @@ class LiftSection(Document):
                 verdict = f"disagrees ({z:.1f} σ from Re²)"
             elif fit.dof > 0 and fit.p_value < 0.05:
                 verdict = "cannot tell: the curves do not have one shape (p < 0.05)"
-            elif width > 0.5:
-                verdict = (f"consistent ({z:.1f} σ from Re²), but n is known only to ±{fmt_g(width, 2)}: "
-                           "cannot tell Re² from Re¹ or Re³")
+            elif min(z_alt.values()) < Z_RESOLVED:
+                near_alt = " and ".join(f"Re{'¹' if k == 1 else '³'} ({v:.1f} σ)" for k, v in z_alt.items()
+                                        if v < Z_RESOLVED)
+                verdict = (f"consistent ({z:.1f} σ from Re²), but {near_alt} not excluded either: cannot tell "
+                           f"(n is known to ±{fmt_g(width, 2)})")
             else:
                 verdict = f"agrees ({z:.1f} σ from Re²)"
             self.summarize("10", f"Re exponent n of f ∝ Re^n, {name}, r/R = {radii}", "2 (near the axis)",
