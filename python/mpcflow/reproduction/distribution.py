@@ -15,7 +15,7 @@ from ..stats import block_length, fit_power_law, mean_autocorrelation_time
 from .document import Document
 from .paper import PAPER, PAPER_FLUID
 from .results import Curve, force_text, size_text
-from .text import Z_RESOLVED, agreement, fmt_g, legend_below, pm, resolved, sigmas
+from .text import Z_RESOLVED, fmt_g, legend_below, pm, resolved, sigmas, telling_agreement
 
 
 SAMPLING_SEED = 20120080
@@ -367,9 +367,11 @@ class DistributionSection(Document):
             if n_a >= 2 and n_re >= 2 and len(items) >= 3:
                 fit = fit_power_law(b, a, re, y_err=be, absolute_sigma=True)
                 (al, be_), (ale, bee) = fit.exponents, fit.exponents_err
+                # each agrees only where it also tells the paper's from no dependence at all (0)
                 self.summarize("7", f"width exponents of b/R, R = {R:g}, {force}", f"{pa:g}, {pr:g}",
                                f"{pm(al, ale)}, {pm(be_, bee)}",
-                               "disagree" if resolved(al - pa, ale) or resolved(be_ - pr, bee) else "agree")
+                               f"a/R: {telling_agreement((al - pa) / ale, al / ale, 'no dependence on a/R (0)')}; "
+                               f"Re: {telling_agreement((be_ - pr) / bee, be_ / bee, 'no dependence on Re (0)')}")
                 self.w(f"- **Width exponents** (Boltzmann route, R = {R:g}, {force}, {len(items)} curves): "
                        f"b/R ∝ (a/R)^{al:.2f} ± {ale:.2f} Re^{be_:.2f} ± {bee:.2f}; paper {pa:g} and {pr:g}: "
                        f"{(al - pa) / ale:+.1f} σ and {(be_ - pr) / bee:+.1f} σ.")
@@ -382,7 +384,8 @@ class DistributionSection(Document):
                     fit = fit_power_law(b[m], a[m], y_err=be[m], absolute_sigma=True)
                     al, ale = fit.exponents[0], fit.exponents_err[0]
                     self.summarize("7", f"width exponent of b/R in a/R, R = {R:g}, Re = {r0:g}, {force}", f"{pa:g}",
-                                   pm(al, ale), agreement((al - pa) / ale))
+                                   pm(al, ale), telling_agreement((al - pa) / ale, al / ale,
+                                                                  "no dependence on a/R (0)"))
                     self.w(f"- **Width exponent in a/R** (Boltzmann route, R = {R:g}, Re = {r0:g}, {force}, "
                            f"{int(m.sum())} sizes): b/R ∝ (a/R)^{al:.2f} ± {ale:.2f}; paper {pa:g}: "
                            f"{(al - pa) / ale:+.1f} σ. The Re exponent needs one size at two Re.")

@@ -12,7 +12,7 @@ from ..stats import fit_power_law, fit_scale
 from .document import Document
 from .paper import PAPER
 from .results import Est, force_text, same_point_pairs, size_text
-from .text import Z_RESOLVED, fmt_g, legend_below, pm, resolved, sentence, sigmas
+from .text import Z_RESOLVED, fmt_g, legend_below, pm, resolved, sentence, sigmas, telling_agreement
 
 
 #: the exponent m from the lift at this r/R (the paper fits r/R ≤ 0.2) of these sizes a/R
@@ -250,10 +250,10 @@ class LiftSection(Document):
             z4 = (m_fit - PAPER["m_asymptotic"]) / m_err
             self.summarize("10", f"exponent m at r/R = {k[5]:g}, Re = {k[3]:g}, {force_text(k[4])}, {size_text(*k[:3])}",
                            f"{PAPER['m']}", f"{m_fit:.2f} ± {m_err:.2f}",
-                           f"disagrees ({sigmas(z)})" if resolved(z) else "agrees" if resolved(z4)
-                           else f"consistent, but {PAPER['m_asymptotic']:g} is {abs(z4):.1f} σ away too: cannot tell "
-                                f"{PAPER['m']} from {PAPER['m_asymptotic']:g} (σ_m ≤ {M_TELL:.2f} would; its cost: "
-                                "What is left)")
+                           telling_agreement(z, z4, f"Asmolov's {PAPER['m_asymptotic']:g}")
+                           + ("" if resolved(z) or resolved(z4) else
+                              f" {PAPER['m']} from {PAPER['m_asymptotic']:g} (σ_m ≤ {M_TELL:.2f} would; its cost: "
+                              "What is left)"))
         if not fits:
             self.summarize("10", "exponent m of f ∝ (a/R)^m near the axis", f"{PAPER['m']}", "—",
                            "cannot tell (its cost: What is left)")

@@ -48,6 +48,15 @@ def agreement(z: float) -> str:
     return f"agrees within 2 σ ({sigmas(z)}{', marginal' if abs(z) >= 1.5 else ''})"
 
 
+def telling_agreement(z: float, z_alternative: float, alternative: str) -> str:
+    """A verdict on a measured exponent z σ from the paper's that agrees only where it also tells the
+    paper's value from an ``alternative`` its claim excludes (at least 2 σ from it, z_alternative);
+    else "consistent, but … cannot tell"."""
+    if resolved(z) or resolved(z_alternative):
+        return agreement(z)
+    return f"consistent ({sigmas(z)}), but {alternative} is {abs(z_alternative):.1f} σ away too: cannot tell"
+
+
 def sentence(clauses) -> str:
     """Clauses joined by "; ", the first letter capitalised (no full stop added)."""
     text = "; ".join(clauses)
