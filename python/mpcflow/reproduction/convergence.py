@@ -59,9 +59,10 @@ class ConvergenceSection(Document):
                "calibration, paid once per fluid and not per error, is left out), for "
                "k = 1 … N and four n from 32 to S (the parts overlap, so the points are correlated), times the "
                "factor the point's pool scales σ_mean by (header), so that the last point is the tables' "
-               "σ_mean. The fit "
-               "σ = A t^−½ predicts the CPU time a target error needs; the free exponent checks that the point "
-               "is in the t^−½ regime (−0.5 within its error).")
+               "σ_mean. The fit σ = A t^−½ is drawn; the CPU time a target error needs is carried from the "
+               "point's error now along t^−½ (the shortest parts can have blocking errors that are still low, "
+               "which would pull A down), and only where the free exponent puts the point in the t^−½ regime "
+               "(−0.5 within 3 of its errors or 0.15); elsewhere there is no prediction.")
         self.w()
         series = []
         for c in self.curves:
@@ -98,12 +99,14 @@ class ConvergenceSection(Document):
             ax.plot(tx / 3600, A / np.sqrt(tx), ":", lw=0.8, color=color)
             preds = []
             for target in (0.1, 0.05) if col == "lift_force" else (0.01, 0.005):
-                pred = f"{target:g} in {(A / target) ** 2 / 3600:.2f}"
-                if not ok and math.isfinite(expo) and expo < 0:
-                    # the free fit's prediction beside it: err ∝ t^expo through the last point
-                    t_free = t[-1] * (target / err[-1]) ** (1.0 / expo)
-                    pred += f" (with the free exponent: {fmt_g(t_free / 3600, 2)})"
-                preds.append(pred)
+                if not ok:
+                    preds.append("no prediction")
+                elif err[-1] <= target:
+                    preds.append(f"{target:g}: reached")
+                else:
+                    # σ ∝ t^−½ from the point's own error now (the tables' σ_mean), not from the fit's A:
+                    # the short parts the fit also uses can have blocking errors that are still low
+                    preds.append(f"{target:g} in {t[-1] * (err[-1] / target) ** 2 / 3600:.2f}")
             if not ok:
                 preds[-1] += ("; the error has not settled into t^−½ on these few blocks, so the blocking "
                               "error of this point may itself be low")
@@ -130,4 +133,5 @@ class ConvergenceSection(Document):
         fig.tight_layout()
         self.save(fig, "error_vs_time", "Error against CPU time")
         self.table(["observable", "σ_mean now", "free exponent (−0.5 expected)",
-                    "CPU h in all to a target error (fit σ = A t^−½)", "CPU h in all to half that target"], rows)
+                    "CPU h in all to a target error (σ now × (t/t now)^−½)", "CPU h in all to half that target"],
+                   rows)

@@ -30,16 +30,26 @@ class DistributionSection(Document):
     def fig12(self):
         self.w("## Figs. 6, 7 and 12: P(r) of the Boltzmann route and of the free sphere; r_max and b")
         self.w()
-        usable = []
+        usable, open_well = [], []
         boltzmann: Dict[Tuple, Any] = {}   # the Boltzmann distribution of each usable curve
         on_axis: Dict[str, float] = {}      # the fraction of its draws whose P(r) peaks on the axis
         for c in self.curves:
-            _, e, _ = c.lift()
+            f, e, _ = c.lift()
             if c.r[0] != 0 or len(c.r) < 3 or not np.all(np.isfinite(e)):
                 continue
+            # the well's outer side must be measured: a resolved inward lift at the last radius, not
+            # only the linear extrapolation beyond it
+            if not (f[-1] < 0 and resolved(f[-1], e[-1])):
+                open_well.append(c)
+                continue
             usable.append(c)
+        if open_well:
+            self.w("Not on the Boltzmann route yet (no resolved inward lift at its last radius, so the outer "
+                   "side of its well would be extrapolated): " + "; ".join(c.name() for c in open_well) + ".")
+            self.w()
         if not usable:
-            self.w("No lift curve that starts at the axis with three points or more yet: **cannot tell**.")
+            self.w("No lift curve that starts at the axis with three points or more and a measured inward "
+                   "lift yet: **cannot tell**.")
             self.w()
             return
         plt = self.plt()
@@ -354,7 +364,7 @@ class DistributionSection(Document):
             unc = boltzmann[c.key.curve()]
             if math.isfinite(unc.fwhm) and math.isfinite(unc.fwhm_error) and unc.fwhm_error > 0:
                 groups.setdefault((c.key.R, c.key.lc, c.key.mg), []).append(
-                    (c.key.a, c.key.re, unc.fwhm / c.key.R, unc.fwhm_error / c.key.R))
+                    (c.key.a, c.key.re, unc.fwhm / c.key.R, unc.fwhm_error / c.key.R, c.cpu_hours))
         said = False
         pa, pr = PAPER["b_exponent_a"], PAPER["b_exponent_re"]
         for (R, lc, mg), items in sorted(groups.items()):
@@ -362,19 +372,20 @@ class DistributionSection(Document):
             re = np.array([x[1] for x in items])
             b = np.array([x[2] for x in items])
             be = np.array([x[3] for x in items])
+            hours = sum(x[4] for x in items)
             n_a, n_re = len(set(a)), len(set(re))
             force = force_text(mg)
             if n_a >= 2 and n_re >= 2 and len(items) >= 3:
                 fit = fit_power_law(b, a, re, y_err=be, absolute_sigma=True)
-                (al, be_), (ale, bee) = fit.exponents, fit.exponents_err
+                (al, be_), (ale, bee) = fit.exponents, fit.exponents_err * _birge(fit)
                 # each agrees only where it also tells the paper's from no dependence at all (0)
-                self.summarize("7", f"width exponents of b/R, R = {R:g}, {force}", f"{pa:g}, {pr:g}",
+                self.summarize("7", f"width exponents of b/R (Boltzmann route), R = {R:g}, {force}", f"{pa:g}, {pr:g}",
                                f"{pm(al, ale)}, {pm(be_, bee)}",
                                f"a/R: {telling_agreement((al - pa) / ale, al / ale, 'no dependence on a/R (0)')}; "
                                f"Re: {telling_agreement((be_ - pr) / bee, be_ / bee, 'no dependence on Re (0)')}")
                 self.w(f"- **Width exponents** (Boltzmann route, R = {R:g}, {force}, {len(items)} curves): "
-                       f"b/R ∝ (a/R)^{al:.2f} ± {ale:.2f} Re^{be_:.2f} ± {bee:.2f}; paper {pa:g} and {pr:g}: "
-                       f"{(al - pa) / ale:+.1f} σ and {(be_ - pr) / bee:+.1f} σ.")
+                       f"b/R ∝ (a/R)^{al:.2f} ± {ale:.2f} Re^{be_:.2f} ± {bee:.2f} ({_fit_quality(fit)}); paper "
+                       f"{pa:g} and {pr:g}: {(al - pa) / ale:+.1f} σ and {(be_ - pr) / bee:+.1f} σ; {hours:.2f} CPU h.")
                 said = True
             elif n_a >= 2:
                 for r0 in sorted(set(re)):
@@ -382,13 +393,16 @@ class DistributionSection(Document):
                     if len(set(a[m])) < 2:
                         continue
                     fit = fit_power_law(b[m], a[m], y_err=be[m], absolute_sigma=True)
-                    al, ale = fit.exponents[0], fit.exponents_err[0]
-                    self.summarize("7", f"width exponent of b/R in a/R, R = {R:g}, Re = {r0:g}, {force}", f"{pa:g}",
+                    al, ale = fit.exponents[0], fit.exponents_err[0] * _birge(fit)
+                    self.summarize("7", f"width exponent of b/R in a/R (Boltzmann route), R = {R:g}, Re = {r0:g}, "
+                                   f"{force}", f"{pa:g}",
                                    pm(al, ale), telling_agreement((al - pa) / ale, al / ale,
                                                                   "no dependence on a/R (0)"))
                     self.w(f"- **Width exponent in a/R** (Boltzmann route, R = {R:g}, Re = {r0:g}, {force}, "
-                           f"{int(m.sum())} sizes): b/R ∝ (a/R)^{al:.2f} ± {ale:.2f}; paper {pa:g}: "
-                           f"{(al - pa) / ale:+.1f} σ. The Re exponent needs one size at two Re.")
+                           f"{int(m.sum())} sizes): b/R ∝ (a/R)^{al:.2f} ± {ale:.2f} ({_fit_quality(fit)}); paper "
+                           f"{pa:g}: {(al - pa) / ale:+.1f} σ; {sum(items[i][4] for i in np.flatnonzero(m)):.2f} "
+                           "CPU h. The Re exponent needs one size "
+                           "at two Re.")
                     said = True
         if not said:
             self.summarize("7", "width exponents of b/R in a/R and Re", f"{pa:g}, {pr:g}", "—",
@@ -396,3 +410,16 @@ class DistributionSection(Document):
             self.w("- **Width exponents: cannot tell yet** — they need lift curves with a finite Boltzmann width "
                    "at two sphere sizes or more (and two Re for the Re exponent).")
         self.w()
+
+
+def _birge(fit) -> float:
+    """√(χ²/dof) of a weighted fit where it is above 1 (the points scatter more than their errors
+    say), else 1: the factor its exponents' errors are scaled by."""
+    return math.sqrt(fit.chi2 / fit.dof) if fit.dof > 0 and fit.chi2 > fit.dof else 1.0
+
+
+def _fit_quality(fit) -> str:
+    if fit.dof <= 0:
+        return "through the points: no χ²"
+    scaled = ", errors scaled by √(χ²/dof)" if fit.chi2 > fit.dof else ""
+    return f"χ² = {fit.chi2:.1f} for {fit.dof} dof, p = {fit.p_value:.2g}{scaled}; σ: the sampled lift errors"

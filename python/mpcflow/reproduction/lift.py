@@ -135,7 +135,8 @@ class LiftSection(Document):
                 pos = [x.mean / x.error for x, rr in zip(ests, c.r) if rr > 0 and x.error > 0]
                 if pos and min(pos) > -Z_RESOLVED and max(pos) >= Z_RESOLVED:
                     v = (f"{c.name()}: outward lift resolved ({max(pos):+.1f} σ) at the radii run so far "
-                         f"(r/R ≤ {c.r.max():g}); no inward lift measured yet, so r_eq lies beyond them")
+                         f"(r/R ≤ {c.r.max():g}); no inward lift resolved yet, so r_eq is not bracketed (a "
+                         "radius further out would tell)")
                     short = f"r_eq beyond the radii run so far, r/R ≤ {c.r.max():g}"
                 else:
                     v = (f"{c.name()}: no sign change from + to − at r > 0 in {len(c.r)} points; largest "
