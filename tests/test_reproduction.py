@@ -209,11 +209,14 @@ def test_the_report_recovers_the_equilibrium_and_the_exponents_of_synthetic_resu
     assert abs(ex - 1.68) < 0.01 and stat < 0.01
     assert shared == pytest.approx(abs(slopes[0] - slopes[1]) / 2, abs=0.01) and exe == pytest.approx(shared, abs=0.01)
     # f ∝ Re² by construction: the Re = 10 curve is a quarter of the Re = 20 one at every radius
-    collapse = re.search(r"\*\*Verdict \(Re² collapse\), a/R = 0.3, with M g, .*?\*\* \(r/R = ([0-9., ]+)\): the "
-                         r"lower-Re lifts are t = ([0-9.]+) times .*?n = ([0-9.]+) .*?: agrees", text)
-    assert collapse, "Re² collapse verdict missing"
-    assert collapse.group(1) == "0.1, 0.2, 0.4, 0.55" and float(collapse.group(2)) == pytest.approx(0.25, abs=1e-3)
-    assert float(collapse.group(3)) == pytest.approx(2.0, abs=0.01)
+    for where, radii in (("near the axis \\(the paper's claim\\)", "0.1, 0.2"),
+                         ("over every radius run", "0.1, 0.2, 0.4, 0.55")):
+        collapse = re.search(r"\*\*Verdict \(Re² collapse\), a/R = 0.3, with M g, [^*]*?, " + where
+                             + r"\*\* \(r/R = ([0-9., ]+); share .*?\): the lower-Re lifts are t = ([0-9.]+) .*?"
+                             r"n = ([0-9.]+) .*?: agrees", text)
+        assert collapse, f"Re² collapse verdict {where} missing"
+        assert collapse.group(1) == radii and float(collapse.group(2)) == pytest.approx(0.25, abs=1e-3)
+        assert float(collapse.group(3)) == pytest.approx(2.0, abs=0.01)
     assert "slip u(R)/u_max" in text and "1.000 ± 0.071 %" in text
     # the summary at the top carries the sections' verdicts
     summary = text[text.index("## Summary"):text.index("Error kinds used throughout")]

@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 import math
-from typing import Dict, List, Tuple
+from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -396,62 +396,39 @@ class LiftSection(Document):
         self.w("Errors are σ_mean. Per curve pair, the lower-Re lifts are fitted as t times the higher-Re ones "
                "over all their shared radii off the axis (least χ² with the errors of both; the profile "
                "likelihood of t), so that no single point has to be resolved at both Re: Re² predicts "
-               "t = (Re₁/Re₂)², and the fit's χ² asks whether the two curves have one shape (the collapse).")
+               "t = (Re₁/Re₂)², and the fit's χ² asks whether the two curves have one shape (the collapse). "
+               f"The paper claims Re² close to the centreline only, so the verdict fits the radii r/R ≤ {NEAR_AXIS:g}; "
+               "the fit over every radius is given beside it, with each radius's share of the weight (near the "
+               "wall the gap is about a cell here, and an Re-independent wall force would pull n below 2).")
         self.w()
         for (curve, re_hi), items in curves.items():
             lo0 = items[0][0]
             name = f"a/R = {lo0.key.a:g}, {lo0.key.force()}, {lo0.key.size()}, Re = {lo0.key.re:g} against {re_hi:g}"
-            radii = ", ".join(f"{lo.key.r:g}" for lo, _, _, _ in items)
-            usable = [(fl, fh) for _, _, fl, fh in items if math.isfinite(fl.error) and fl.error > 0
-                      and math.isfinite(fh.error)]
-            if len(usable) < len(items) or not any(fh.mean != 0 for _, fh in usable):
+            if not all(math.isfinite(fl.error) and fl.error > 0 and math.isfinite(fh.error) for _, _, fl, fh in items):
                 self.summarize("10", f"Re exponent n of f ∝ Re^n, {name}", "2 (near the axis)", "—",
                                "cannot tell (a point without an error)")
                 continue
-            fit = fit_scale([fh.mean for _, fh in usable], [fh.error for _, fh in usable],
-                            [fl.mean for fl, _ in usable], [fl.error for fl, _ in usable])
-            log_ratio = math.log(re_hi / lo0.key.re)
-            t_re2 = (lo0.key.re / re_hi) ** 2
-            z = fit.sigmas_from(t_re2)
-            # Re¹ and Re³, which an "agrees" must exclude (2 σ)
-            z_alt = {n_alt: fit.sigmas_from((lo0.key.re / re_hi) ** n_alt) for n_alt in (1, 3)}
-
-            def n_of(t):
-                return -math.log(t) / log_ratio if t > 0 else math.inf
-
-            bounded = math.isfinite(fit.lower) and math.isfinite(fit.upper) and fit.lower > 0
-            n = n_of(fit.scale) if fit.scale > 0 else math.nan
-            if bounded:
-                n_lo, n_hi = n_of(fit.upper), n_of(fit.lower)
-                n_val = f"{n:.2f} (+{n_hi - n:.2f} −{n - n_lo:.2f})"
-                n_txt = f"n = {n_val}, its Δχ² = 1 interval"
-                width = 0.5 * (n_hi - n_lo)
+            # the paper claims Re² near the centreline only (Fig. 10): that claim is tested on r/R <= 0.3;
+            # the fit over every radius is given beside it, with each radius's share of the weight
+            near = [it for it in items if it[0].key.r <= NEAR_AXIS + 1e-9]
+            whole = _re_scaling(items, lo0.key.re, re_hi)
+            part = _re_scaling(near, lo0.key.re, re_hi) if near else None
+            if part is None:
+                self.summarize("10", f"Re exponent n of f ∝ Re^n near the axis, {name}", "2 (near the axis)", "—",
+                               f"cannot tell (no radius r/R ≤ {NEAR_AXIS:g} at both Re)")
             else:
-                n_txt = (f"t = {fit.scale:.3g} (Δχ² = 1 interval [{fmt_g(fit.lower, 2)}, {fmt_g(fit.upper, 2)}] "
-                         "reaches t ≤ 0: n unbounded)")
-                width = math.inf
-            shape = (f"χ² = {fit.chi2:.1f} for {fit.dof} dof (p = {fit.p_value:.2g})" if fit.dof > 0 else
-                     "one radius: no shape test")
-            if z >= Z_RESOLVED:
-                verdict = f"disagrees ({z:.1f} σ from Re²)"
-            elif fit.dof > 0 and fit.p_value < 0.05:
-                verdict = "cannot tell: the curves do not have one shape (p < 0.05)"
-            elif min(z_alt.values()) < Z_RESOLVED:
-                near_alt = " and ".join(f"Re{'¹' if k == 1 else '³'} ({v:.1f} σ)" for k, v in z_alt.items()
-                                        if v < Z_RESOLVED)
-                verdict = (f"consistent ({z:.1f} σ from Re²), but {near_alt} not excluded either: cannot tell "
-                           f"(n is known to ±{fmt_g(width, 2)})")
-            else:
-                verdict = f"agrees ({z:.1f} σ from Re²)"
-            self.summarize("10", f"Re exponent n of f ∝ Re^n, {name}, r/R = {radii}", "2 (near the axis)",
-                           n_val if bounded else "unbounded", verdict)
-            near = min(lo.key.r for lo, _, _, _ in items)
-            self.w(f"- **Verdict (Re² collapse), {name}** (r/R = {radii}): the lower-Re lifts are t = "
-                   f"{fmt_g(fit.scale, 3)} times the higher-Re ones (Re² gives {t_re2:.3g}; {z:.1f} σ from it by "
-                   f"Δχ²); {n_txt}; {shape}: {verdict}."
-                   + (" The paper claims the collapse near the axis (Fig. 10: \"close to the centerline\"); "
-                      "these radii are nearer the wall, so they test Re² where the paper makes no claim."
-                      if near > 0.3 else ""))
+                self.summarize("10", f"Re exponent n of f ∝ Re^n near the axis, {name}, r/R = {part['radii']}",
+                               "2 (near the axis)", part["n_value"], part["verdict"])
+            for label, res in (("near the axis (the paper's claim)", part), ("over every radius run", whole)):
+                if res is None:
+                    self.w(f"- **Verdict (Re² collapse), {name}, {label}: cannot tell** — "
+                           + (f"no radius r/R ≤ {NEAR_AXIS:g} run at both Re yet." if res is part else
+                              "the higher-Re lifts are all zero."))
+                    continue
+                self.w(f"- **Verdict (Re² collapse), {name}, {label}** (r/R = {res['radii']}; share of the weight "
+                       f"in t: {res['shares']}): the lower-Re lifts are t = {res['t']} times the higher-Re ones "
+                       f"(Re² gives {res['t_re2']:.3g}; {res['z']:.1f} σ from it by Δχ²); {res['n_text']}; "
+                       f"{res['shape']}: {res['verdict']}.")
         self.w()
 
     def length_check(self):
@@ -488,3 +465,49 @@ def _per_run(c) -> Tuple[float, float]:
     hours = [p.cpu_hours / p.n for p in c.points if p.n > 0]
     return float(np.mean(errs)), float(np.mean(hours))
 
+
+#: the radii (r/R) where the paper claims f ∝ Re² ("close to the centerline", Fig. 10)
+NEAR_AXIS = 0.3
+
+
+def _re_scaling(items, re_lo: float, re_hi: float) -> Optional[Dict[str, object]]:
+    """The lower-Re lifts of `items` ((point lo, point hi, Est lo, Est hi) at shared radii) fitted as
+    t times the higher-Re ones (:func:`mpcflow.stats.fit_scale`), n = ln(1/t)/ln(Re₂/Re₁), and the
+    verdict against Re², which agrees only where it also excludes Re¹ and Re³ (2 σ by Δχ²)."""
+    fl = [x[2] for x in items]
+    fh = [x[3] for x in items]
+    try:
+        fit = fit_scale([e.mean for e in fh], [e.error for e in fh], [e.mean for e in fl], [e.error for e in fl])
+    except ValueError:   # the higher-Re lifts all exactly zero: nothing to scale
+        return None
+    ratio = re_lo / re_hi
+    log_ratio = -math.log(ratio)
+    z = fit.sigmas_from(ratio**2)
+    z_alt = {1: fit.sigmas_from(ratio), 3: fit.sigmas_from(ratio**3)}
+    # each radius's share of the information on t at the fit: x² / (σ_y² + t² σ_x²)
+    info = np.array([h.mean**2 / (lo.error**2 + (fit.scale * h.error) ** 2) for lo, h in zip(fl, fh)])
+    shares = ", ".join(f"{x[0].key.r:g}: {100 * w:.0f} %" for x, w in zip(items, info / info.sum()))
+    bounded = math.isfinite(fit.lower) and math.isfinite(fit.upper) and fit.lower > 0
+    t_text = f"{fmt_g(fit.scale, 3)} (Δχ² = 1: {fmt_g(fit.lower, 2)} to {fmt_g(fit.upper, 2)})"
+    if bounded:
+        n = math.log(1.0 / fit.scale) / log_ratio
+        n_lo, n_hi = math.log(1.0 / fit.upper) / log_ratio, math.log(1.0 / fit.lower) / log_ratio
+        n_value = f"{n:.2f} (+{n_hi - n:.2f} −{n - n_lo:.2f})"
+        n_text = f"n = {n_value}, its Δχ² = 1 interval"
+        width = 0.5 * (n_hi - n_lo)
+    else:
+        n_value, n_text, width = "unbounded", "the interval of t reaches t ≤ 0: n unbounded", math.inf
+    shape = (f"χ² = {fit.chi2:.1f} for {fit.dof} dof (p = {fit.p_value:.2g})" if fit.dof > 0 else
+             "one radius: no shape test")
+    if z >= Z_RESOLVED:
+        verdict = f"disagrees ({z:.1f} σ from Re²)"
+    elif fit.dof > 0 and fit.p_value < 0.05:
+        verdict = "cannot tell: the curves do not have one shape (p < 0.05)"
+    elif min(z_alt.values()) < Z_RESOLVED:
+        near_alt = " and ".join(f"Re{'¹' if k == 1 else '³'} ({v:.1f} σ)" for k, v in z_alt.items() if v < Z_RESOLVED)
+        verdict = (f"consistent ({z:.1f} σ from Re²), but {near_alt} not excluded either: cannot tell"
+                   + (f" (n is known to ±{fmt_g(width, 2)})" if math.isfinite(width) else ""))
+    else:
+        verdict = f"agrees ({z:.1f} σ from Re²)"
+    return {"radii": ", ".join(f"{x[0].key.r:g}" for x in items), "shares": shares, "t": t_text,
+            "t_re2": ratio**2, "z": z, "n_value": n_value, "n_text": n_text, "shape": shape, "verdict": verdict}
