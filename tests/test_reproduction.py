@@ -195,7 +195,9 @@ def test_the_report_recovers_the_equilibrium_and_the_exponents_of_synthetic_resu
     # r_eq: linear interpolation between r/R = 0.4 (f ∝ 0.04) and 0.55 (f ∝ -0.0275)
     r_eq = 0.4 + 0.04 * 0.15 / (0.04 + 0.0275)
     assert f"r_eq/R at {r_eq:.3f}" in text and f"| {r_eq:.3f} ± " in text
-    assert "| R = 10, L = 4 R, lc = 1 | 20 | with M g | 0.1 | 3 | 3.13 ± 0.00 |" in text        # m from three sizes at r/R = 0.1
+    # m from three sizes at r/R = 0.1, fitted in f with its Δχ² = 1 interval
+    assert re.search(r"\| R = 10, L = 4 R, lc = 1 \| 20 \| with M g \| 0\.1 \| 0\.2: [^|]*; 0\.3: [^|]*; 0\.4: [^|]* "
+                     r"\| 3\.13 \(\+0\.00 −0\.00\) \|", text), "m row missing"
     # the lag exponent: v̄_z is nearly exact, so its error is the shared u_max's (σ = 0.001/√2 over two
     # runs) moving every lag together: shift u by ±σ and refit the three lags, weights 1/σ_ln l ∝ l
     lag = re.search(r"\(a/R\)\^([-0-9.]+) ± ([0-9.]+) from 3 sizes a/R \(σ_mean: ([0-9.]+) from v̄_z, "

@@ -331,3 +331,43 @@ def test_fit_scale_unbounded_when_the_reference_is_noise_and_refuses_bad_input()
         stats.fit_scale([1.0], [0.1], [1.0], [0.0])
     with pytest.raises(ValueError, match="zero everywhere"):
         stats.fit_scale([0.0, 0.0], [0.1, 0.1], [1.0, 2.0], [0.1, 0.1])
+
+
+def test_fit_power_profile_covers_where_the_relative_errors_are_large():
+    # three sphere sizes with the campaign's errors (the smallest lift about 1 σ): the Δχ² = 1
+    # interval of m holds the true 3.13 in 68.3 % of 1000 fits (3 binomial σ), though a fit in
+    # logarithms would need y > 0 and its first-order σ misstates so skewed an interval
+    rng = np.random.default_rng(1)
+    x, m0 = np.array([0.3, 0.4, 0.5]), 3.13
+    y_true = 0.16 * (x / 0.3) ** m0
+    ey = np.array([0.13, 0.27, 0.41])
+    n, hits = 1000, 0
+    for _ in range(n):
+        fit = stats.fit_power_profile(x, y_true + ey * rng.normal(size=3), ey)
+        hits += fit.lower <= m0 <= fit.upper
+    assert abs(hits / n - 0.683) < 3 * math.sqrt(0.683 * 0.317 / n)
+
+
+def test_fit_power_profile_matches_the_log_fit_for_precise_data_and_signs_its_distances():
+    x = np.array([0.2, 0.3, 0.4, 0.5])
+    y = 2.0 * x**3.13
+    ey = 1e-4 * y
+    fit = stats.fit_power_profile(x, y, ey)
+    assert fit.exponent == pytest.approx(3.13, abs=1e-6) and fit.prefactor == pytest.approx(2.0, rel=1e-5)
+    log = stats.fit_power_law(y, x, y_err=ey, absolute_sigma=True)
+    assert fit.error == pytest.approx(log.exponents_err[0], rel=1e-3)   # σ/y small: the two agree
+    assert fit.sigmas_from(fit.lower) == pytest.approx(1.0, rel=1e-6)
+    assert fit.sigmas_from(fit.upper) == pytest.approx(-1.0, rel=1e-6)
+    assert fit.sigmas_from(4.0) < -100 and fit.chi2 == pytest.approx(0.0, abs=1e-9) and fit.dof == 2
+
+
+def test_fit_power_profile_unbounded_and_bad_input():
+    # a lift consistent with zero at every size: m is not bounded above
+    fit = stats.fit_power_profile([0.3, 0.4, 0.5], [0.01, -0.02, 0.03], [0.2, 0.2, 0.2])
+    assert math.isinf(fit.error)
+    with pytest.raises(ValueError, match="two distinct"):
+        stats.fit_power_profile([0.3, 0.3], [1.0, 1.0], [0.1, 0.1])
+    with pytest.raises(ValueError, match="x must be > 0"):
+        stats.fit_power_profile([0.0, 0.3], [1.0, 1.0], [0.1, 0.1])
+    with pytest.raises(ValueError, match="y_err must be > 0"):
+        stats.fit_power_profile([0.2, 0.3], [1.0, 1.0], [0.1, 0.0])

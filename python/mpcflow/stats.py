@@ -93,6 +93,8 @@ __all__ = [
     "equilibration_start",
     "ScaleFit",
     "fit_scale",
+    "PowerProfileFit",
+    "fit_power_profile",
 ]
 
 
@@ -718,3 +720,109 @@ def fit_scale(x, x_err, y, y_err) -> ScaleFit:
     return ScaleFit(scale=s_min, lower=bound(-1.0), upper=bound(1.0), chi2=c_min, dof=dof,
                     p_value=float(_sstats.chi2.sf(c_min, dof)) if dof > 0 else math.nan,
                     x=x, x_err=ex, y=y, y_err=ey)
+
+
+@dataclass(frozen=True)
+class PowerProfileFit:
+    """Result of y = A x^m fitted in y itself (:func:`fit_power_profile`).
+
+    Attributes:
+        exponent: m at the least χ².
+        lower, upper: where χ²(m), minimised over A, is 1 above its least value (±inf where it never
+            is within |m| <= 50).
+        prefactor: A at the least χ².
+        chi2, dof, p_value: the least χ², n − 2, and P(χ²_dof ≥ chi2) (NaN without dof).
+        x, y, y_err: the data.
+    """
+
+    exponent: float
+    lower: float
+    upper: float
+    prefactor: float
+    chi2: float
+    dof: int
+    p_value: float
+    x: np.ndarray = field(repr=False)
+    y: np.ndarray = field(repr=False)
+    y_err: np.ndarray = field(repr=False)
+
+    @property
+    def error(self) -> float:
+        """Half the width of the Δχ² = 1 interval (inf if it is unbounded)."""
+        return 0.5 * (self.upper - self.lower)
+
+    def sigmas_from(self, exponent: float) -> float:
+        """Signed √(χ²(exponent) − χ²_min): positive where the fit lies above ``exponent``."""
+        distance = math.sqrt(max(_power_profile_chi2(exponent, self.x, self.y, self.y_err)[0] - self.chi2, 0.0))
+        return math.copysign(distance, self.exponent - exponent)
+
+
+def _power_profile_chi2(m: float, x, y, ey) -> Tuple[float, float]:
+    """(χ², A) of y = A x^m at exponent m, with A at its least-squares value (linear in A)."""
+    w = 1.0 / ey**2
+    g = x**m
+    gg = float(np.sum(w * g * g))
+    if not (math.isfinite(gg) and gg > 0):
+        return math.inf, math.nan
+    a = float(np.sum(w * y * g)) / gg
+    return float(np.sum(w * (y - a * g) ** 2)), a
+
+
+def fit_power_profile(x, y, y_err) -> PowerProfileFit:
+    """Fit y = A x^m by least squares in y (not in ln y), with the interval of m from its profile
+    likelihood: χ²(m) minimised over A (linear, in closed form) and Δχ² = 1. Unlike a fit in
+    logarithms (:func:`fit_power_law`) it needs no y > 0 and stays right where the relative errors
+    of y are large (a point of 1 σ moves ln y by far more than its first-order σ/y).
+
+    Args:
+        x: abscissae (> 0), at least two distinct.
+        y, y_err: values and their errors (> 0).
+
+    Returns:
+        A :class:`PowerProfileFit`.
+    """
+    from scipy import optimize
+
+    x = _as_finite(x, "x")
+    y = _as_finite(y, "y")
+    ey = _as_finite(y_err, "y_err")
+    if not x.size == y.size == ey.size:
+        raise ValueError(f"x, y and y_err must have the same length, got {x.size}, {y.size}, {ey.size}")
+    if np.any(x <= 0) or np.unique(x).size < 2:
+        raise ValueError(f"x must be > 0 with at least two distinct values, got {x.tolist()!r}")
+    if np.any(ey <= 0):
+        raise ValueError("y_err must be > 0")
+
+    def chi2(m):
+        return _power_profile_chi2(m, x, y, ey)[0]
+
+    # χ²(m) on a grid (all at once), refined at its least value; the Δχ² = 1 bounds between the grid
+    # points that bracket them
+    grid = np.linspace(-50.0, 50.0, 2001)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        g = x[None, :] ** grid[:, None]
+        w = 1.0 / ey**2
+        gg = np.sum(w * g * g, axis=1)
+        a = np.sum(w * y * g, axis=1) / gg
+        values = np.sum(w * (y - a[:, None] * g) ** 2, axis=1)
+    values = np.where(np.isfinite(values) & (gg > 0), values, np.inf)
+    k = int(np.argmin(values))
+    lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
+    best = optimize.minimize_scalar(chi2, bounds=(lo, hi), method="bounded", options={"xatol": 1e-10})
+    m_min, c_min = float(best.x), float(best.fun)
+    target = c_min + 1.0
+
+    def bound(direction: float) -> float:
+        side = np.flatnonzero((grid - m_min) * direction > 0)
+        side = side[np.argsort(np.abs(grid[side] - m_min))]
+        above = side[values[side] > target]
+        if above.size == 0:
+            return direction * math.inf
+        return float(optimize.brentq(lambda t: chi2(t) - target, *sorted((m_min, float(grid[above[0]]))),
+                                     xtol=1e-10))
+
+    dof = x.size - 2
+    return PowerProfileFit(exponent=m_min, lower=bound(-1.0), upper=bound(1.0),
+                           prefactor=_power_profile_chi2(m_min, x, y, ey)[1], chi2=c_min, dof=dof,
+                           p_value=float(_sstats.chi2.sf(c_min, dof)) if dof > 0 else math.nan,
+                           x=x, y=y, y_err=ey)

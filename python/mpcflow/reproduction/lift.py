@@ -8,7 +8,7 @@ from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
-from ..stats import fit_power_law, fit_scale
+from ..stats import fit_power_profile, fit_scale
 from .document import Document
 from .paper import PAPER
 from .results import Est, force_text, same_point_pairs, size_text
@@ -230,27 +230,28 @@ class LiftSection(Document):
                     groups.setdefault((c.key.R, c.key.L, c.key.lc, c.key.re, c.key.mg, p.key.r), []).append(
                         (c.key.a, p.est("lift_force_scaled"), p.cpu_hours))
         for k, items in sorted(groups.items()):
-            items = [(a, e, h) for a, e, h in items if e.mean > 0 and e.error > 0]
-            if len({a for a, _, _ in items}) < 2:
+            items = [(a, e, h) for a, e, h in items if e.error > 0]
+            if len({a for a, _, _ in items}) < 2 or not any(e.mean > 0 for _, e, _ in items):
                 continue
             a = np.array([x[0] for x in items])
             y = np.array([x[1].mean for x in items])
             ye = np.array([x[1].error for x in items])
-            fit = fit_power_law(y, a, y_err=ye, absolute_sigma=True)
+            # in f itself, with m's profile likelihood: the smallest sphere's lift is about 1 σ, where a
+            # fit in ln f and its first-order σ would misstate the (skewed) interval
+            fit = fit_power_profile(a, y, ye)
             fits.append((k, fit))
             cpu = sum(x[2] for x in items)
             rows.append([size_text(*k[:3]), f"{k[3]:g}", force_text(k[4]), f"{k[5]:g}",
-                         len(items),
-                         f"{fit.exponents[0]:.2f} ± {fit.exponents_err[0]:.2f}", f"{PAPER['m']}",
-                         f"{(fit.exponents[0] - PAPER['m']) / fit.exponents_err[0]:+.1f} σ", f"{cpu:.2f}"])
+                         "; ".join(f"{x[0]:g}: {x[1].fmt()}" for x in items), _m_text(fit),
+                         f"{fit.chi2:.1f} for {fit.dof} dof" if fit.dof > 0 else "—", f"{PAPER['m']}",
+                         f"{fit.sigmas_from(PAPER['m']):+.1f} σ", f"{cpu:.2f}"])
             self.cost_rows.append((f"Fig. 10 m at r/R = {k[5]:g}, Re = {k[3]:g}, {size_text(*k[:3])}", cpu))
         for k, fit in fits:
-            m_fit, m_err = fit.exponents[0], fit.exponents_err[0]
-            z = (m_fit - PAPER["m"]) / m_err
+            z = fit.sigmas_from(PAPER["m"])
             # it agrees only where it also tells the paper's m from the asymptotic 4 (2 σ from it)
-            z4 = (m_fit - PAPER["m_asymptotic"]) / m_err
+            z4 = fit.sigmas_from(PAPER["m_asymptotic"])
             self.summarize("10", f"exponent m at r/R = {k[5]:g}, Re = {k[3]:g}, {force_text(k[4])}, {size_text(*k[:3])}",
-                           f"{PAPER['m']}", f"{m_fit:.2f} ± {m_err:.2f}",
+                           f"{PAPER['m']}", _m_text(fit),
                            telling_agreement(z, z4, f"Asmolov's {PAPER['m_asymptotic']:g}")
                            + ("" if resolved(z) or resolved(z4) else
                               f" {PAPER['m']} from {PAPER['m_asymptotic']:g} (σ_m ≤ {M_TELL:.2f} would; its cost: "
@@ -259,7 +260,8 @@ class LiftSection(Document):
             self.summarize("10", "exponent m of f ∝ (a/R)^m near the axis", f"{PAPER['m']}", "—",
                            "cannot tell (its cost: What is left)")
         if rows:
-            self.table(["size", "Re", "force", "r/R", "sizes", "m (fit, σ from σ_mean)", "paper m", "difference",
+            self.table(["size", "Re", "force", "r/R", "f/(ρν²) at each a/R (σ_mean)",
+                        "m (f = A (a/R)^m in f; Δχ² = 1 interval)", "χ²", "paper m", "difference (Δχ²)",
                         "CPU h"], rows)
         else:
             self.w("No held sphere has been run at 0 < r/R ≤ 0.2 with a positive mean lift at two a/R or more yet: "
@@ -267,11 +269,11 @@ class LiftSection(Document):
                    "It needs the held sphere at r/R = 0.1–0.2 for a/R = 0.3, 0.4, 0.5 at one Re "
                    "(paper: m = 3.13 from r/R ≤ 0.2; finite elements 3.28, Asmolov's asymptotics 4).")
             self.w()
-        if not any(f.exponents_err[0] < M_TELL for _, f in fits):
+        if not any(f.error < M_TELL for _, f in fits):
             self.m_cost()
         # the collapse figure scales by the most precise fitted m (or the paper's, without a fit)
-        best = min(fits, key=lambda kf: kf[1].exponents_err[0]) if fits else None
-        m = best[1].exponents[0] if best else PAPER["m"]
+        best = min(fits, key=lambda kf: kf[1].error) if fits else None
+        m = best[1].exponent if best and math.isfinite(best[1].exponent) else PAPER["m"]
         m_from = f"fitted at r/R = {best[0][5]:g}, Re = {best[0][3]:g}" if best else "paper"
         have = self.curves
         if len({c.key.re for c in have}) >= 2 or len({c.key.a for c in have}) >= 2:
@@ -327,8 +329,9 @@ class LiftSection(Document):
                 seen.append(bool(at) and at[0].mean > 0 and resolved(at[0].mean, at[0].error))
                 if seen[-1]:
                     f[k] = at[0].mean
-                    if size != base.key.a:
-                        # a crude m from the two near-axis slopes f/r (f ∝ r assumed up to r1)
+                    if size != base.key.a and abs(r1 - M_RADIUS) > 1e-9:
+                        # a crude m from the two near-axis slopes f/r (f ∝ r assumed up to r1); at
+                        # r1 = M_RADIUS it would be the fit of the table above through two points
                         q = (at[0].mean / M_RADIUS) / slope
                         qe = q * math.hypot(at[0].error / at[0].mean, e1.error / e1.mean)
                         crude.append(f"{force_text(mg)}, {size_text(*ch[:3])}: a/R = {base.key.a:g} → {size:g} "
@@ -360,7 +363,7 @@ class LiftSection(Document):
             self.w()
             self.table(["size", "Re", "force", "measured near the axis (a/R: f/(ρν²))",
                         f"expected f/(ρν²) at r/R = {M_RADIUS:g}", "error of one run", "sizes without a run",
-                        "runs per size", "CPU h (all sizes)"], rows)
+                        "runs per size (in all, not more)", "CPU h (all sizes)"], rows)
         if crude:
             self.w("A crude m from the near-axis slope f/r of the smallest sphere (at its first positive point) and "
                    f"of a size resolved at r/R = {M_RADIUS:g}, assuming f ∝ r that far (not the paper's fit at one "
@@ -511,3 +514,10 @@ def _re_scaling(items, re_lo: float, re_hi: float) -> Optional[Dict[str, object]
         verdict = f"agrees ({z:.1f} σ from Re²)"
     return {"radii": ", ".join(f"{x[0].key.r:g}" for x in items), "shares": shares, "t": t_text,
             "t_re2": ratio**2, "z": z, "n_value": n_value, "n_text": n_text, "shape": shape, "verdict": verdict}
+
+
+def _m_text(fit) -> str:
+    """m with its Δχ² = 1 interval (asymmetric), or the side it is unbounded on."""
+    up = f"+{fit.upper - fit.exponent:.2f}" if math.isfinite(fit.upper) else "+∞"
+    down = f"−{fit.exponent - fit.lower:.2f}" if math.isfinite(fit.lower) else "−∞"
+    return f"{fit.exponent:.2f} ({up} {down})"
