@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.stats import chi2 as chi2_dist
 
 from .document import Document
 from .results import same_point_pairs, velocity_ratio, weighted_mean
@@ -75,9 +76,16 @@ class ResolutionSection(Document):
             small = pairs[0][0]
             expect = self.spec_ratio(small.key.a * small.key.R / small.key.lc)
             from_one, from_spec = (q - 1) / qe, (q - expect) / qe
+            # one bias for every radius? the ratios' χ² about their weighted mean
+            chi2 = float(sum(((r - q) / e) ** 2 for r, e in ratios))
+            dof = len(ratios) - 1
+            p_one = float(chi2_dist.sf(chi2, dof)) if dof > 0 else math.nan
+            differ = dof > 0 and p_one < 0.05
             self.summarize("—", "resolution bias: lift at R = 12 over R = 25", f"{expect:.2f} (SPEC §8)", pm(q, qe),
-                           ("a bias" if resolved(from_one) else "no bias resolved")
-                           + ("; SPEC's value excluded" if resolved(from_spec) else ""))
+                           (f"the ratios differ between radii (χ² = {chi2:.1f} for {dof} dof, p = {p_one:.2g}): "
+                            "no single bias; the wall gap, L and Ma differ too (section)" if differ else
+                            ("a bias" if resolved(from_one) else "no bias resolved")
+                            + ("; SPEC's value excluded" if resolved(from_spec) else "")))
             text += (f"**Measured** ratio reduced / paper resolution: {pm(q, qe)} ({len(ratios)} point"
                      f"{'s' if len(ratios) > 1 else ''} with both lifts resolved), {sigmas(from_one)} from 1 "
                      f"(no bias) and {sigmas(from_spec)} from the {expect:.2f} that SPEC §8 expects at "
@@ -88,7 +96,13 @@ class ResolutionSection(Document):
                                                  if resolved(from_spec) else
                                                  f"SPEC's expectation is not excluded either: an error of "
                                                  f"{(1 - expect) / 2:.2g} on the ratio would tell the two apart"))
-                     + ".")
+                     + "." + (f" But the ratios differ between the radii beyond their errors (χ² = {chi2:.1f} for "
+                              f"{dof} dof about their mean, p = {p_one:.2g}): their mean is no single bias, and "
+                              "where the gap to the wall is one or two cells the ratio measures that gap's "
+                              "resolution as much as the sphere's." if differ else
+                              (f" The ratios agree with one bias (χ² = {chi2:.1f} for {dof} dof, p = {p_one:.2g}"
+                               + (": marginal, so the mean may hide a bias that depends on the radius" if p_one < 0.1
+                                  else "") + ")." if dof > 0 else "")))
         else:
             self.summarize("—", "resolution bias: lift at R = 12 over R = 25", "0.8–0.9 (SPEC §8)", "—",
                            "cannot tell (no lift resolved at both sizes)")
