@@ -227,7 +227,13 @@ def test_the_report_recovers_the_equilibrium_and_the_exponents_of_synthetic_resu
     for fig in ("fig02_poiseuille", "fig09_lift", "fig10_collapse", "fig11_axial", "fig11_lag", "fig12_boltzmann",
                 "error_vs_time"):
         assert os.path.isfile(tmp_path / "docs" / rp.FIG_DIR / f"{fig}.png"), fig
-    assert "L1 distance of P(r) to Boltzmann" in text and "free − Boltzmann" in text and "r_max/R -0.00" in text
+    assert "L1 distance of P(r) to Boltzmann" in text and "free − Boltzmann" in text
+    # the free runs' r is N(4.8, 0.5) over R = 10: W(r) peaks at 4.8, P = W/(2πr) per unit area at the
+    # root of r² − 4.8 r + 0.5² = 0; the pooled KDE finds it within its bootstrap σ and the smoothing
+    peak = re.search(r"\| Re = 20, a/R = 0.3, with M g \| R = 10, L = 4 R, lc = 1 \| 2 \| ([0-9.]+) ± ([0-9.]+) ", text)
+    assert peak, "free r_max row missing"
+    r_pk, r_err = map(float, peak.groups())
+    assert abs(r_pk - (4.8 + math.sqrt(4.8**2 - 4 * 0.5**2)) / 2 / 10) < 3 * r_err + 0.005 and r_err < 0.01
     assert "peaks at r/R = 0.4" in text and "**an annulus**" in text   # the free runs sit at r = 4.8 ± 0.5
     # a harmonic well of stiffness ∝ (a/R)^3.13 has the width ∝ (a/R)^(-3.13/2) (the paper's sect. 3.3)
     assert "b/R ∝ (a/R)^-1.57 ± 0.00" in text

@@ -138,6 +138,7 @@ __all__ = [
     "radial_kde",
     "radial_kde_band",
     "radial_histogram",
+    "radial_kde_replicates",
     "RadialDistribution",
     "RadialHistogram",
     "peak_features",
@@ -988,22 +989,28 @@ class RadialHistogram:
     W_err: np.ndarray
 
 
-def radial_kde_band(series: Sequence, r_outer: float, bandwidth: float, block: int, r_eval,
-                    n_boot: int = 100, seed: int = 0) -> Tuple[np.ndarray, np.ndarray, int]:
-    """Pointwise 16–84 % band of the radial KDE of correlated runs: a moving-block bootstrap of each
-    run's r series (blocks of `block` samples, say 2 τ_int), the bandwidth kept fixed, each
-    replicate's P(r) read at `r_eval`. Returns (lower, upper, replicates used); with no usable
-    replicate the band is empty (NaN)."""
-    r_eval = np.asarray(r_eval, dtype=float)
+def radial_kde_replicates(series: Sequence, r_outer: float, bandwidth: float, block: int, n_boot: int = 100,
+                          seed: int = 0):
+    """Moving-block bootstrap replicates of the radial KDE of correlated runs: each run's analysed r
+    series (:func:`analysed_radii`) resampled in blocks of `block` samples (say 2 τ_int), the runs
+    pooled, the bandwidth kept fixed; yields one `RadialDistribution` per usable replicate."""
     series = [x for x in (analysed_radii(x, r_outer) for x in series) if x.size]
     rng = np.random.default_rng(seed)
-    reps = []
     for _ in range(n_boot):
         rs = np.concatenate([x[moving_block_indices(x.size, min(block, x.size), rng)] for x in series])
         if rs.size < 2 or np.ptp(rs) == 0:
             continue
-        Q = radial_kde(rs, r_outer, bandwidth=bandwidth)
-        reps.append(np.interp(r_eval, Q.r, Q.P))
+        yield radial_kde(rs, r_outer, bandwidth=bandwidth)
+
+
+def radial_kde_band(series: Sequence, r_outer: float, bandwidth: float, block: int, r_eval,
+                    n_boot: int = 100, seed: int = 0) -> Tuple[np.ndarray, np.ndarray, int]:
+    """Pointwise 16–84 % band of the radial KDE of correlated runs (:func:`radial_kde_replicates`),
+    each replicate's P(r) read at `r_eval`. Returns (lower, upper, replicates used); with no usable
+    replicate the band is empty (NaN)."""
+    r_eval = np.asarray(r_eval, dtype=float)
+    reps = [np.interp(r_eval, Q.r, Q.P)
+            for Q in radial_kde_replicates(series, r_outer, bandwidth, block, n_boot=n_boot, seed=seed)]
     if not reps:
         nan = np.full(r_eval.shape, np.nan)
         return nan, nan, 0

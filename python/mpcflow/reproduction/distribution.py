@@ -108,6 +108,13 @@ class DistributionSection(Document):
             ax.fill_between(P.r / R, lo * R**2, hi * R**2, color=line.get_color(), alpha=0.12, lw=0,
                             hatch="..")
             rm, b = p.est("r_max", 1.0 / R), p.est("b", 1.0 / R)
+            # the paper's r_max and b: of the P(r) of all samples; their errors from the same block
+            # bootstrap as the band (two runs' spread is itself uncertain by ~70 %)
+            pooled = kde.peak_features(P.r, P.P)
+            reps = np.array([[q.r_max, q.b] for q in (kde.peak_features(Q.r, Q.P) for Q in kde.radial_kde_replicates(
+                runs, R - a, P.bandwidth, block, seed=SAMPLING_SEED))])
+            reps = reps[np.all(np.isfinite(reps), axis=1)]
+            pooled_err = np.std(reps, axis=0, ddof=1) if reps.shape[0] >= 8 else np.full(2, math.nan)
             # an annulus (Figs. 5-7 show one for every size and Re): the axis region emptier than no
             # focusing leaves it, tested against no-focusing model runs as correlated as the free runs;
             # and that region against the Boltzmann route of the same point
@@ -149,19 +156,23 @@ class DistributionSection(Document):
                                "they agree", f"L1 = {cmp.l1:.3f} (noise alone < {cmp.threshold():.3f} in 95 %); "
                                f"axis region {test.fraction / test.reference_fraction:.2f} of Boltzmann's "
                                f"(p = {axis_p:.2f})", overall)
-                # r_max and b side by side: the free runs' σ/√N from their eq. 11 spread (N ≥ 2; no run
-                # keeps an error of its own r_max or b),
-                # the Boltzmann one from the sampled lift errors
+                # r_max and b side by side: the pooled P(r)'s with their block-bootstrap σ, the
+                # Boltzmann one's from the sampled lift errors
                 parts = []
-                for name, free_est, bz_val, bz_err in (("r_max", rm, unc.r_max / R, unc.r_max_error / R),
-                                                        ("b", b, unc.fwhm / R, unc.fwhm_error / R)):
-                    if free_est.n >= 2 and math.isfinite(free_est.spread) and math.isfinite(bz_val):
-                        d = free_est.mean - bz_val
-                        de = math.hypot(free_est.spread / math.sqrt(free_est.n), bz_err)
+                for name, value, err, bz_val, bz_err in (
+                        ("r_max", pooled.r_max / R, pooled_err[0] / R, unc.r_max / R, unc.r_max_error / R),
+                        ("b", pooled.b / R, pooled_err[1] / R, unc.fwhm / R, unc.fwhm_error / R)):
+                    if math.isfinite(value) and math.isfinite(err) and math.isfinite(bz_val):
+                        d, de = value - bz_val, math.hypot(err, bz_err)
                         parts.append(f"{name}/R {pm(d, de)} ({sigmas(d / de)})" if de > 0 else f"{name}/R {d:+.3f}")
-                diff = "; ".join(parts) or "— (one free run: no σ)"
+                diff = "; ".join(parts) or "— (too few blocks for a bootstrap σ)"
+
+            def peak_cell(value, err, own):
+                return (f"{pm(value / R, err / R) if math.isfinite(err) else f'{value / R:.3f}'} (each run's own: "
+                        f"{own.mean:.3f}" + (f", σ eq. 11 {fmt_g(own.spread, 2)}" if own.n >= 2 else "") + ")")
+
             comp_rows.append([f"Re = {p.key.re:g}, a/R = {p.key.a:g}, {p.key.force()}", p.key.size(), p.n,
-                              f"{rm.mean:.3f} (σ eq. 11 {fmt_g(rm.spread, 2)})", f"{b.mean:.3f} (σ eq. 11 {fmt_g(b.spread, 2)})",
+                              peak_cell(pooled.r_max, pooled_err[0], rm), peak_cell(pooled.b, pooled_err[1], b),
                               diff, dist, f"{p.cpu_hours:.2f}"])
             self.cost_rows.append((f"Fig. 12 free Re = {p.key.re:g} a/R = {p.key.a:g} {p.key.force()}", p.cpu_hours))
         # what no focusing gives (uniform over the accessible disc) and the axis region of the annulus test
@@ -202,8 +213,9 @@ class DistributionSection(Document):
                   if self.paper_nu_measured() else ""))
         self.w()
         if comp_rows:
-            self.table(["free point", "size", "runs", "r_max/R (KDE)", "b/R (KDE)",
-                        "free − Boltzmann (σ: the free runs' eq. 11 spread / √N and the Boltzmann route's sampled lift errors)",
+            self.table(["free point", "size", "runs", "r_max/R (KDE of all samples; σ: block bootstrap)",
+                        "b/R (KDE of all samples; σ: block bootstrap)",
+                        "free − Boltzmann (σ: the block bootstrap and the Boltzmann route's sampled lift errors)",
                         "L1 distance of P(r) to Boltzmann", "CPU h"], comp_rows)
             self.w("The distance test (`mpcflow.boltzmann.compare_with_samples`): L1 = Σ |p − q| of "
                    "the 40-bin histograms of the free runs and of the Boltzmann P(r). Its noise level comes "
@@ -307,8 +319,8 @@ class DistributionSection(Document):
             rho = test.inner_radius / p.key.R
             predicted = test.reference_fraction / test.uniform_fraction
             self.w(f"- **Annulus** (free sphere, Re = {p.key.re:g}, a/R = {p.key.a:g}, {p.key.force()}, "
-                   f"{p.key.size()}, {runs}): the KDE of the pooled runs peaks at r/R = {r_pk:.2f} (the table "
-                   f"gives the mean of each run's own peak). Within r/R < {rho:.3f} (a quarter of the accessible "
+                   f"{p.key.size()}, {runs}): the KDE of the pooled runs peaks at r/R = {r_pk:.2f} (as in the table). "
+                   f"Within r/R < {rho:.3f} (a quarter of the accessible "
                    f"radius R − a, 1/16 of its area) the runs spent {100 * test.fraction:.1f} % of their "
                    f"samples; any P(r) per unit area that does not rise away from the axis puts at least "
                    f"{100 * test.uniform_fraction:.2f} % there (uniform: no focusing), so the depletion, "
