@@ -620,11 +620,37 @@ def fit_power_law(
 
 
 # ----------------------------------------------------------------------------------------------
-# one curve as a multiple of another
+# one-parameter profile likelihoods: one curve as a multiple of another, a power law in y
+
+
+class _DeltaChi2Interval:
+    """What the Δχ² = 1 fits below share: ``lower``/``upper`` bounds and their half width."""
+
+    lower: float
+    upper: float
+
+    @property
+    def error(self) -> float:
+        """Half the width of the Δχ² = 1 interval (inf if it is unbounded)."""
+        return 0.5 * (self.upper - self.lower)
+
+
+def _least_on_grid(chi2, grid: np.ndarray, values: np.ndarray, xatol: float) -> Tuple[float, float]:
+    """(parameter, χ²) at the least χ²: the grid's least value refined between its neighbours."""
+    from scipy import optimize
+
+    k = int(np.argmin(values))
+    lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
+    best = optimize.minimize_scalar(chi2, bounds=(lo, hi), method="bounded", options={"xatol": xatol})
+    return float(best.x), float(best.fun)
+
+
+def _chi2_p_value(chi2: float, dof: int) -> float:
+    return float(_sstats.chi2.sf(chi2, dof)) if dof > 0 else math.nan
 
 
 @dataclass(frozen=True)
-class ScaleFit:
+class ScaleFit(_DeltaChi2Interval):
     """Result of y = s x with errors in both (:func:`fit_scale`).
 
     Attributes:
@@ -646,11 +672,6 @@ class ScaleFit:
     x_err: np.ndarray = field(repr=False)
     y: np.ndarray = field(repr=False)
     y_err: np.ndarray = field(repr=False)
-
-    @property
-    def error(self) -> float:
-        """Half the width of the Δχ² = 1 interval (inf if it is unbounded)."""
-        return 0.5 * (self.upper - self.lower)
 
     def sigmas_from(self, scale: float) -> float:
         """√(χ²(scale) − χ²_min): how many σ (profile likelihood) the data put ``scale`` away."""
@@ -701,10 +722,7 @@ def fit_scale(x, x_err, y, y_err) -> ScaleFit:
     e0 = 1.0 / math.sqrt(float(np.sum(x * x / (ey**2 + (s0 * ex) ** 2))))
     grid = s0 + e0 * np.linspace(-20.0, 20.0, 401)
     values = np.array([chi2(s) for s in grid])
-    k = int(np.argmin(values))
-    lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
-    best = optimize.minimize_scalar(chi2, bounds=(lo, hi), method="bounded", options={"xatol": 1e-9 * e0})
-    s_min, c_min = float(best.x), float(best.fun)
+    s_min, c_min = _least_on_grid(chi2, grid, values, 1e-9 * e0)
     target = c_min + 1.0
 
     def bound(direction: float) -> float:
@@ -718,12 +736,11 @@ def fit_scale(x, x_err, y, y_err) -> ScaleFit:
 
     dof = x.size - 1
     return ScaleFit(scale=s_min, lower=bound(-1.0), upper=bound(1.0), chi2=c_min, dof=dof,
-                    p_value=float(_sstats.chi2.sf(c_min, dof)) if dof > 0 else math.nan,
-                    x=x, x_err=ex, y=y, y_err=ey)
+                    p_value=_chi2_p_value(c_min, dof), x=x, x_err=ex, y=y, y_err=ey)
 
 
 @dataclass(frozen=True)
-class PowerProfileFit:
+class PowerProfileFit(_DeltaChi2Interval):
     """Result of y = A x^m fitted in y itself (:func:`fit_power_profile`).
 
     Attributes:
@@ -745,11 +762,6 @@ class PowerProfileFit:
     x: np.ndarray = field(repr=False)
     y: np.ndarray = field(repr=False)
     y_err: np.ndarray = field(repr=False)
-
-    @property
-    def error(self) -> float:
-        """Half the width of the Δχ² = 1 interval (inf if it is unbounded)."""
-        return 0.5 * (self.upper - self.lower)
 
     def sigmas_from(self, exponent: float) -> float:
         """Signed √(χ²(exponent) − χ²_min): positive where the fit lies above ``exponent``."""
@@ -806,10 +818,7 @@ def fit_power_profile(x, y, y_err) -> PowerProfileFit:
         a = np.sum(w * y * g, axis=1) / gg
         values = np.sum(w * (y - a[:, None] * g) ** 2, axis=1)
     values = np.where(np.isfinite(values) & (gg > 0), values, np.inf)
-    k = int(np.argmin(values))
-    lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
-    best = optimize.minimize_scalar(chi2, bounds=(lo, hi), method="bounded", options={"xatol": 1e-10})
-    m_min, c_min = float(best.x), float(best.fun)
+    m_min, c_min = _least_on_grid(chi2, grid, values, 1e-10)
     target = c_min + 1.0
 
     def bound(direction: float) -> float:
@@ -824,5 +833,4 @@ def fit_power_profile(x, y, y_err) -> PowerProfileFit:
     dof = x.size - 2
     return PowerProfileFit(exponent=m_min, lower=bound(-1.0), upper=bound(1.0),
                            prefactor=_power_profile_chi2(m_min, x, y, ey)[1], chi2=c_min, dof=dof,
-                           p_value=float(_sstats.chi2.sf(c_min, dof)) if dof > 0 else math.nan,
-                           x=x, y=y, y_err=ey)
+                           p_value=_chi2_p_value(c_min, dof), x=x, y=y, y_err=ey)
