@@ -270,3 +270,27 @@ def test_what_would_tell_m_is_the_fit_error_of_the_expected_lifts(tmp_path):
         return stats.fit_power_law(f, np.array(M_SIZES), y_err=sig / math.sqrt(runs)).exponents_err[0]
 
     assert n > 1 and sigma_m(n) <= M_TELL * 1.05 and sigma_m(n - 1) > M_TELL * 0.95
+
+
+def test_fig09_panels_vary_one_thing_each_and_hold_every_curve():
+    from mpcflow.reproduction.lift import fig09_panels
+    from mpcflow.reproduction.results import Curve, Key
+
+    def curve(re=20.0, a=0.3, mg=False, R=12.0, L=48.0, lc=1.0):
+        return Curve(Key("constrained", R, L, lc, re, a, math.nan, mg), [])
+
+    sizes = [curve(a=a) for a in (0.3, 0.4, 0.5)]
+    mg, paper, longer = curve(mg=True), curve(R=25.0, L=125.0, lc=1.25), curve(a=0.5, L=120.0)
+    re10 = [curve(re=10.0, a=0.3), curve(re=10.0, a=0.5)]
+    panels = fig09_panels(sizes + [mg, paper, longer] + re10)
+    (_, a, zoom_a, _), (_, b, zoom_b, _), (_, c, _, by_size_c), (_, d, zoom_d, _) = panels
+    curves_of = lambda members: [m[0].key for m in members]  # noqa: E731
+    keys = lambda *cs: {c.key for c in cs}  # noqa: E731
+    # (a) and (b): the sizes at the reference channel, (b) zoomed
+    assert curves_of(a) == curves_of(b) == [c.key for c in sizes] and not zoom_a and zoom_b and zoom_d
+    # (c): M g, the paper's resolution, the longer channel, each beside the reference curve of its a/R
+    assert set(curves_of(c)) == keys(sizes[0], sizes[2], mg, paper, longer) and not by_size_c
+    assert {m[0].key for m in c if m[2]} == keys(sizes[0], sizes[2])
+    # (d): Re = 10 beside Re = 20 of the same sizes
+    assert set(curves_of(d)) == keys(sizes[0], sizes[2], *re10)
+    assert all(m[1].startswith(f"Re = {m[0].key.re:g}") for m in d)

@@ -10,7 +10,7 @@ import numpy as np
 from ..stats import blocking_analysis, fit_power_law, in_inverse_sqrt_regime
 from .document import Document
 from .results import Point
-from .text import fmt_g, legend_below
+from .text import fmt_g
 
 
 def error_against_time(p: Point, col: str, scale: float):
@@ -68,33 +68,32 @@ class ConvergenceSection(Document):
         for c in self.curves:
             for p in c.points:
                 if p.key.r in (0.0, 0.3):
-                    series.append((f"{c.name()}, r/R = {p.key.r:g}: f/(ρν²)", p, "lift_force",
+                    series.append((f"{c.name()}, r/R = {p.key.r:g}", p, "lift_force",
                                    1.0 / p.force_unit,
                                    p.inflation("lift_force_scaled")))
         for p in self.free:
-            series.append((f"free Re = {p.key.re:g}, a/R = {p.key.a:g}, {p.key.force()}, {p.key.size()}: ⟨r⟩/R",
+            series.append((f"free Re = {p.key.re:g}, a/R = {p.key.a:g}, {p.key.force()}, {p.key.size()}",
                            p, "r", 1.0 / p.key.R, 1.0))
-        rows, handles = [], []
+        rows = []
         plt = self.plt()
-        fig, ax = plt.subplots(figsize=(6.4, 4.2))
+        # one panel per observable: the lift of the held sphere, ⟨r⟩ of the free one
+        fig, axes = plt.subplots(1, 2 if self.free else 1, figsize=(12 if self.free else 6.4, 4.4), squeeze=False)
+        panels = {"lift_force": axes[0][0], "r": axes[0][-1]}
         for label, p, col, scale, k in series:
             sw = error_against_time(p, col, scale)
             if sw is None:
                 continue
+            ax = panels[col]
             t, err, A, expo, expo_err, err_e = sw
             err, err_e, A = err * k, err_e * k, A * k
-            pts = ax.errorbar(t / 3600, err, err_e, fmt="o", ms=4, capsize=2, label=label)
-            handles.append(pts)
+            # past the ten colours of the cycle, the next ten series take another marker
+            marker = "os^vD"[len(ax.containers) // 10 % 5]
+            pts = ax.errorbar(t / 3600, err, err_e, fmt=marker, ms=4, capsize=2, label=label)
             color = pts[0].get_color()
             single = not math.isfinite(expo)      # one run: no free exponent (error_against_time)
             ok = single or in_inverse_sqrt_regime(expo, expo_err)
             tt = np.geomspace(t.min(), t.max(), 20)
-            # A in units of the observable × CPU h^½ (t is plotted in CPU hours)
-            handles += ax.plot(tt / 3600, A / np.sqrt(tt), "-", lw=0.8, color=color,
-                               label=f"    its fit σ = A t^−½, A = {A / 60:.3f} CPU h^½; "
-                                     + ("one run: no free exponent" if single else
-                                        f"free exponent {expo:.2f} ± {expo_err:.2f}"
-                                        + ("" if ok else " (not −½: the prediction is unreliable)")))
+            ax.plot(tt / 3600, A / np.sqrt(tt), "-", lw=0.8, color=color)
             tx = np.geomspace(t.max(), t.max() * 8, 10)
             ax.plot(tx / 3600, A / np.sqrt(tx), ":", lw=0.8, color=color)
             preds = []
@@ -110,28 +109,40 @@ class ConvergenceSection(Document):
             if not ok:
                 preds[-1] += ("; the error has not settled into t^−½ on these few blocks, so the blocking "
                               "error of this point may itself be low")
-            rows.append([label, f"{fmt_g(err[-1], 2)} after {t[-1] / 3600:.2f} CPU h",
-                         "— (one run)" if single else f"{expo:.2f} ± {expo_err:.2f}"] + preds)
+            # A in units of the observable × CPU h^½ (t in CPU hours)
+            rows.append([label + (": f/(ρν²)" if col == "lift_force" else ": ⟨r⟩/R"),
+                         f"{fmt_g(err[-1], 2)} after {t[-1] / 3600:.2f} CPU h", f"{A / 60:.3f}",
+                         "— (one run)" if single else f"{expo:.2f} ± {expo_err:.2f}"
+                         + ("" if ok else " (not −½: no prediction)")] + preds)
         if not rows:
             plt.close(fig)
             self.w("No series long enough yet (64 samples a run at least).")
             self.w()
             return
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel("CPU hours spent on the point")
-        ax.set_ylabel("σ_mean of f/(ρν²)" + (" or ⟨r⟩/R" if self.free else "")
-                      + "  (bars: error of the blocking error)")
-        ticks = [x for x in (0.02, 0.05, 0.1, 0.2, 0.5, 1, 2, 5, 10, 20, 50)
-                 if ax.get_xlim()[0] <= x <= ax.get_xlim()[1]]
-        ax.set_xticks(ticks, [f"{x:g}" for x in ticks])
-        ax.yaxis.set_major_formatter(lambda y, _: f"{y:g}")
-        ax.yaxis.set_minor_formatter(lambda y, _: f"{y:g}" if round(y / 10 ** math.floor(math.log10(y))) in (2, 5)
-                                     else "")
-        ax.set_title("Error of the main observables against CPU time (dotted: extrapolation)", fontsize=9)
-        legend_below(ax, handles)
+        titles = {"lift_force": "(a) σ_mean of f_lift/(ρν²), held sphere",
+                  "r": "(b) σ_mean of ⟨r⟩/R, free sphere"}
+        n = max(len(ax.get_legend_handles_labels()[1]) for ax in panels.values())
+        fig.set_size_inches(fig.get_size_inches()[0], 4.4 + 0.17 * n + 0.2)
+        for col, ax in panels.items():
+            if col == "r" and not self.free:
+                continue
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.set_xlabel("CPU hours spent on the point")
+            ax.set_ylabel("σ_mean (bars: error of the blocking error)")
+            ticks = [x for x in (0.02, 0.05, 0.1, 0.2, 0.5, 1, 2, 5, 10, 20, 50)
+                     if ax.get_xlim()[0] <= x <= ax.get_xlim()[1]]
+            ax.set_xticks(ticks, [f"{x:g}" for x in ticks])
+            ax.yaxis.set_major_formatter(lambda y, _: f"{y:g}")
+            ax.yaxis.set_minor_formatter(lambda y, _: f"{y:g}" if round(y / 10 ** math.floor(math.log10(y)))
+                                         in (2, 5) else "")
+            ax.set_title(titles[col], fontsize=9)
+            if ax.get_legend_handles_labels()[1]:
+                ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), frameon=False)
+        fig.suptitle("Error against CPU time (solid: the fit σ = A t^−½, dotted: its extrapolation; "
+                     "A and the free exponent in the table)", fontsize=10)
         fig.tight_layout()
         self.save(fig, "error_vs_time", "Error against CPU time")
-        self.table(["observable", "σ_mean now", "free exponent (−0.5 expected)",
+        self.table(["observable", "σ_mean now", "A of σ = A t^−½ (CPU h^½)", "free exponent (−0.5 expected)",
                     "CPU h in all to a target error (σ now × (t/t now)^−½)", "CPU h in all to half that target"],
                    rows)

@@ -15,7 +15,7 @@ from ..stats import block_length, fit_power_law, mean_autocorrelation_time
 from .document import Document
 from .paper import PAPER, PAPER_FLUID
 from .results import Curve, force_text, size_text
-from .text import Z_RESOLVED, fmt_g, legend_below, pm, resolved, sigmas, telling_agreement
+from .text import Z_RESOLVED, fmt_g, pm, resolved, sigmas, telling_agreement
 
 
 SAMPLING_SEED = 20120080
@@ -53,7 +53,9 @@ class DistributionSection(Document):
             self.w()
             return
         plt = self.plt()
-        fig, ax = plt.subplots(figsize=(6, 4))
+        # (a) the Boltzmann route of every usable curve; (b) each free point beside the Boltzmann P(r)
+        # of its own lift curve, the uniform P of no focusing and the annulus test's axis region
+        fig, (ax, ax_free) = plt.subplots(1, 2, figsize=(12, 4.6), sharey=True)
         rows = []
         colours: Dict[Tuple, str] = {}
         for c in usable:
@@ -101,12 +103,13 @@ class DistributionSection(Document):
             tau = mean_autocorrelation_time(runs)
             block = block_length(tau, r.size)
             lo, hi, _ = kde.radial_kde_band(runs, R - a, P.bandwidth, block, P.r, seed=SAMPLING_SEED)
-            line, = ax.plot(P.r / R, P.P * R**2, ":", lw=1.5, color=colours.get(p.key.setting()),
-                            label=f"free runs, Re = {p.key.re:g}, a/R = {p.key.a:g}, {p.key.force()}, "
-                                  f"{p.key.size()} ({p.n} run{'s' if p.n != 1 else ''}; KDE, band: block "
-                                  f"bootstrap, {r.size // block} blocks of 2 τ_int)")
-            ax.fill_between(P.r / R, lo * R**2, hi * R**2, color=line.get_color(), alpha=0.12, lw=0,
-                            hatch="..")
+            colour = colours.get(p.key.setting())
+            point = f"Re = {p.key.re:g}, a/R = {p.key.a:g}, {p.key.force()}, {p.key.size()}"
+            line, = ax_free.plot(P.r / R, P.P * R**2, ":", lw=1.8, color=colour,
+                                 label=f"free runs, {point} ({p.n} run{'s' if p.n != 1 else ''}, "
+                                       f"{r.size // block} blocks of 2 τ_int)")
+            ax_free.fill_between(P.r / R, lo * R**2, hi * R**2, color=line.get_color(), alpha=0.12, lw=0,
+                                 hatch="..")
             rm, b = p.est("r_max", 1.0 / R), p.est("b", 1.0 / R)
             # the paper's r_max and b: of the P(r) of all samples; their errors from the same block
             # bootstrap as the band (two runs' spread is itself uncertain by ~70 %)
@@ -120,6 +123,12 @@ class DistributionSection(Document):
             # and that region against the Boltzmann route of the same point
             k = int(np.argmax(P.P))
             match = [c for c in usable if c.key.setting() == p.key.setting()]
+            if match:
+                unc = boltzmann[match[0].key.curve()]
+                ax_free.plot(unc.r_eval / R, unc.pdf * R**2, "-" if p.key.mg else "--", lw=1.2, color=colour,
+                             label=f"Boltzmann, {point}")
+                ax_free.fill_between(unc.r_eval / R, np.maximum(unc.pdf - unc.pdf_error, 0) * R**2,
+                                     (unc.pdf + unc.pdf_error) * R**2, color=colour, alpha=0.2, lw=0)
             test = bz.annulus_test(r, R - a, tau, run_lengths=[x.size for x in runs], rng=SAMPLING_SEED,
                                    reference=boltzmann[match[0].key.curve()].distribution if match else None)
             # the first radius off the axis that lift curve has: the Boltzmann P(r) there is the linear
@@ -129,7 +138,6 @@ class DistributionSection(Document):
             dist = "no lift curve of the same point"
             diff = "—"
             if match:
-                unc = boltzmann[match[0].key.curve()]
                 # the noise level from model runs: Langevin runs in the Boltzmann potential as many, as
                 # long and as correlated (mean τ_int) as the free runs, the lift errors propagated
                 cmp = bz.compare_with_samples(unc.distribution, r, block_size=block,
@@ -177,18 +185,27 @@ class DistributionSection(Document):
             self.cost_rows.append((f"Fig. 12 free Re = {p.key.re:g} a/R = {p.key.a:g} {p.key.force()}", p.cpu_hours))
         # what no focusing gives (uniform over the accessible disc) and the axis region of the annulus test
         for a_R in sorted({p.key.a for p in self.free}):
-            ax.axhline(1 / (math.pi * (1 - a_R) ** 2), color="grey", lw=0.6, ls="-.",
-                       label=f"no focusing (uniform), a/R = {a_R:g}")
-            ax.axvline((1 - a_R) / 4, color="grey", lw=0.6, ls=(0, (1, 3)),
-                       label=f"annulus test: the axis region r < (R − a)/4, a/R = {a_R:g}")
-        ax.set_xlabel("r / R")
+            ax_free.axhline(1 / (math.pi * (1 - a_R) ** 2), color="grey", lw=0.6, ls="-.",
+                            label=f"no focusing (uniform), a/R = {a_R:g}")
+            ax_free.axvline((1 - a_R) / 4, color="grey", lw=0.6, ls=(0, (1, 3)),
+                            label=f"annulus test: the axis region r < (R − a)/4, a/R = {a_R:g}")
         ax.set_ylabel("P(r) R²  (per unit cross-section area)")
-        ax.set_title("Boltzmann P(r) of the lift force, ∫ P 2πr dr = 1 (band: pointwise ± σ from σ_mean of the\n"
-                     "lift, cut at 0; ticks: the radii the lift was measured at, f(0) = 0 by symmetry; P = 0 "
-                     "beyond R − a)", fontsize=9)
-        legend_below(ax)
+        ax.set_title("(a) Boltzmann P(r) of each lift curve (band: pointwise ± σ from σ_mean of the lift,\n"
+                     "cut at 0; ticks: the radii the lift was measured at, f(0) = 0 by symmetry)", fontsize=9)
+        ax_free.set_title("(b) free runs (dotted: KDE of all samples, band: block bootstrap) beside the\n"
+                          "Boltzmann P(r) of the same point", fontsize=9)
+        if not self.free:
+            ax_free.text(0.5, 0.5, "no free runs yet", transform=ax_free.transAxes, ha="center")
         # nothing lies beyond the largest accessible radius, 1 − a/R of the smallest sphere
-        ax.set_xlim(0, min(1.0, max([1 - c.key.a for c in usable] + [1 - p.key.a for p in self.free]) + 0.05))
+        x_max = min(1.0, max([1 - c.key.a for c in usable] + [1 - p.key.a for p in self.free]) + 0.05)
+        n = max(len(x.get_legend_handles_labels()[1]) for x in (ax, ax_free))
+        fig.set_size_inches(12, 4.6 + 0.17 * n + 0.2)
+        for x in (ax, ax_free):
+            x.set_xlabel("r / R")
+            x.set_xlim(0, x_max)
+            if x.get_legend_handles_labels()[1]:
+                x.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), frameon=False)
+        fig.suptitle("P(r), ∫ P 2πr dr = 1, P = 0 beyond R − a", fontsize=10)
         fig.tight_layout()
         self.save(fig, "fig12_boltzmann", "Boltzmann P(r) and free runs")
         self.table(["lift curve", "size", "r_max/R (Boltzmann; σ: sampled lift errors)",

@@ -32,21 +32,10 @@ class LiftSection(Document):
             self.w("No held-sphere runs in the results yet: cannot tell.")
             self.w()
             return
-        plt = self.plt()
-        fig, ax = plt.subplots(figsize=(6.4, 4.4))
         rows = []
         for c in self.curves:
             f, e, ests = c.lift()
             r = c.r
-            ls = "-" if c.key.mg else "--"
-            # the line is the symmetric lift (f(0) = 0) that r_eq and the Boltzmann route use; the
-            # markers are the measured points, hollow where a single run has no run-to-run check
-            fs, _ = c.symmetric_lift()
-            line, = ax.plot(r, fs, ls, lw=1, label=c.name())
-            bars = ax.errorbar(r, f, e, fmt="o", ms=4, capsize=2, lw=1, color=line.get_color())
-            single = np.array([x.n == 1 for x in ests])
-            if single.any():
-                ax.plot(r[single], f[single], "o", ms=4, mfc="white", color=line.get_color(), zorder=4)
             zc = c.crossing()
             axis = [x for x, rr in zip(ests, r) if rr == 0]
             axis_txt = (f"{pm(axis[0].mean, axis[0].error)} ({abs(axis[0].mean) / axis[0].error:.1f} σ from 0)"
@@ -56,9 +45,6 @@ class LiftSection(Document):
                 r_eq = f"{zc.fmt()} (a crossing in {100 * zc.fraction:.0f} % of the draws)"
                 if not z_out or max(z_out) < 2:
                     r_eq += "; not established: the outward lift is below 2 σ"
-                ax.errorbar([zc.r], [0.0], xerr=[zc.error], fmt="D", ms=6,
-                            color=bars[0].get_color(), capsize=3, lw=1.5, zorder=5,
-                            label=f"r_eq ± σ, {c.key.force()}, R = {c.key.R:g}")
             else:
                 off = [(x.mean / x.error) for x, rr in zip(ests, r) if rr > 0 and x.error > 0]
                 r_eq = ("— (no point off the axis yet)" if not off else
@@ -73,14 +59,7 @@ class LiftSection(Document):
             rows.append([c.label(), c.key.size(), len(r), span, runs_txt, spread_txt, axis_txt, r_eq,
                          f"{c.cpu_hours:.2f}"])
             self.cost_rows.append((f"Fig. 9 {c.name()}", c.cpu_hours))
-        ax.axhline(0, color="k", lw=0.6)
-        ax.set_xlabel("r / R")
-        ax.set_ylabel("f_lift / (ρ ν²)   (> 0: away from the axis; ± σ_mean)")
-        ax.set_title("Lift force on the held sphere (solid: with M g, dashed: force-free; lines through\n"
-                     "f(0) = 0, the symmetry value; hollow: a single run)", fontsize=9)
-        legend_below(ax)
-        fig.tight_layout()
-        self.save(fig, "fig09_lift", "Lift force against r/R")
+        self._fig09_figure()
         self.table(["curve", "size", "points", "r/R range", "runs per point",
                     "σ eq. 11 of f/(ρν²), median over points (the paper's error bars)", "f(0)/(ρν²) (must be 0; σ_mean)",
                     "r_eq/R (σ: the lifts drawn within their σ_mean)", "CPU h"], rows)
@@ -154,6 +133,48 @@ class LiftSection(Document):
                 self.summarize("9", f"r_eq/R, {c.name()}", "an off-axis zero (no number given)", "—",
                                f"cannot tell yet ({short})")
         self.w()
+
+    def _fig09_figure(self):
+        """Fig. 9 in four panels, each varying one thing: (a) the size a/R at the reference channel,
+        force-free, Re = 20 (the paper's Fig. 9); (b) the same zoomed on the outward branch; (c) what
+        else was run at Re = 20 (M g, the paper's resolution, the channel length) beside the reference
+        curve of the same a/R; (d) the Reynolds number beside Re = 20 of the same a/R."""
+        plt = self.plt()
+        panels = fig09_panels(self.curves)
+        sizes = sorted({c.key.a for c in self.curves})
+        a_color = {a: f"C{i % 10}" for i, a in enumerate(sizes)}
+        fig, axes = plt.subplots(2, 2, figsize=(11, 8.2))
+        other = iter(f"C{i % 10}" for i in range(len(sizes), len(sizes) + 20))
+        for ax, (title, members, zoom, by_size) in zip(axes.flat, panels):
+            tops = []
+            for c, label, reference in members:
+                color = a_color[c.key.a] if reference or by_size else next(other)
+                ls = ":" if c.key.re < 20 else "-" if c.key.mg else "--"
+                _draw_lift(ax, c, color, ls, label)
+                f, e, _ = c.lift()
+                tops += [fi + ei for fi, ei, ri in zip(f, e, c.r) if ri > 0 and fi > 0]
+            if zoom:
+                top = max([0.5] + tops) * 1.25
+                ax.set_ylim(-top, top)
+                for c, _, _ in members:
+                    f, _, _ = c.lift()
+                    for ri, fi in zip(c.r, f):
+                        if fi < -top:
+                            ax.annotate(f"↓ {fi:.1f}".replace("-", "−"), (ri, -top), xytext=(0, 4), textcoords="offset points",
+                                        ha="center", fontsize=7)
+            ax.axhline(0, color="k", lw=0.6)
+            ax.set_title(title, fontsize=9)
+            ax.set_xlabel("r / R")
+            ax.set_ylabel("f_lift / (ρ ν²)")
+            if members:
+                ax.legend(fontsize=7, loc="lower left", frameon=False)
+            else:
+                ax.text(0.5, 0.5, "no runs", transform=ax.transAxes, ha="center")
+        fig.suptitle("Lift force on the held sphere (> 0: away from the axis; bars ± σ_mean; hollow: a single run;\n"
+                     "dashed: force-free, solid: with M g, dotted: Re = 10; lines through f(0) = 0, the symmetry "
+                     "value; diamonds: r_eq ± σ)", fontsize=9)
+        fig.tight_layout()
+        self.save(fig, "fig09_lift", "Lift force against r/R")
 
     def force_convention(self):
         pairs = {}
@@ -460,6 +481,49 @@ class LiftSection(Document):
                            f"a/R = {short.key.a:g}, r/R = {short.key.r:g}", "10 R (its choice)", pm(d, de),
                            "harmless (within 2 σ)" if not resolved(d, de) else "NOT harmless")
         self.table(["point", "f/(ρν²) short", "f/(ρν²) long", "long − short", "verdict", "CPU h"], rows)
+
+
+def fig09_panels(curves) -> List[Tuple[str, List[Tuple[object, str, bool]], bool, bool]]:
+    """Fig. 9's four panels as (title, [(curve, legend label, is a reference curve)], zoomed, coloured
+    by a/R): the reference channel is the size with the most curves; every curve is in a panel."""
+    if not curves:
+        return [("", [], False, True)] * 4
+    sizes = [c.key.size() for c in curves]
+    size = max(set(sizes), key=sizes.count)
+    main = [c for c in curves if c.key.size() == size and c.key.re == 20 and not c.key.mg]
+    by_a = {c.key.a: c for c in main}
+    rest_20 = [c for c in curves if c.key.re == 20 and c not in main]
+    rest_re = [c for c in curves if c.key.re != 20]
+    sized = [(c, f"a/R = {c.key.a:g}", True) for c in main]
+
+    def beside(rest, label):
+        refs = [by_a[a] for a in sorted({c.key.a for c in rest}) if a in by_a]
+        return ([(c, label(c) + " (reference)", True) for c in refs]
+                + [(c, label(c), False) for c in rest])
+
+    return [
+        (f"(a) the size: Re = 20, force-free, {size}", sized, False, True),
+        ("(b) as (a), zoomed on the outward branch near the axis", sized, True, True),
+        ("(c) the force on the sphere, the resolution, the channel length (Re = 20)",
+         beside(rest_20, lambda c: f"a/R = {c.key.a:g}, {c.key.force()}, {c.key.size()}"), False, False),
+        (f"(d) the Reynolds number ({size}; zoomed like (b))",
+         beside(rest_re, lambda c: f"Re = {c.key.re:g}, a/R = {c.key.a:g}, {c.key.force()}"), True, True),
+    ]
+
+
+def _draw_lift(ax, c, color, ls, label):
+    """One lift curve: the line through the symmetric lift (f(0) = 0, what r_eq and the Boltzmann
+    route use), the measured points with σ_mean (hollow: a single run, no run-to-run check), r_eq."""
+    f, e, ests = c.lift()
+    fs, _ = c.symmetric_lift()
+    ax.plot(c.r, fs, ls, lw=1, color=color, label=label)
+    ax.errorbar(c.r, f, e, fmt="o", ms=4, capsize=2, lw=1, color=color)
+    single = np.array([x.n == 1 for x in ests])
+    if single.any():
+        ax.plot(c.r[single], f[single], "o", ms=4, mfc="white", color=color, zorder=4)
+    zc = c.crossing()
+    if zc is not None:
+        ax.errorbar([zc.r], [0.0], xerr=[zc.error], fmt="D", ms=6, color=color, capsize=3, lw=1.5, zorder=5)
 
 
 def _per_run(c) -> Tuple[float, float]:
