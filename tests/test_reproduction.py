@@ -294,3 +294,19 @@ def test_fig09_panels_vary_one_thing_each_and_hold_every_curve():
     # (d): Re = 10 beside Re = 20 of the same sizes
     assert set(curves_of(d)) == keys(sizes[0], sizes[2], *re10)
     assert all(m[1].startswith(f"Re = {m[0].key.re:g}") for m in d)
+
+
+def test_the_lag_exponent_carried_to_the_hydrodynamic_radius_is_that_of_a_law_in_a_h():
+    from mpcflow.reproduction.velocity import HYDRODYNAMIC_DEFICIT_LC, hydrodynamic_exponent
+
+    R, lc, gamma = 12.0, 1.0, 1.6
+    a_R = np.array([0.2, 0.5])
+    a_h = a_R * R - HYDRODYNAMIC_DEFICIT_LC * lc
+    lag = 0.9 * (a_h / R) ** gamma
+    # the exponent a fit against a/R sees (two sizes: the slope between them) is steeper ...
+    seen = math.log(lag[1] / lag[0]) / math.log(a_R[1] / a_R[0])
+    assert seen > gamma
+    # ... and carried to a_h it is the law's own
+    assert hydrodynamic_exponent(seen, a_R, R, lc) == pytest.approx(gamma, rel=1e-12)
+    # the finer the cells, the smaller the correction
+    assert seen > hydrodynamic_exponent(seen, a_R, 25.0, 1.25) > hydrodynamic_exponent(seen, a_R, R, lc)

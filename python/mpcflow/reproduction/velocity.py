@@ -9,9 +9,24 @@ import numpy as np
 
 from ..stats import fit_power_law
 from .document import Document
-from .paper import PAPER
+from .paper import PAPER, PAPER_FLUID
 from .results import Est, force_text, size_text, velocity_ratio
 from .text import agreement, fmt_g, legend_below, pm, resolved, sigmas
+
+
+#: the bounce-back sphere's hydrodynamic radius lies this many cells below a: the Hasimoto drag of a
+#: fixed sphere, a = 2 lc, gives a_h = 1.86 lc (docs/validation.md, tests/test_colloid_validate.py);
+#: taken as the same fraction of a cell at the larger spheres (SPEC §8)
+HYDRODYNAMIC_DEFICIT_LC = 0.14
+
+
+def hydrodynamic_exponent(exponent: float, a_R, R: float, lc: float) -> float:
+    """A power law's exponent in a/R carried to the hydrodynamic radius (a − δ)/R: the same sizes
+    span ln(a_max/a_min) in a and ln((a_max − δ)/(a_min − δ)) in a_h, so the exponent against a_h is
+    smaller by their ratio (exact for two sizes, the log-mean slope for more)."""
+    a = np.asarray(a_R, float) * R
+    d = HYDRODYNAMIC_DEFICIT_LC * lc
+    return exponent * math.log(a.max() / a.min()) / math.log((a.max() - d) / (a.min() - d))
 
 
 class Lag(NamedTuple):
@@ -128,18 +143,34 @@ class VelocitySection(Document):
                 exe = math.hypot(stat, shared)
                 cpu = sum(x[1].cpu_hours for x in items) - (len(items) - 1) * self.flows[ch].point.cpu_hours
                 cells = "–".join(f"{x * ch[0] / ch[2]:.1f}" for x in (a.min(), a.max()))
+                z = (ex - PAPER['lag_exponent']) / exe
+                # the resolution systematic (SPEC §8): against the hydrodynamic radius a_h = a − δ the
+                # exponent of these sizes is lower, and lower still in cells of 1/2.5 the paper's; the
+                # paper's 1.68, fitted at R = 25, lc = 1.25 over the same a/R, carried to a_h likewise
+                a_h = a - HYDRODYNAMIC_DEFICIT_LC * ch[2] / ch[0]
+                fit_h = fit_power_law(1 - v / u.mean, a_h, y_err=sv / u.mean, absolute_sigma=True)
+                ex_h = float(fit_h.exponents[0])
+                paper_h = hydrodynamic_exponent(PAPER["lag_exponent"], a, PAPER_FLUID["R"], PAPER_FLUID["lc"])
+                z_h = (ex_h - paper_h) / exe
                 self.w(f"- **Verdict (lag exponent):** Re = {ch[3]:g}, {force_text(mg)}, "
                        f"{size_text(*ch[:3])}: 1 − v̄_z(0)/u_max ∝ (a/R)^{ex:.2f} ± {exe:.2f} from {len(items)} "
                        f"sizes a/R (σ_mean: {stat:.2f} from v̄_z, {shared:.2f} from the u_max all of them share"
                        f"{f'; χ² {fit.chi2:.1f} for {fit.dof} dof' if fit.dof else ''}); paper {PAPER['lag_exponent']} "
-                       "(no error given): "
-                       + agreement((ex - PAPER['lag_exponent']) / exe)
-                       + f"; the error is statistical only (the spheres are {cells} cells here, and no "
-                       "resolution systematic of the exponent is measured); "
-                       f"{cpu:.2f} CPU h.")
+                       "(no error given): " + agreement(z) + " statistically. The spheres are "
+                       f"{cells} cells here and {PAPER_FLUID['R'] / PAPER_FLUID['lc'] * a.min():.1f}–"
+                       f"{PAPER_FLUID['R'] / PAPER_FLUID['lc'] * a.max():.1f} in the paper, and the hydrodynamic "
+                       f"radius lies {HYDRODYNAMIC_DEFICIT_LC} lc below a (the drag of a fixed sphere, "
+                       "docs/validation.md): against a_h = a − "
+                       f"{HYDRODYNAMIC_DEFICIT_LC} lc the exponent is {ex_h:.2f} ± {exe:.2f} here and the paper's "
+                       f"{PAPER['lag_exponent']} becomes {paper_h:.2f}: " + agreement(z_h)
+                       + f" — the resolution systematic ({ex - ex_h:.2f} here, {PAPER['lag_exponent'] - paper_h:.2f} "
+                       f"in the paper) is as large as the statistical error; {cpu:.2f} CPU h.")
+                verdict = agreement(z) + " against a"
+                if resolved(z) != resolved(z_h):
+                    verdict += f"; {agreement(z_h)} against the hydrodynamic radius a − {HYDRODYNAMIC_DEFICIT_LC} lc"
                 self.summarize("11", f"lag exponent of 1 − v̄_z(0)/u_max ∝ (a/R)^γ, {force_text(mg)}, "
-                               f"{size_text(*ch[:3])}", f"{PAPER['lag_exponent']}", pm(ex, exe),
-                               agreement((ex - PAPER['lag_exponent']) / exe) + ", statistical error only")
+                               f"{size_text(*ch[:3])}", f"{PAPER['lag_exponent']} ({paper_h:.2f} against a_h)",
+                               f"{pm(ex, exe)} ({ex_h:.2f} against a_h)", verdict)
                 self.cost_rows.append((f"Fig. 11 lag exponent, {force_text(mg)}, {size_text(*ch[:3])}", cpu))
                 drawn_lags.append((f"{force_text(mg)}, Re = {ch[3]:g}, {size_text(*ch[:3])}", a,
                                    np.array([x[1].value for x in items]), np.array([x[1].error for x in items]),
