@@ -606,6 +606,29 @@ def test_annulus_test_against_the_boltzmann_prediction():
         assert test.p_value >= AnnulusTest._lower_p(test.null_fractions, test.fraction)
 
 
+
+def test_the_power_of_the_axis_region_against_no_focusing_under_the_reference():
+    """If the reference is right, how often would runs like these show an annulus? For a P(r) that
+    is nearly uniform (a lift 50 times weaker) no more often than no focusing does by chance (the
+    level, 5 %; the p-value is the conservative one of two nulls); for the kBT = 0.3 well, whose axis
+    region is empty, clearly more often (beyond 3 σ of 200 draws at the level)."""
+    from mpcflow.stats import autocorrelation_time
+
+    table = table_with(40).with_zero_axis_force()
+    runs = langevin_runs(0.3, 2, 400, seed=21)
+    tau = float(np.mean([autocorrelation_time(x).tau_int for x in runs]))
+    power = {}
+    for name, f in (("own", table.f), ("weak", 0.02 * table.f)):
+        reference = boltzmann_distribution(LiftForceTable(table.r, f), 0.3, R_WALL)
+        test = annulus_test(np.concatenate(runs), R_WALL, tau, run_lengths=[400, 400], rng=22, n_null=200,
+                            reference=reference)
+        power[name] = test.reference_power()
+    noise = 3 * math.sqrt(0.05 * 0.95 / 200)
+    assert power["weak"] <= 0.05 + noise < power["own"], power
+    assert math.isnan(annulus_test(np.concatenate(runs), R_WALL, tau, run_lengths=[400, 400], rng=22,
+                                   n_null=20).reference_power())
+
+
 def test_annulus_runs_needed_scale_as_the_null_spread():
     """A depletion just at the 5 % point of the null needs the runs it has; a quarter of that excess
     needs 16 times as many; no depletion none."""

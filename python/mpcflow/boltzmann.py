@@ -1505,6 +1505,18 @@ class AnnulusTest:
         high = float((1 + np.sum(self.reference_fractions >= self.fraction)) / (1 + self.reference_fractions.size))
         return min(1.0, 2.0 * min(low, high))
 
+    def reference_power(self, level: float = 0.05) -> float:
+        """If the reference's Boltzmann P(r) is right, the probability that runs like these show an
+        annulus at ``level``: the share of its model runs whose :attr:`p_value` against no focusing
+        is at most ``level`` (NaN without a reference). Low: the axis region cannot tell the
+        reference from no focusing, so its agreement with the reference says little."""
+        if self.reference_fractions is None:
+            return math.nan
+        p = [self._lower_p(self.null_fractions, v) if self.mobility_fractions is None else
+             max(self._lower_p(self.null_fractions, v), self._lower_p(self.mobility_fractions, v))
+             for v in self.reference_fractions]
+        return float(np.mean(np.array(p) <= level))
+
     def resolved(self, level: float = 0.05) -> bool:
         """An annulus at this level: the axis region emptier than no focusing leaves it, p <= level."""
         return self.p_value <= level

@@ -159,6 +159,12 @@ class DistributionSection(Document):
                 overall = ("cannot tell" if verdict == "cannot tell" else
                            "agree" if verdict == "agree" and axis_ok else
                            "disagree" + ("" if verdict == "disagree" else " near the axis"))
+                # an axis region that would rarely show the Boltzmann route's depletion, were it right,
+                # cannot tell it from no focusing: its "consistent" carries little
+                axis_power = test.reference_power()
+                if overall == "agree" and axis_power < 0.8:
+                    overall += (f" on the whole P(r); near the axis cannot tell (these runs would show the "
+                                f"Boltzmann route's depletion as an annulus in {100 * axis_power:.0f} % of cases)")
                 self.summarize("12", f"free P(r) against Boltzmann, Re = {p.key.re:g}, a/R = {p.key.a:g}, "
                                f"{p.key.force()}, {p.key.size()} ({p.n} run{'s' if p.n != 1 else ''})",
                                "they agree", f"L1 = {cmp.l1:.3f} (noise alone < {cmp.threshold():.3f} in 95 %); "
@@ -353,7 +359,14 @@ class DistributionSection(Document):
                    + (f". The Boltzmann route of this point predicts a depletion of {predicted:.2f} (its lift "
                       f"interpolated linearly from the axis to r/R = {first:g}, the first radius run off it); "
                       f"against its model runs the measured fraction has p = {test.reference_p_value:.2f} "
-                      "(two-sided): " + ("consistent" if test.reference_p_value > 0.05 else
+                      "(two-sided): " + (f"consistent; but were the Boltzmann route right, runs like these "
+                                         f"would show its depletion as an annulus (p ≤ 0.05 above) in only "
+                                         f"{100 * test.reference_power():.0f} % of cases, so the axis region "
+                                         "has little power to tell it from no focusing"
+                                         if test.reference_p_value > 0.05 and test.reference_power() < 0.8 else
+                                         f"consistent (were it right, these runs would show an annulus in "
+                                         f"{100 * test.reference_power():.0f} % of cases)"
+                                         if test.reference_p_value > 0.05 else
                                          "**they differ near the axis**, which the L1 distance of 40 "
                                          "equal bins in r, with little weight there, does not see")
                       if math.isfinite(predicted) else "") + ".")
