@@ -310,3 +310,19 @@ def test_the_lag_exponent_carried_to_the_hydrodynamic_radius_is_that_of_a_law_in
     assert hydrodynamic_exponent(seen, a_R, R, lc) == pytest.approx(gamma, rel=1e-12)
     # the finer the cells, the smaller the correction
     assert seen > hydrodynamic_exponent(seen, a_R, 25.0, 1.25) > hydrodynamic_exponent(seen, a_R, R, lc)
+
+
+def test_the_parabola_crossing_finds_the_stable_zero_of_the_nearest_radii():
+    from mpcflow.reproduction.results import parabola_crossing
+
+    r = np.array([0.0, 0.15, 0.3, 0.4, 0.5, 0.6])
+    err = np.where(r > 0, 0.1, 0.0)
+    # a parabola with zeros at 0.1 (unstable: the lift rises through it) and 0.45 (stable)
+    f = -8.0 * (r - 0.1) * (r - 0.45)
+    assert parabola_crossing(r, f, err, near=0.44) == pytest.approx(0.45, abs=1e-12)
+    # a straight line: its zero, whatever the interpolant
+    line = 1.0 - r / 0.42
+    assert parabola_crossing(r, line, err, near=0.42) == pytest.approx(0.42, abs=1e-12)
+    # two radii off the axis, or a lift that rises through zero: no systematic
+    assert math.isnan(parabola_crossing(r[:3], f[:3], err[:3], near=0.2))
+    assert math.isnan(parabola_crossing(r, -line, err, near=0.42))

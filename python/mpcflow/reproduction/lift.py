@@ -11,7 +11,7 @@ import numpy as np
 from ..stats import fit_power_profile, fit_scale
 from .document import Document
 from .paper import PAPER
-from .results import Est, force_text, same_point_pairs, size_text
+from .results import PARABOLA_RADII, Est, force_text, same_point_pairs, size_text
 from .text import Z_RESOLVED, fmt_g, legend_below, pm, resolved, sentence, sigmas, telling_agreement
 
 
@@ -42,7 +42,7 @@ class LiftSection(Document):
                         if axis and axis[0].error > 0 else "not run")
             z_out = [x.mean / x.error for x, rr in zip(ests, r) if rr > 0 and x.error > 0 and x.mean > 0]
             if zc is not None:
-                r_eq = f"{zc.fmt()} (a crossing in {100 * zc.fraction:.0f} % of the draws)"
+                r_eq = f"{zc.fmt_with_systematic()}; a crossing in {100 * zc.fraction:.0f} % of the draws"
                 if not z_out or max(z_out) < 2:
                     r_eq += "; not established: the outward lift is below 2 σ"
             else:
@@ -62,7 +62,7 @@ class LiftSection(Document):
         self._fig09_figure()
         self.table(["curve", "size", "points", "r/R range", "runs per point",
                     "σ eq. 11 of f/(ρν²), median over points (the paper's error bars)", "f(0)/(ρν²) (must be 0; σ_mean)",
-                    "r_eq/R (σ: the lifts drawn within their σ_mean)", "CPU h"], rows)
+                    "r_eq/R (σ: the lifts drawn within their σ_mean; interpolation: |parabola − linear|)", "CPU h"], rows)
         self.w("Paper (Fig. 9, R = 25): f > 0 near the axis, one stable zero r_eq, negative and diverging "
                "towards the wall; magnitude grows with Re and a/R; r_eq agrees with r_max of P(r). The paper "
                "gives no number for r_eq in its text (only the curves).")
@@ -78,6 +78,10 @@ class LiftSection(Document):
                      f"({sigmas(inner)}) and {c.r[i + 1]:g} ({sigmas(-outer)}); linear interpolation puts r_eq/R "
                      f"at {zc.fmt()} (σ from drawing every lift within its error; {100 * zc.fraction:.0f} % of "
                      f"the draws cross; first-order σ of the two points alone {zc.linear_error:.3f})")
+                if math.isfinite(zc.parabola):
+                    v += (f"; a weighted parabola through the {min(PARABOLA_RADII, int(np.sum(c.r > 0)))} radii "
+                          f"nearest it crosses at {zc.parabola:.3f}, so the interpolant moves r_eq by "
+                          f"{zc.interpolation_error:.3f}, the systematic beside σ")
                 # each branch on its own: the outward lift inside r_eq (which makes r_eq an off-axis zero)
                 # and the inward lift outside it, by their strongest point
                 z = np.where(e > 0, f / np.where(e > 0, e, 1), 0.0)
@@ -128,7 +132,9 @@ class LiftSection(Document):
                 shape = ("outward and inward branches established: the paper's shape" if all(ok for ok, _ in branch)
                          else "outward branch not established" if not branch[0][0]
                          else "inward branch not established")
-                self.summarize("9", f"r_eq/R, {c.name()}", "an off-axis zero (no number given)", zc.fmt(), shape)
+                here = zc.fmt() + (f" (interpolation ± {zc.interpolation_error:.3f})"
+                                   if math.isfinite(zc.parabola) else "")
+                self.summarize("9", f"r_eq/R, {c.name()}", "an off-axis zero (no number given)", here, shape)
             else:
                 self.summarize("9", f"r_eq/R, {c.name()}", "an off-axis zero (no number given)", "—",
                                f"cannot tell yet ({short})")

@@ -244,6 +244,31 @@ def zero_crossing(r, f, err) -> Optional[Tuple[float, float, int]]:
     return None
 
 
+#: the radii nearest r_eq that the parabola of :func:`parabola_crossing` is fitted to
+PARABOLA_RADII = 4
+
+
+def parabola_crossing(r, f, err, near: float) -> float:
+    """The + → − zero of the weighted parabola through the (up to) PARABOLA_RADII radii off the axis
+    nearest ``near`` (the linear r_eq), or NaN with fewer than 3 such radii or no such zero among
+    them. Beside the linear interpolation it measures how much r_eq depends on the interpolant: the
+    lift is curved (steeply so towards the wall), and two interpolants through the same points
+    differ by about what the curvature between them does."""
+    r, f, err = (np.asarray(x, dtype=float) for x in (r, f, err))
+    off = (r > 0) & (err > 0)
+    r, f, err = r[off], f[off], err[off]
+    if r.size < 3:
+        return math.nan
+    idx = np.sort(np.argsort(np.abs(r - near))[:PARABOLA_RADII])
+    x, y, w = r[idx], f[idx], 1.0 / err[idx]
+    design = np.vstack([np.ones_like(x), x, x * x]).T
+    c0, c1, c2 = np.linalg.lstsq(design * w[:, None], y * w, rcond=None)[0]
+    roots = [z.real for z in np.roots([c2, c1, c0]) if abs(z.imag) < 1e-12]
+    # a stable zero (the lift falls through it) within the radii fitted
+    roots = [z for z in roots if x.min() <= z <= x.max() and c1 + 2 * c2 * z < 0]
+    return float(min(roots, key=lambda z: abs(z - near))) if roots else math.nan
+
+
 @dataclasses.dataclass
 class Flow:
     """The measured flow of one channel (Poiseuille runs of the same R, L, lc, Re)."""
@@ -311,7 +336,7 @@ class Curve:
         if zc is None:
             return None
         sigma, fraction = resampled_crossing(self.r, f, e)
-        return Crossing(zc[0], sigma, zc[2], zc[1], fraction)
+        return Crossing(zc[0], sigma, zc[2], zc[1], fraction, parabola_crossing(self.r, f, e, zc[0]))
 
     @property
     def cpu_hours(self):
@@ -337,9 +362,21 @@ class Crossing:
     i: int             # the left bracketing point
     linear_error: float
     fraction: float    # of the draws that have a + → − crossing at all
+    parabola: float = math.nan   # r_eq of the parabola through the nearest radii (parabola_crossing)
+
+    @property
+    def interpolation_error(self) -> float:
+        """|parabola − linear|: the systematic of the interpolant (NaN without a parabola's zero)."""
+        return abs(self.parabola - self.r)
 
     def fmt(self) -> str:
         return f"{self.r:.3f} ± {self.error:.3f}"
+
+    def fmt_with_systematic(self) -> str:
+        """r_eq ± σ (statistical) and the interpolant's systematic, where a parabola gives one."""
+        if not math.isfinite(self.parabola):
+            return self.fmt() + " (no interpolation systematic: fewer than 3 radii or no parabola zero)"
+        return f"{self.fmt()} (interpolation ± {self.interpolation_error:.3f})"
 
 
 def curves(points: List[Point]) -> List[Curve]:
