@@ -371,3 +371,22 @@ def test_fit_power_profile_unbounded_and_bad_input():
         stats.fit_power_profile([0.0, 0.3], [1.0, 1.0], [0.1, 0.1])
     with pytest.raises(ValueError, match="y_err must be > 0"):
         stats.fit_power_profile([0.2, 0.3], [1.0, 1.0], [0.1, 0.0])
+
+
+def test_the_correlation_score_of_independent_correlated_series_is_standard_normal():
+    """Pairs of independent AR(1) series (φ = 0.5, τ_int = 1.5): the Fisher scores with n/(2 τ_int)
+    effective pairs have mean 0 and at most unit spread (n_eff bounds Bartlett's variance from below:
+    for two equal AR(1) series Σ ρ² = (1 + φ²)/(1 − φ²) = 1.67 < 2 τ_int = 3); a shared component
+    (r = 0.5) scores far beyond 2."""
+    from mpcflow.stats import correlation_score
+
+    rng = np.random.default_rng(5)
+    scores = np.array([correlation_score(_ar1(rng, 400, 0.5), _ar1(rng, 400, 0.5))[1] for _ in range(400)])
+    assert abs(scores.mean()) < 3 / math.sqrt(scores.size)
+    # the spread: √(1.67 / 3) ≈ 0.75 of a unit normal, and not above 1 (within its 3.5 % error × 3)
+    assert 0.6 < scores.std(ddof=1) < 1.1
+    common = _ar1(rng, 400, 0.5)
+    r, z = correlation_score(common + _ar1(rng, 400, 0.5), common + _ar1(rng, 400, 0.5))
+    assert r == pytest.approx(0.5, abs=0.15) and z > 4
+    with pytest.raises(ValueError, match="equally long"):
+        correlation_score(np.arange(20.0), np.arange(21.0))

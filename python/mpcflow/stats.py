@@ -402,6 +402,20 @@ def block_length(tau_int: float, n_samples: Optional[int] = None) -> int:
     return length if n_samples is None else min(length, max(1, int(n_samples) // 4))
 
 
+def correlation_score(x, y) -> Tuple[float, float]:
+    """(r, z): the correlation coefficient of two equally long series and its Fisher score
+    z = atanh(r) √(n_eff − 3), about N(0, 1) if they are independent. Each series is correlated in
+    time, which widens the spread of r (Bartlett: var r ≈ Σ_k ρ_x(k) ρ_y(k) / n); n_eff = n / (2 τ_max),
+    with τ_max the larger τ_int (at least ½), bounds that from below (at least 4, so that z is defined)."""
+    a = _as_finite(x, "x", min_size=16)
+    b = _as_finite(y, "y", min_size=16)
+    if a.size != b.size:
+        raise ValueError(f"x and y must be equally long, got {a.size} and {b.size} values")
+    tau = max(0.5, autocorrelation_time(a).tau_int, autocorrelation_time(b).tau_int)
+    r = float(np.corrcoef(a, b)[0, 1])
+    return r, float(math.atanh(r) * math.sqrt(max(a.size / (2.0 * tau) - 3.0, 1.0)))
+
+
 def in_inverse_sqrt_regime(exponent: float, exponent_error: float) -> bool:
     """Whether a free fit σ ∝ t^exponent of an error against run time agrees with the t^−½ of
     independent blocks: within 3 of its standard errors or 0.15, whichever is larger (the prefixes

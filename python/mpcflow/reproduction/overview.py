@@ -3,13 +3,17 @@ are), the units and ν behind every number, and the sizes."""
 
 from __future__ import annotations
 
+import itertools
 import math
+from typing import Dict, List, Tuple
 
-from scipy.stats import chi2 as chi2_dist
+import numpy as np
+from scipy.stats import chi2 as chi2_dist, norm
 
+from ..stats import correlation_score
 from .document import Document
-from .results import size_text
-from .text import p_text, pm
+from .results import Point, size_text
+from .text import Z_RESOLVED, p_text, pm
 
 
 #: the kinds of run whose errors the pooled χ² tests, as the table names them
@@ -42,6 +46,7 @@ class Overview(Document):
                "errors say).")
         self.w()
         self.honesty()
+        self.shared_seeds()
 
     #: the observables whose run-to-run scatter tests the blocking errors, per kind of run
     POOLED = {"constrained": (("lift_force_scaled", "f/(ρν²)"), ("axial_velocity", "v̄_z")),
@@ -71,6 +76,48 @@ class Overview(Document):
                    "show). A factor from a pool of few dof is itself uncertain (one dof: √(χ²/dof) is known to "
                    "about ±70 %).")
             self.w()
+
+    def shared_seeds(self):
+        """Held-sphere points of different sweeps whose runs share a seed (the seed follows the run
+        index and the grid point, not a sweep's fixed settings, so Re = 10 and 20, or force-free and
+        M g, at one r/R draw the same random numbers): are their lifts correlated? Comparisons of such
+        points (the Re collapse, the force convention) assume they are not."""
+        by_seed: Dict[str, List[Tuple[Point, int]]] = {}
+        for p in self.points:
+            if p.key.kind == "constrained":
+                for i, row in enumerate(p.rows):
+                    by_seed.setdefault(str(row["seed"]), []).append((p, i))
+        pairs = [(a, b) for runs in by_seed.values() for a, b in itertools.combinations(runs, 2)]
+        if not pairs:
+            return
+        r, z = [], []
+        for (p, i), (q, j) in pairs:
+            x, y = p.series(i)["lift_force"], q.series(j)["lift_force"]
+            n = min(x.size, y.size)
+            if n < 16:
+                continue
+            rho, score = correlation_score(x[:n], y[:n])
+            r.append(rho)
+            z.append(score)
+        if not z:
+            return
+        # Stouffer's sum of the Fisher-z scores: N(0, 1) if no pair is correlated (pairs of one seed
+        # share runs, so they are not all independent: a rough combined score)
+        total = float(np.sum(z) / math.sqrt(len(z)))
+        worst = max(abs(x) for x in z)
+        self.w(f"**Runs that share a seed.** {len(z)} pairs of held-sphere runs in different sweeps share "
+               "a seed (the seed follows the run index and the point of the grid, not a sweep's fixed "
+               "settings, so Re = 10 and 20, or force-free and M g, at one r/R draw the same random "
+               "numbers). Their lift block series correlate by r = "
+               f"{pm(float(np.mean(r)), float(np.std(r, ddof=1)) / math.sqrt(len(r)) if len(r) > 1 else math.nan)} "
+               f"on average; the largest of the {len(z)} pair scores is {worst:.1f} σ (the median largest of "
+               f"{len(z)} independent ones: {norm.ppf((1 + 0.5 ** (1 / len(z))) / 2):.1f} σ), and the "
+               f"Fisher-z scores sum to {total:+.1f} σ: "
+               + ("no correlation resolved, so the comparisons of such points treat them as independent"
+                  if abs(total) < Z_RESOLVED else
+                  "**correlated**: comparisons of such points overstate or understate their errors")
+               + ".")
+        self.w()
 
     def units(self):
         self.w("## Units and conventions (SPEC §8)")
