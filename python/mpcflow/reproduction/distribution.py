@@ -35,7 +35,8 @@ class DistributionSection(Document):
         on_axis: Dict[str, float] = {}      # the fraction of its draws whose P(r) peaks on the axis
         for c in self.curves:
             f, e, _ = c.lift()
-            if c.r[0] != 0 or len(c.r) < 3 or not np.all(np.isfinite(e)):
+            # two radii off the axis at least (the axis itself, f(0) = 0, is fixed by symmetry)
+            if np.sum(c.r > 0) < 2 or not np.all(np.isfinite(e)):
                 continue
             # the well's outer side must be measured: a resolved inward lift at the last radius, not
             # only the linear extrapolation beyond it
@@ -48,7 +49,7 @@ class DistributionSection(Document):
                    "side of its well would be extrapolated): " + "; ".join(c.name() for c in open_well) + ".")
             self.w()
         if not usable:
-            self.w("No lift curve that starts at the axis with three points or more and a measured inward "
+            self.w("No lift curve with two radii off the axis or more (f(0) = 0 by symmetry) and a measured inward "
                    "lift yet: **cannot tell**.")
             self.w()
             return
@@ -60,10 +61,10 @@ class DistributionSection(Document):
         colours: Dict[Tuple, str] = {}
         for c in usable:
             R, a = c.key.R, c.key.a * c.key.R
-            scale = np.array([p.force_unit for p in c.points])
-            f, e, _ = c.lift()
-            # f(0) = 0 by symmetry (usable curves start on the axis)
-            table = bz.LiftForceTable(c.r * R, f * scale, e * scale).with_zero_axis_force()
+            # f(0) = 0 by symmetry, whether or not the axis was run; one fluid, one unit ρν²
+            r_tab, f_tab, e_tab = c.with_axis()
+            unit = c.points[0].force_unit
+            table = bz.LiftForceTable(r_tab * R, f_tab * unit, e_tab * unit)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 unc = bz.boltzmann_uncertainty(table, 1.0, bz.accessible_radius(R, a), method="linear",

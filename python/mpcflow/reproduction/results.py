@@ -329,6 +329,14 @@ class Curve:
         on_axis = self.r == 0
         return np.where(on_axis, 0.0, f), np.where(on_axis, 0.0, e)
 
+    def with_axis(self) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(r, f, σ) of the symmetric lift with the axis point f(0) = 0 ± 0 included, whether or not
+        the axis was run (symmetry fixes it; a run there only checks it): the Boltzmann route's table."""
+        f, e = self.symmetric_lift()
+        if self.r.size and self.r[0] == 0:
+            return self.r, f, e
+        return np.concatenate([[0.0], self.r]), np.concatenate([[0.0], f]), np.concatenate([[0.0], e])
+
     def crossing(self) -> Optional["Crossing"]:
         """r_eq of the symmetric lift, its first-order and its resampled error."""
         f, e = self.symmetric_lift()
