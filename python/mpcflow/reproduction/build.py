@@ -49,7 +49,9 @@ class Reproduction(Overview, FlowSection, LiftSection, VelocitySection, Distribu
         head = ["## Summary: the paper's results beside mpcflow's", "",
                 "Each row is a verdict of the section of its figure (where its basis, its error kind and "
                 "its CPU hours are given); \"cannot tell\" rows say there what would tell. Sizes: R = 12 "
-                "is the reduced campaign, R = 25 the paper's.", ""]
+                "is the reduced campaign (L = 4 R, lc = 1), R = 25 the paper-size anchors (the paper's R and lc = 1.25, "
+                "L = 5 R against its 10 R). \"SPEC §8\" is the project specification's list of traps in reading "
+                "the paper's numbers; each is stated in the section \"Units and conventions\" below.", ""]
         table = ["| figure | what | paper | mpcflow | verdict |", "|---|---|---|---|---|"]
         table += ["| " + " | ".join(r) + " |" for r in self.summary_rows]
         self.lines[self.summary_at:self.summary_at] = head + table + [""]

@@ -11,7 +11,8 @@ import numpy as np
 
 from .. import boltzmann as bz
 from .. import kde
-from ..stats import block_length, fit_power_law, mean_autocorrelation_time
+from ..stats import block_length, fit_power_law, in_inverse_sqrt_regime, mean_autocorrelation_time
+from .convergence import error_against_time
 from .document import Document
 from .paper import PAPER, PAPER_FLUID
 from .results import Curve, force_text, size_text
@@ -164,8 +165,16 @@ class DistributionSection(Document):
                 # cannot tell it from no focusing: its "consistent" carries little
                 axis_power = test.reference_power()
                 if overall == "agree" and axis_power < 0.8:
-                    overall += (f" on the whole P(r); near the axis cannot tell (these runs would show the "
-                                f"Boltzmann route's depletion as an annulus in {100 * axis_power:.0f} % of cases)")
+                    overall = (f"not rejected on the whole P(r) (power {100 * cmp.power():.0f} % against no "
+                               f"focusing); near the axis cannot tell (these runs would show the Boltzmann "
+                               f"route's depletion as an annulus in {100 * axis_power:.1f} % of "
+                               f"{test.reference_fractions.size} model runs)")
+                # the noise level of both tests rests on τ_int of r; an error of ⟨r⟩ that has not settled
+                # into t^−½ says the runs are shorter than their slowest correlation, and τ_int may be low
+                conv = error_against_time(p, "r", 1.0 / R)
+                if conv is not None and math.isfinite(conv[3]) and not in_inverse_sqrt_regime(conv[3], conv[4]):
+                    overall += (f"; caution: the error of ⟨r⟩ falls as t^{conv[3]:.2f} ± {conv[4]:.2f}, not t^−½, "
+                                "so τ_int, and the noise level behind both tests, may be low")
                 self.summarize("12", f"free P(r) against Boltzmann, Re = {p.key.re:g}, a/R = {p.key.a:g}, "
                                f"{p.key.force()}, {p.key.size()} ({p.n} run{'s' if p.n != 1 else ''})",
                                "they agree", f"L1 = {cmp.l1:.3f} (noise alone < {cmp.threshold():.3f} in 95 %); "
@@ -335,7 +344,7 @@ class DistributionSection(Document):
         for p, r_pk, test, first in annuli:
             ring = test.resolved()
             runs = f"{p.n} run{'s' if p.n != 1 else ''}"
-            found.setdefault(p.key.mg, []).append((ring, p.n))
+            found.setdefault(p.key.mg, []).append((ring, p.n, test, p))
             self.summarize("5–7", f"annulus of the free sphere, Re = {p.key.re:g}, a/R = {p.key.a:g}, "
                            f"{p.key.force()}, {p.key.size()} ({runs})", "an annulus",
                            f"axis region at {test.depletion:.2f} of no focusing (p = {test.p_value:.2f})",
@@ -373,13 +382,24 @@ class DistributionSection(Document):
                       if math.isfinite(predicted) else "") + ".")
         said = []
         for mg in sorted(found):
-            name = force_text(mg)
             rings = found[mg]
-            count = ", ".join(f"{n} run{'s' if n != 1 else ''}" for _, n in rings)
-            said.append(f"{name}: " + ("an annulus at every free point run" if all(r for r, _ in rings) else
-                                       "no annulus resolved yet at any free point run" if not any(r for r, _ in rings)
-                                       else f"an annulus at {sum(r for r, _ in rings)} of {len(rings)} free points")
-                        + f" ({count})")
+            n_ring = sum(r for r, *_ in rings)
+            where = ("its one free point" if len(rings) == 1 else f"{n_ring} of its {len(rings)} free points"
+                     if n_ring else f"none of its {len(rings)} free points")
+            said.append(f"{force_text(mg)}: " + (f"an annulus at {where}" if n_ring else f"no annulus resolved at {where}")
+                        + " (" + ", ".join(f"p = {t.p_value:.2f}, {n} run{'s' if n != 1 else ''}" for _, n, t, _ in rings)
+                        + ")")
+        # whether the convention decides it: the axis fractions of the two conventions at one point,
+        # against each other, each with the spread of its own no-focusing model runs (as many, as long)
+        pairs = [(a, b) for a in found.get(False, []) for b in found.get(True, []) if a[3].key.setting()[:-1]
+                 == b[3].key.setting()[:-1]]
+        for (_, _, ta, pa), (_, _, tb, pb) in pairs:
+            d = tb.fraction - ta.fraction
+            de = math.hypot(np.std(ta.null_fractions, ddof=1), np.std(tb.null_fractions, ddof=1))
+            said.append(f"the two axis fractions at Re = {pa.key.re:g}, a/R = {pa.key.a:g} (with M g − force-free) "
+                        f"differ by {pm(d, de)} ({sigmas(d / de)}; σ from each point's no-focusing model runs): "
+                        + ("the convention changes the annulus" if resolved(d, de) else
+                           "not resolved, so these runs do not show that the convention decides the annulus"))
         self.w("- **Which convention gives the paper's picture** (an annulus in Figs. 5–7, an off-axis "
                "r_eq in Fig. 9): " + "; ".join(said) + ". The r_eq of each convention is in the force "
                "section above.")

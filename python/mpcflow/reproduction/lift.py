@@ -125,8 +125,14 @@ class LiftSection(Document):
                     v = (f"{c.name()}: no sign change from + to − at r > 0 in {len(c.r)} points; largest "
                          f"f/σ_mean at r > 0 is {max(pos):+.1f}" if pos else f"{c.name()}: too few points")
                     short = "no sign change" if pos else "too few points"
-                v += (": the lift points to the axis (or is zero within errors) everywhere measured, so "
-                      "this sphere focuses on the axis, not on an annulus" if pos and max(pos) < Z_RESOLVED else "")
+                inner = float(c.r[c.r > 0].min()) if np.any(c.r > 0) else math.nan
+                if pos and max(pos) < Z_RESOLVED:
+                    v += (": the lift points to the axis (or is zero within errors) everywhere measured, so "
+                          "this sphere focuses on the axis, not on an annulus" if inner <= M_RADIUS else
+                          f": the lift points to the axis (or is zero within errors) at every radius run, but "
+                          f"the innermost is r/R = {inner:g}; nearer the axis nothing is measured, so whether "
+                          f"it focuses on the axis or on an annulus cannot be told yet (r/R = {M_RADIUS:g} "
+                          "would tell)")
             self.w(f"- **Verdict:** {v}.")
             if zc is not None:
                 shape = ("outward and inward branches established: the paper's shape" if all(ok for ok, _ in branch)
@@ -210,8 +216,8 @@ class LiftSection(Document):
         self.table(["size", "Re", "a/R", "r/R", "f/(ρν²) force-free (runs)", "f/(ρν²) with M g (runs)",
                     "with M g − force-free", "v̄_z force-free", "v̄_z with M g", "CPU h"], rows)
         self.w("Errors are σ_mean; v̄_z in lattice units (lc per MPCD time unit). The two conventions run "
-               "with the same seeds at each radius; the error of a difference assumes independent runs "
-               "(their correlation is not measured).")
+               "with the same seeds at each radius; the error of a difference assumes independent runs, "
+               "which the test of the runs that share a seed (in the report's opening) supports.")
         self.w()
         for (R, L, lc, re, a), d in sorted(both.items()):
             zcs = {}
@@ -335,11 +341,14 @@ class LiftSection(Document):
         for c in self.curves:
             by_group.setdefault((c.key.channel(), c.key.mg), []).append(c)
         for (ch, mg), cs in sorted(by_group.items()):
-            base = min(cs, key=lambda c: c.key.a)
-            near = [(p.key.r, p.est("lift_force_scaled")) for p in base.points
-                    if 0 < p.key.r <= 0.35 + 1e-9 and p.n > 0]
-            near = [(r, e) for r, e in near if e.mean > 0 and e.error > 0]
-            if not near:
+            # the smallest sphere with a positive lift near the axis (a size run only on the axis has none)
+            for base in sorted(cs, key=lambda c: c.key.a):
+                near = [(p.key.r, p.est("lift_force_scaled")) for p in base.points
+                        if 0 < p.key.r <= 0.35 + 1e-9 and p.n > 0]
+                near = [(r, e) for r, e in near if e.mean > 0 and e.error > 0]
+                if near:
+                    break
+            else:
                 continue
             r1, e1 = min(near, key=lambda x: x[0])
             slope = e1.mean / r1
@@ -427,7 +436,8 @@ class LiftSection(Document):
                "over all their shared radii off the axis (least χ² with the errors of both; the profile "
                "likelihood of t), so that no single point has to be resolved at both Re: Re² predicts "
                "t = (Re₁/Re₂)², and the fit's χ² asks whether the two curves have one shape (the collapse). "
-               f"The paper claims Re² close to the centreline only, so the verdict fits the radii r/R ≤ {NEAR_AXIS:g}; "
+               f"The paper claims Re² close to the centreline only, so the verdict fits the radii r/R ≤ {NEAR_AXIS:g} "
+               "that lie inside r_eq of the higher Re (its outward branch); "
                "the fit over every radius is given beside it, with each radius's share of the weight (near the "
                "wall the gap is about a cell here, and an Re-independent wall force would pull n below 2).")
         self.w()
@@ -438,21 +448,27 @@ class LiftSection(Document):
                 self.summarize("10", f"Re exponent n of f ∝ Re^n, {name}", "2 (near the axis)", "—",
                                "cannot tell (a point without an error)")
                 continue
-            # the paper claims Re² near the centreline only (Fig. 10): that claim is tested on r/R <= 0.3;
-            # the fit over every radius is given beside it, with each radius's share of the weight
-            near = [it for it in items if it[0].key.r <= NEAR_AXIS + 1e-9]
+            # the paper claims Re² near the centreline only (Fig. 10): that claim is tested on r/R <= 0.3
+            # and inside r_eq of the higher Re (its outward branch); the fit over every radius is given
+            # beside it, with each radius's share of the weight
+            hi_curve = [c for c in self.curves if c.key.curve() == items[0][1].key.curve()]
+            zc = hi_curve[0].crossing() if hi_curve else None
+            limit = min(NEAR_AXIS, zc.r) if zc is not None else NEAR_AXIS
+            near = [it for it in items if it[0].key.r <= limit + 1e-9]
+            within = f"r/R ≤ {NEAR_AXIS:g}" + (f" inside r_eq = {zc.r:.3f} of Re = {re_hi:g}"
+                                              if zc is not None and zc.r < NEAR_AXIS else "")
             whole = _re_scaling(items, lo0.key.re, re_hi)
             part = _re_scaling(near, lo0.key.re, re_hi) if near else None
             if part is None:
                 self.summarize("10", f"Re exponent n of f ∝ Re^n near the axis, {name}", "2 (near the axis)", "—",
-                               f"cannot tell (no radius r/R ≤ {NEAR_AXIS:g} at both Re)")
+                               f"cannot tell (no radius {within} at both Re)")
             else:
                 self.summarize("10", f"Re exponent n of f ∝ Re^n near the axis, {name}, r/R = {part['radii']}",
                                "2 (near the axis)", part["n_value"], part["verdict"])
             for label, res in (("near the axis (the paper's claim)", part), ("over every radius run", whole)):
                 if res is None:
                     self.w(f"- **Verdict (Re² collapse), {name}, {label}: cannot tell** — "
-                           + (f"no radius r/R ≤ {NEAR_AXIS:g} run at both Re yet." if res is part else
+                           + (f"no radius {within} run at both Re yet." if res is part else
                               "the higher-Re lifts are all zero."))
                     continue
                 self.w(f"- **Verdict (Re² collapse), {name}, {label}** (r/R = {res['radii']}; share of the weight "

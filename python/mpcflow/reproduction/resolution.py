@@ -21,7 +21,7 @@ class ResolutionSection(Document):
         self.w()
         pairs = same_point_pairs(self.points, "resolution")
         if not pairs:
-            self.summarize("—", "resolution bias", "0.8–0.9 (SPEC §8)", "—", "cannot tell (no anchor runs)")
+            self.summarize("—", "resolution bias", "no number; 0.8–0.9 expected (SPEC §8, not the paper)", "—", "cannot tell (no anchor runs)")
             self.w("No held-sphere point at both sizes yet: the reduced campaign's resolution bias **cannot be "
                    "told** (SPEC §8 expects the lift 10–20 % low at a = 2.4–3.6 lc). The `anchors` campaign "
                    "runs a/R = 0.3 at R = 25, lc = 1.25 at three radii around r_eq.")
@@ -81,11 +81,14 @@ class ResolutionSection(Document):
             dof = len(ratios) - 1
             p_one = float(chi2_dist.sf(chi2, dof)) if dof > 0 else math.nan
             differ = dof > 0 and p_one < 0.05
-            self.summarize("—", "resolution bias: lift at R = 12 over R = 25", f"{expect:.2f} (SPEC §8)", pm(q, qe),
+            self.summarize("—", "resolution bias: lift at R = 12 over R = 25",
+                           f"no number; {expect:.2f} expected (SPEC §8, not the paper)", pm(q, qe),
                            (f"the ratios differ between radii (χ² = {chi2:.1f} for {dof} dof, p = {p_one:.2g}): "
                             "no single bias; the wall gap, L and Ma differ too (section)" if differ else
                             ("a bias" if resolved(from_one) else "no bias resolved")
-                            + ("; SPEC's value excluded" if resolved(from_spec) else "")))
+                            + ("; SPEC's value excluded" if resolved(from_spec) else "")
+                            + (f"; the ratios of the radii marginally differ (p = {p_one:.2g}), so the mean may "
+                               "hide a bias that depends on r" if dof > 0 and p_one < 0.1 else "")))
             text += (f"**Measured** ratio reduced / paper resolution: {pm(q, qe)} ({len(ratios)} point"
                      f"{'s' if len(ratios) > 1 else ''} with both lifts resolved), {sigmas(from_one)} from 1 "
                      f"(no bias) and {sigmas(from_spec)} from the {expect:.2f} that SPEC §8 expects at "
@@ -104,7 +107,8 @@ class ResolutionSection(Document):
                                + (": marginal, so the mean may hide a bias that depends on the radius" if p_one < 0.1
                                   else "") + ")." if dof > 0 else "")))
         else:
-            self.summarize("—", "resolution bias: lift at R = 12 over R = 25", "0.8–0.9 (SPEC §8)", "—",
+            self.summarize("—", "resolution bias: lift at R = 12 over R = 25",
+                           "no number; 0.8–0.9 expected (SPEC §8, not the paper)", "—",
                            "cannot tell (no lift resolved at both sizes)")
             text += ("**Cannot tell** the bias yet: it needs a point where the lift is resolved at both sizes "
                      "(nearer the wall, where the lift is stronger, or more runs; paper-size points so far: "

@@ -114,7 +114,8 @@ class VelocitySection(Document):
                             + ("small, as the paper's nearly horizontal curves near the axis" if d / v0 < 0.05
                                else "larger than the paper's nearly horizontal curves near the axis")))
             elif 0.0 not in [x[0] for x in vals]:
-                text += f" (from {len(vals)} radii; the flat part near the axis needs r/R = 0 and 0.15)"
+                need = " and ".join(f"{x:g}" for x in (0.0, 0.15) if x not in [v[0] for v in vals])
+                text += f" (from {len(vals)} radii; the flat part near the axis needs r/R = {need} too)"
             self.w(text + ".")
         self.w()
         if rows:
@@ -165,12 +166,15 @@ class VelocitySection(Document):
                        f"{PAPER['lag_exponent']} becomes {paper_h:.2f}: " + agreement(z_h)
                        + f" — the resolution systematic ({ex - ex_h:.2f} here, {PAPER['lag_exponent'] - paper_h:.2f} "
                        f"in the paper) is as large as the statistical error; {cpu:.2f} CPU h.")
-                verdict = agreement(z) + " against a"
-                if resolved(z) != resolved(z_h):
-                    verdict += f"; {agreement(z_h)} against the hydrodynamic radius a − {HYDRODYNAMIC_DEFICIT_LC} lc"
+                # the two readings of the sphere's radius decide differently: the resolution systematic,
+                # not the statistics, sets the verdict
+                verdict = (agreement(z) + ", statistical error only" if resolved(z) == resolved(z_h) else
+                           f"cannot tell: {agreement(z)} against a, {agreement(z_h)} against a_h; the "
+                           "hydrodynamic-radius correction is as large as the error")
                 self.summarize("11", f"lag exponent of 1 − v̄_z(0)/u_max ∝ (a/R)^γ, {force_text(mg)}, "
-                               f"{size_text(*ch[:3])}", f"{PAPER['lag_exponent']} ({paper_h:.2f} against a_h)",
-                               f"{pm(ex, exe)} ({ex_h:.2f} against a_h)", verdict)
+                               f"{size_text(*ch[:3])}", f"{PAPER['lag_exponent']} (no error given)",
+                               f"{pm(ex, exe)} against a; {ex_h:.2f} against a_h = a − {HYDRODYNAMIC_DEFICIT_LC} lc, "
+                               f"where the paper's becomes {paper_h:.2f}", verdict)
                 self.cost_rows.append((f"Fig. 11 lag exponent, {force_text(mg)}, {size_text(*ch[:3])}", cpu))
                 drawn_lags.append((f"{force_text(mg)}, Re = {ch[3]:g}, {size_text(*ch[:3])}", a,
                                    np.array([x[1].value for x in items]), np.array([x[1].error for x in items]),
