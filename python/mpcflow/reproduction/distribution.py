@@ -303,33 +303,36 @@ class DistributionSection(Document):
         return law * math.sqrt(depth_paper / depth_here)
 
     def size_trends(self, usable: List["Curve"], boltzmann: Dict[Tuple, Any]):
-        """Figs. 6(b) and 7: with a larger sphere the peak of P(r) moves towards the axis and P(r)
-        narrows; read off the Boltzmann route, from the smallest to the largest a/R of one channel,
-        Re and force convention."""
-        groups: Dict[Tuple, List[Tuple[float, Any]]] = {}
+        """Figs. 6 and 7 read off the Boltzmann route: with a larger sphere (one channel, Re and force
+        convention) the peak of P(r) moves towards the axis and P(r) narrows; with a larger Re (one
+        channel, a/R and convention) the peak moves towards the wall and P(r) narrows (the paper's
+        text on Fig. 6). From the smallest to the largest value of the varied parameter."""
+        by_size: Dict[Tuple, List[Tuple[float, Any]]] = {}
+        by_re: Dict[Tuple, List[Tuple[float, Any]]] = {}
         for c in usable:
-            groups.setdefault((c.key.channel(), c.key.mg), []).append((c.key.a, boltzmann[c.key.curve()]))
-        for (ch, mg), items in sorted(groups.items()):
-            if len(items) < 2:
-                continue
-            items.sort(key=lambda x: x[0])
-            (a0, u0), (a1, u1) = items[0], items[-1]
-            R = ch[0]
-            said = []
-            for name, v0, e0, v1, e1, paper in (
-                    ("r_max/R", u0.r_max, u0.r_max_error, u1.r_max, u1.r_max_error, "moves towards the axis"),
-                    ("b/R", u0.fwhm, u0.fwhm_error, u1.fwhm, u1.fwhm_error, "narrows")):
-                if not all(math.isfinite(x) for x in (v0, e0, v1, e1)):
-                    said.append(f"{name}: not finite at both sizes")
-                    continue
-                d, de = (v1 - v0) / R, math.hypot(e0, e1) / R
-                z = d / de if de > 0 else math.inf * np.sign(d)
-                said.append(f"{name} {v0 / R:.3f} → {v1 / R:.3f} ({pm(d, de)}, {sigmas(z)}): "
-                            + ("as the paper's, it " + paper if z <= -Z_RESOLVED else
-                               "opposite to the paper's" if z >= Z_RESOLVED else "not resolved"))
-            self.w(f"- **Size trend (Figs. 6b, 7; Boltzmann route)**, Re = {ch[3]:g}, {force_text(mg)}, "
-                   f"{size_text(*ch[:3])}, a/R = {a0:g} → {a1:g}: " + "; ".join(said) + ".")
-            self.w()
+            unc = boltzmann[c.key.curve()]
+            by_size.setdefault((c.key.channel(), c.key.mg), []).append((c.key.a, unc))
+            by_re.setdefault((c.key.R, c.key.L, c.key.lc, c.key.a, c.key.mg), []).append((c.key.re, unc))
+        for (ch, mg), items in sorted(by_size.items()):
+            said, values, short = _trend(items, ch[0], (-1, "moves towards the axis"), (-1, "narrows"))
+            if said:
+                span = f"a/R = {min(items, key=lambda x: x[0])[0]:g} → {max(items, key=lambda x: x[0])[0]:g}"
+                self.w(f"- **Size trend (Figs. 6b, 7; Boltzmann route)**, Re = {ch[3]:g}, {force_text(mg)}, "
+                       f"{size_text(*ch[:3])}, {span}: {said}.")
+                self.w()
+                self.summarize("6b, 7", f"r_max and b against a/R (Boltzmann route), Re = {ch[3]:g}, {force_text(mg)}, "
+                               f"{size_text(*ch[:3])}, {span}", "r_max towards the axis, b narrower",
+                               values, short)
+        for (R, L, lc, a, mg), items in sorted(by_re.items()):
+            said, values, short = _trend(items, R, (+1, "moves towards the wall"), (-1, "narrows"))
+            if said:
+                span = f"Re = {min(items, key=lambda x: x[0])[0]:g} → {max(items, key=lambda x: x[0])[0]:g}"
+                self.w(f"- **Re trend (Fig. 6a, and r_eq in the text on Fig. 9; Boltzmann route)**, a/R = {a:g}, "
+                       f"{force_text(mg)}, {size_text(R, L, lc)}, {span}: {said}.")
+                self.w()
+                self.summarize("6a", f"r_max and b against Re (Boltzmann route), a/R = {a:g}, {force_text(mg)}, "
+                               f"{size_text(R, L, lc)}, {span}", "r_max towards the wall, b narrower",
+                               values, short)
 
     def annulus_verdict(self, annuli):
         """Item 5 of issue 30: does each force convention give the paper's annulus (Figs. 5-7)?"""
@@ -473,6 +476,32 @@ class DistributionSection(Document):
             self.w("- **Width exponents: cannot tell yet** — they need lift curves with a finite Boltzmann width "
                    "at two sphere sizes or more (and two Re for the Re exponent).")
         self.w()
+
+
+def _trend(items, R: float, peak: Tuple[int, str], width: Tuple[int, str]) -> Tuple[str, str, str]:
+    """r_max/R and b/R of the Boltzmann route from the smallest to the largest value of `items`
+    ((value, BoltzmannUncertainty)), each against the paper's direction (sign, words): (the text,
+    the summary's values, its verdict); empty strings for fewer than two values."""
+    if len(items) < 2:
+        return "", "", ""
+    items = sorted(items, key=lambda x: x[0])
+    (_, u0), (_, u1) = items[0], items[-1]
+    said, values, short = [], [], []
+    for name, v0, e0, v1, e1, (sign, paper) in (
+            ("r_max/R", u0.r_max, u0.r_max_error, u1.r_max, u1.r_max_error, peak),
+            ("b/R", u0.fwhm, u0.fwhm_error, u1.fwhm, u1.fwhm_error, width)):
+        if not all(math.isfinite(x) for x in (v0, e0, v1, e1)):
+            said.append(f"{name}: not finite at both")
+            continue
+        d, de = (v1 - v0) / R, math.hypot(e0, e1) / R
+        z = d / de if de > 0 else math.inf * np.sign(d)
+        verdict = ("as the paper's" if sign * z >= Z_RESOLVED else
+                   "opposite to the paper's" if -sign * z >= Z_RESOLVED else "not resolved")
+        said.append(f"{name} {v0 / R:.3f} → {v1 / R:.3f} ({pm(d, de)}, {sigmas(z)}): "
+                    + (f"as the paper's, it {paper}" if verdict == "as the paper's" else verdict))
+        values.append(f"Δ{name} = {pm(d, de)}")
+        short.append(f"{name.split('/')[0]}: {verdict} ({sigmas(z)})")
+    return "; ".join(said), "; ".join(values), "; ".join(short)
 
 
 def _birge(fit) -> float:

@@ -10,7 +10,7 @@ import numpy as np
 from ..stats import fit_power_law
 from .document import Document
 from .paper import PAPER, PAPER_FLUID
-from .results import Est, force_text, size_text, velocity_ratio
+from .results import Est, force_text, same_point_pairs, size_text, velocity_ratio, weighted_mean
 from .text import agreement, fmt_g, legend_below, pm, resolved, sigmas
 
 
@@ -118,6 +118,7 @@ class VelocitySection(Document):
                 text += f" (from {len(vals)} radii; the flat part near the axis needs r/R = {need} too)"
             self.w(text + ".")
         self.w()
+        self.re_independence()
         if rows:
             self.table(["curve", "size", "v̄_z(0) (σ_mean)", "u_max of the Poiseuille fit (σ_mean)",
                         "lag 1 − v̄_z(0)/u_max", "CPU h (with its Poiseuille run)"], rows)
@@ -190,6 +191,38 @@ class VelocitySection(Document):
         self.w("Paper: v̄_z/u(r) < 1 everywhere, flat near the axis, falling towards the wall, more for larger "
                "spheres.")
         self.w()
+
+    def re_independence(self):
+        """The paper (text on Fig. 11): v̄_z/u(r) of one a/R is the same at Re = 20 and 40. Here, per
+        curve pair at two Re, the weighted mean over their shared radii of the difference of v̄_z/u(r):
+        each radius's own error from v̄_z, plus the error of each channel's u, which all its radii
+        share (added once, to the mean)."""
+        groups: Dict[Tuple, List[Tuple[float, float, float, float, float]]] = {}
+        for lo, hi in same_point_pairs(self.points, "re"):
+            a, b = velocity_ratio(self.flows, lo, parts=True), velocity_ratio(self.flows, hi, parts=True)
+            if a is None or b is None:
+                continue
+            groups.setdefault((lo.key.curve(), hi.key.re), []).append(
+                (lo.key.r, b[0] - a[0], math.hypot(a[1], b[1]), 0.5 * (a[0] + b[0]) * math.hypot(a[2], b[2]),
+                 lo.cpu_hours + hi.cpu_hours))
+        for (curve, re_hi), items in sorted(groups.items()):
+            items.sort()
+            d, de = weighted_mean([(x[1], x[2]) for x in items])
+            shared = float(np.mean([x[3] for x in items]))
+            err = math.hypot(de, shared)
+            chi2 = sum(((x[1] - d) / x[2]) ** 2 for x in items)
+            _, R, L, lc, re_lo, a, mg = curve
+            name = f"a/R = {a:g}, {force_text(mg)}, {size_text(R, L, lc)}, Re = {re_lo:g} against {re_hi:g}"
+            self.w(f"- **Re independence of v̄_z/u(r)** ({name}; r/R = {', '.join(f'{x[0]:g}' for x in items)}): "
+                   f"higher − lower Re = {pm(d, err)} weighted over the radii (σ: v̄_z of each radius, "
+                   f"{fmt_g(shared, 2)} from the two flows' u, shared by every radius; χ² of the radii about "
+                   f"the mean {chi2:.1f} for {len(items) - 1} dof); paper: the same at Re = 20 and 40: "
+                   + ("disagrees" if resolved(d, err) else "agrees within 2 σ") + f" ({sigmas(d / err)}); "
+                   f"{sum(x[4] for x in items):.2f} CPU h.")
+            self.summarize("11", f"v̄_z/u(r) independent of Re, {name}", "the same at Re = 20 and 40",
+                           f"Δ = {pm(d, err)}", agreement(d / err))
+        if groups:
+            self.w()
 
     def lag_figure(self, lags):
         """The paper's Fig. 11 inset: 1 − v̄_z(0)/u_max against a/R on log axes, the fit and the
