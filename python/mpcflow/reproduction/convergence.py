@@ -92,10 +92,12 @@ class ConvergenceSection(Document):
             color = pts[0].get_color()
             single = not math.isfinite(expo)      # one run: no free exponent (error_against_time)
             ok = single or in_inverse_sqrt_regime(expo, expo_err)
-            tt = np.geomspace(t.min(), t.max(), 20)
-            ax.plot(tt / 3600, A / np.sqrt(tt), "-", lw=0.8, color=color)
-            tx = np.geomspace(t.max(), t.max() * 8, 10)
-            ax.plot(tx / 3600, A / np.sqrt(tx), ":", lw=0.8, color=color)
+            # the t^−½ fit only where the error is in that regime (where the table predicts)
+            if ok:
+                tt = np.geomspace(t.min(), t.max(), 20)
+                ax.plot(tt / 3600, A / np.sqrt(tt), "-", lw=0.8, color=color)
+                tx = np.geomspace(t.max(), t.max() * 8, 10)
+                ax.plot(tx / 3600, A / np.sqrt(tx), ":", lw=0.8, color=color)
             preds = []
             for target in (0.1, 0.05) if col == "lift_force" else (0.01, 0.005):
                 if not ok:
@@ -139,8 +141,8 @@ class ConvergenceSection(Document):
             ax.set_title(titles[col], fontsize=9)
             if ax.get_legend_handles_labels()[1]:
                 ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), frameon=False)
-        fig.suptitle("Error against CPU time (solid: the fit σ = A t^−½, dotted: its extrapolation; "
-                     "A and the free exponent in the table)", fontsize=10)
+        fig.suptitle("Error against CPU time (solid: the fit σ = A t^−½, dotted: its extrapolation, drawn "
+                     "where the free exponent is −½ within its error; A and the exponent in the table)", fontsize=10)
         fig.tight_layout()
         self.save(fig, "error_vs_time", "Error against CPU time")
         self.table(["observable", "σ_mean now", "A of σ = A t^−½ (CPU h^½)", "free exponent (−0.5 expected)",

@@ -62,5 +62,23 @@ class Document:
     def plt():
         return pyplot()
 
+    def reference_size(self) -> str:
+        """The size with the most lift curves (the reduced campaign's): figures name only other sizes."""
+        sizes = [c.key.size() for c in self.curves]
+        return max(set(sizes), key=sizes.count) if sizes else ""
+
+    def curve_style(self, key: Key) -> Tuple[str, str]:
+        """(colour, line style) of a lift curve in every figure: the colour by a/R; dashed force-free,
+        solid with M g, dotted at Re below 20, dash-dotted at another size than the reference."""
+        sizes = sorted({c.key.a for c in self.curves} | {key.a})
+        colour = f"C{sizes.index(key.a) % 10}"
+        style = (":" if key.re < 20 else "-" if key.mg else "--" if key.size() == self.reference_size() else "-.")
+        return colour, style
+
+    def curve_label(self, key: Key) -> str:
+        """The legend text of a curve: its Re, a/R and force, and its size where not the reference."""
+        return (f"Re = {key.re:g}, a/R = {key.a:g}, {key.force()}"
+                + ("" if key.size() == self.reference_size() else f", {key.size()}"))
+
     def flow_for(self, key: Key) -> Optional[Flow]:
         return self.flows.get(key.channel())

@@ -184,7 +184,7 @@ class LiftSection(Document):
                 ax.text(0.5, 0.5, "no runs", transform=ax.transAxes, ha="center")
         fig.suptitle("Lift force on the held sphere (> 0: away from the axis; bars ± σ_mean; hollow: a single run;\n"
                      "dashed: force-free, solid: with M g, dotted: Re = 10; lines through f(0) = 0, the symmetry "
-                     "value; diamonds: r_eq ± σ)", fontsize=9)
+                     "value; diamonds: r_eq ± σ, open squares at Re = 10)", fontsize=9)
         fig.tight_layout()
         self.save(fig, "fig09_lift", "Lift force against r/R")
 
@@ -311,20 +311,27 @@ class LiftSection(Document):
         have = self.curves
         if len({c.key.re for c in have}) >= 2 or len({c.key.a for c in have}) >= 2:
             plt = self.plt()
-            fig, ax = plt.subplots(figsize=(6, 4))
-            for c in have:
-                f, e, _ = c.lift()
-                s = c.key.re**2 * c.key.a**m
-                # as in Fig. 9: markers measured, the line through f(0) = 0 (the symmetric lift)
-                line, = ax.plot(c.r, c.symmetric_lift()[0] / s, "-" if c.key.mg else "--", lw=1, label=c.name())
-                ax.errorbar(c.r, f / s, e / s, fmt="o" if c.key.mg else "s", ms=3, capsize=2, lw=1,
-                            color=line.get_color())
-            ax.axhline(0, color="k", lw=0.6)
-            ax.set_xlabel("r / R")
-            ax.set_ylabel(f"f_lift / (ρν² Re² (a/R)^{m:.2f})")
-            ax.set_title(f"Lift over Re² (a/R)^m, m = {m:.2f} ({m_from}): a collapse needs two a/R or Re "
-                         "near the axis", fontsize=9)
-            legend_below(ax)
+            # scaled with the paper's m and with the m fitted here (a collapse by its own fit alone would
+            # be circular); the paper claims the collapse for r/R <= 0.2 (shaded)
+            scalings = [(PAPER["m"], "the paper's")] + ([(m, m_from)] if best else [])
+            fig, axes = plt.subplots(1, len(scalings), figsize=(6 * len(scalings), 4.4), squeeze=False)
+            for ax, (mm, what) in zip(axes[0], scalings):
+                for c in have:
+                    f, e, _ = c.lift()
+                    s = c.key.re**2 * c.key.a**mm
+                    colour, style = self.curve_style(c.key)
+                    # as in Fig. 9: markers measured, the line through f(0) = 0 (the symmetric lift)
+                    ax.plot(c.r, c.symmetric_lift()[0] / s, style, lw=1, color=colour, label=self.curve_label(c.key))
+                    ax.errorbar(c.r, f / s, e / s, fmt="o", ms=3, capsize=2, lw=1, color=colour)
+                ax.axvspan(0, 0.2, color="0.92", zorder=0)
+                ax.axhline(0, color="k", lw=0.6)
+                ax.set_xlabel("r / R")
+                ax.set_ylabel(f"f_lift / (ρν² Re² (a/R)^{mm:.2f})   (± σ_mean)")
+                ax.set_title(f"m = {mm:.2f} ({what})", fontsize=9)
+            fig.suptitle(f"Lift over Re² (a/R)^m (paper eq. 12): the curves fall on one another where the "
+                         f"scaling holds; shaded: r/R ≤ 0.2, where the paper claims it (reference size "
+                         f"{self.reference_size()})", fontsize=9)
+            legend_below(axes[0][0])
             fig.tight_layout()
             self.save(fig, "fig10_collapse", "Lift scaled by Re² (a/R)^m")
         self.re_collapse()
@@ -517,6 +524,11 @@ def fig09_panels(curves) -> List[Tuple[str, List[Tuple[object, str, bool]], bool
     rest_20 = [c for c in curves if c.key.re == 20 and c not in main]
     rest_re = [c for c in curves if c.key.re != 20]
     sized = [(c, f"a/R = {c.key.a:g}", True) for c in main]
+    ref = main[0].key if main else curves[0].key
+    what = [name for name, differs in (
+        ("the force on the sphere", lambda k: k.mg),
+        ("the resolution", lambda k: (k.R, k.lc) != (ref.R, ref.lc)),
+        ("the channel length", lambda k: k.L / k.R != ref.L / ref.R)) if any(differs(c.key) for c in rest_20)]
 
     def beside(rest, label):
         refs = [by_a[a] for a in sorted({c.key.a for c in rest}) if a in by_a]
@@ -526,7 +538,7 @@ def fig09_panels(curves) -> List[Tuple[str, List[Tuple[object, str, bool]], bool
     return [
         (f"(a) the size: Re = 20, force-free, {size}", sized, False, True),
         ("(b) as (a), zoomed on the outward branch near the axis", sized, True, True),
-        ("(c) the force on the sphere, the resolution, the channel length (Re = 20)",
+        ("(c) " + (", ".join(what) or "nothing else run") + " (Re = 20)",
          beside(rest_20, lambda c: f"a/R = {c.key.a:g}, {c.key.force()}, {c.key.size()}"), False, False),
         (f"(d) the Reynolds number ({size}; zoomed like (b))",
          beside(rest_re, lambda c: f"Re = {c.key.re:g}, a/R = {c.key.a:g}, {c.key.force()}"), True, True),
@@ -545,7 +557,9 @@ def _draw_lift(ax, c, color, ls, label):
         ax.plot(c.r[single], f[single], "o", ms=4, mfc="white", color=color, zorder=4)
     zc = c.crossing()
     if zc is not None:
-        ax.errorbar([zc.r], [0.0], xerr=[zc.error], fmt="D", ms=6, color=color, capsize=3, lw=1.5, zorder=5)
+        # a square at Re below 20, so that two Re's r_eq of one a/R do not hide each other
+        ax.errorbar([zc.r], [0.0], xerr=[zc.error], fmt="s" if c.key.re < 20 else "D", ms=6, color=color,
+                    mfc="white" if c.key.re < 20 else color, capsize=3, lw=1.5, zorder=5)
 
 
 def _per_run(c) -> Tuple[float, float]:

@@ -75,15 +75,20 @@ class VelocitySection(Document):
                     lag[(c.key.channel(), c.key.mg, c.key.a)] = lg
                     rows.append([c.label(), c.key.size(), v.fmt(), fl.u_max.fmt(), pm(lg.value, lg.error),
                                  f"{lg.cpu_hours:.2f}"])
-            ax.errorbar(c.r, ratio, err, fmt="o-" if c.key.mg else "s--", ms=3, lw=1, capsize=2,
-                        label=c.name())
+            colour, style = self.curve_style(c.key)
+            # a curve of one point is drawn larger and on top, so that no longer curve hides it
+            lone = len(c.r) == 1
+            ax.errorbar(c.r, ratio, err, fmt=("D" if lone else "o") + style, ms=7 if lone else 4, lw=1, capsize=2,
+                        color=colour, zorder=5 if lone else 2, label=self.curve_label(c.key))
             drawn = True
             self.cost_rows.append((f"Fig. 11 {c.name()}", c.cpu_hours + fl.point.cpu_hours))
         if drawn:
             ax.axhline(1, color="k", lw=0.6)
             ax.set_xlabel("r / R")
             ax.set_ylabel("v̄_z / u(r)   (u: Poiseuille run, ± σ_mean)")
-            ax.set_title("Axial velocity of the held sphere over the measured flow", fontsize=9)
+            ax.set_title("Axial velocity of the held sphere over the measured flow (colour: a/R; dashed: "
+                         f"force-free, solid: with M g,\ndotted: Re = 10, dash-dot: another size than "
+                         f"{self.reference_size()}; bars ± σ_mean, most smaller than the markers)", fontsize=9)
             legend_below(ax)
             fig.tight_layout()
             self.save(fig, "fig11_axial", "Axial velocity over the local flow")
