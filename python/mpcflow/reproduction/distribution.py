@@ -227,6 +227,10 @@ class DistributionSection(Document):
         self.table(["lift curve", "size", "r_max/R (Boltzmann; σ: sampled lift errors)",
                     "b/R (Boltzmann FWHM; σ: sampled lift errors)",
                     "paper's b/R carried to this size", "CPU h"], rows)
+        self.w("The last column: \"agrees\" where b is within 2 σ of the law and known to better than 25 %; "
+               "\"consistent, but …\" where it is within 2 σ only because its error is larger; \"disagrees\" "
+               "from 2 σ.")
+        self.w()
         self.w("r_max of the Boltzmann P(r) is r_eq of Fig. 9 where the well is off the axis. Its σ can be "
                "larger: a draw whose outward lift near the axis comes out negative makes the axis the lowest "
                "point of U(r), and its P(r) peaks there although its lift still crosses zero further out "

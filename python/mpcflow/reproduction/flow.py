@@ -77,6 +77,8 @@ class FlowSection(Document):
         axw.set_xlim(0.9, 1.008)
         axw.set_ylim(-0.005, 0.14)
         axw.tick_params(labelsize=6)
+        axw.set_xlabel("r / R", fontsize=6, labelpad=1)
+        axw.set_ylabel("u_z / u_max", fontsize=6, labelpad=1)
         axw.text(0.04, 0.06, "at the wall\n◇: slip u(R)/u_max", transform=axw.transAxes, fontsize=6)
         ax.set_ylabel("u_z(r) / u_max (fit)")
         ax.set_title("Poiseuille profile of the campaign's channels", fontsize=10)

@@ -35,15 +35,30 @@ class Overview(Document):
         self.w(f"Behind this report: {n_runs} runs at {len(self.points)} points, {cpu:.1f} CPU hours.")
         self.w()
         self.summary_at = len(self.lines)
-        self.w("Error kinds used throughout: **σ_mean** is the error of the mean of a point, from the "
-               "runs' own blocking errors pooled, (Σ εᵢ²)^½/N (for the held sphere: blocking with Jonsson's "
-               "criterion of each run's series of 1000-step block means); **σ eq. 11** is the paper's eq. (11), the "
-               "spread of single runs about their mean (σ, not σ/√N); it is what the paper's error bars "
-               "show. The χ² of the runs about their mean against their blocking errors says whether those "
-               "errors are honest; a point of 2 runs has one degree of freedom, so χ² is summed over every "
-               "point of one kind and size (the pool below), and where χ²/dof of the pool is above 1 the "
-               "σ_mean of each of its points is scaled up by √(χ²/dof) (the runs scatter more than their "
-               "errors say).")
+        self.w("Terms used throughout:")
+        self.w()
+        self.w("- **held sphere**: the colloid kept at one radius r (free to rotate and to move along the "
+               "axis); the force the fluid puts on it across the flow is the lift f_lift (paper sect. 2.5).")
+        self.w("- **free sphere**: the colloid free to move everywhere; its radial distribution P(r) is "
+               "measured directly (paper Figs. 5–7).")
+        self.w("- **Boltzmann route**: P(r) ∝ exp(−U(r)/kBT) from the potential U of the measured lift "
+               "(paper eqs. 13–15, Fig. 12).")
+        self.w("- **force-free** / **with M g**: the sphere without external force (the paper's choice) or "
+               "with the force M g that the pressure gradient of a real channel puts on it (M its mass, "
+               "g the body force per mass that drives the fluid).")
+        self.w()
+        self.w("Error kinds:")
+        self.w()
+        self.w("- **σ_mean**: the error of the mean of a point, from the runs' own blocking errors pooled, "
+               "(Σ εᵢ²)^½/N. For the held sphere, blocking uses Jonsson's criterion on each run's series of "
+               "1000-step block means.")
+        self.w("- **σ eq. 11**: the paper's eq. (11), the spread of single runs about their mean (σ, not "
+               "σ/√N). It is what the paper's error bars show.")
+        self.w("- **Honest errors**: the χ² of the runs about their mean against their blocking errors says "
+               "whether those errors are honest. A point of 2 runs has one degree of freedom, so χ² is "
+               "summed over every point of one kind and size (the pool below). Where χ²/dof of the pool is "
+               "above 1, the σ_mean of each of its points is scaled up by √(χ²/dof): the runs scatter more "
+               "than their errors say.")
         self.w()
         self.honesty()
         self.shared_seeds()
