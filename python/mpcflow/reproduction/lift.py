@@ -496,20 +496,37 @@ class LiftSection(Document):
                    "`length-check` sweep runs the largest sphere at L = 10 R.")
             self.w()
             return
-        rows = []
+        rows, said = [], []
         for short, long_ in pairs:
             fs, fl = short.est("lift_force_scaled"), long_.est("lift_force_scaled")
             d, de = fl.mean - fs.mean, math.hypot(fl.error, fs.error)
+            verdict = "no change resolved (within 2 σ)" if not resolved(d, de) else "the length changes the lift"
             rows.append([f"Re = {short.key.re:g}, a/R = {short.key.a:g}, r/R = {short.key.r:g}, {short.key.force()}",
-                         f"{short.key.L / short.key.R:g} R: {fs.fmt()}", f"{long_.key.L / long_.key.R:g} R: {fl.fmt()}",
-                         f"{d:+.3g} ± {de:.2g} ({abs(d) / de:.1f} σ)",
-                         "harmless (within 2 σ)" if not resolved(d, de) else "NOT harmless",
-                         f"{short.cpu_hours + long_.cpu_hours:.2f}"])
+                         f"{short.key.L / short.key.R:g} R: {fs.fmt()} ({fs.n} run{'s' if fs.n != 1 else ''})",
+                         f"{long_.key.L / long_.key.R:g} R: {fl.fmt()} ({fl.n} run{'s' if fl.n != 1 else ''})",
+                         f"{pm(d, de)} ({sigmas(d / de)})", verdict, f"{short.cpu_hours + long_.cpu_hours:.2f}"])
             self.cost_rows.append((f"length check a/R = {short.key.a:g}", short.cpu_hours + long_.cpu_hours))
+            # what the check can see, against the lift of the same sphere along its curve at the short L
+            curve = [c for c in self.curves if c.key.curve() == short.key.curve()]
+            f_c, e_c, _ = curve[0].lift() if curve else (np.array([]), np.array([]), [])
+            out = [(fi, ri) for fi, ri in zip(f_c, curve[0].r if curve else []) if ri > 0 and fi > 0]
+            scale = (f"; the largest outward lift of this sphere at L = {short.key.L / short.key.R:g} R is "
+                     f"{max(out)[0]:.2f} (r/R = {max(out)[1]:g}), so an effect of L on the outward branch is "
+                     + ("excluded" if 2 * de < max(out)[0] else "not excluded by this check")) if out else ""
+            if out and 2 * de >= max(out)[0]:
+                # σ ∝ t^−½ on both lengths: 2 σ below the outward lift needs (2 σ / f_out)² times the time
+                hours = short.cpu_hours + long_.cpu_hours
+                self.open_costs.append((f"channel length at a/R = {short.key.a:g}, r/R = {short.key.r:g}",
+                                        hours * ((2 * de / max(out)[0]) ** 2 - 1),
+                                        f"2 σ of the difference below the outward lift {max(out)[0]:.2f}"))
+            said.append(f"a/R = {short.key.a:g} at r/R = {short.key.r:g}: {verdict}; the check would see a change "
+                        f"of {2 * de:.2g} ρν² (2 σ) or more{scale}")
             self.summarize("—", f"lift at L = {short.key.L / short.key.R:g} R against {long_.key.L / long_.key.R:g} R, "
                            f"a/R = {short.key.a:g}, r/R = {short.key.r:g}", "10 R (its choice)", pm(d, de),
-                           "harmless (within 2 σ)" if not resolved(d, de) else "NOT harmless")
-        self.table(["point", "f/(ρν²) short", "f/(ρν²) long", "long − short", "verdict", "CPU h"], rows)
+                           verdict + f"; it would see {2 * de:.2g} (2 σ) or more")
+        self.table(["point", "f/(ρν²) short (σ_mean)", "f/(ρν²) long (σ_mean)", "long − short", "verdict", "CPU h"], rows)
+        self.w("- **Verdict (channel length):** " + "; ".join(said) + ".")
+        self.w()
 
 
 def fig09_panels(curves) -> List[Tuple[str, List[Tuple[object, str, bool]], bool, bool]]:
