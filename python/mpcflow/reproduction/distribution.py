@@ -311,31 +311,28 @@ class DistributionSection(Document):
         convention) the peak of P(r) moves towards the axis and P(r) narrows; with a larger Re (one
         channel, a/R and convention) the peak moves towards the wall and P(r) narrows (the paper's
         text on Fig. 6). From the smallest to the largest value of the varied parameter."""
-        by_size: Dict[Tuple, List[Tuple[float, Any]]] = {}
-        by_re: Dict[Tuple, List[Tuple[float, Any]]] = {}
+        # per varied parameter: (what is held fixed, as text) -> (R, [(value, its Boltzmann route)])
+        by_size: Dict[Tuple, Tuple[float, str, List[Tuple[float, Any]]]] = {}
+        by_re: Dict[Tuple, Tuple[float, str, List[Tuple[float, Any]]]] = {}
         for c in usable:
-            unc = boltzmann[c.key.curve()]
-            by_size.setdefault((c.key.channel(), c.key.mg), []).append((c.key.a, unc))
-            by_re.setdefault((c.key.R, c.key.L, c.key.lc, c.key.a, c.key.mg), []).append((c.key.re, unc))
-        for (ch, mg), items in sorted(by_size.items()):
-            said, values, short = _trend(items, ch[0], (-1, "moves towards the axis"), (-1, "narrows"))
-            if said:
-                span = f"a/R = {min(items, key=lambda x: x[0])[0]:g} → {max(items, key=lambda x: x[0])[0]:g}"
-                self.w(f"- **Size trend (Figs. 6b, 7; Boltzmann route)**, Re = {ch[3]:g}, {force_text(mg)}, "
-                       f"{size_text(*ch[:3])}, {span}: {said}.")
+            k, unc = c.key, boltzmann[c.key.curve()]
+            by_size.setdefault((k.channel(), k.mg), (k.R, f"Re = {k.re:g}, {k.force()}, {k.size()}", []))[2].append(
+                (k.a, unc))
+            by_re.setdefault((k.R, k.L, k.lc, k.a, k.mg), (k.R, f"a/R = {k.a:g}, {k.force()}, {k.size()}", []))[2].append(
+                (k.re, unc))
+        for groups, name, figure, title, peak, paper in (
+                (by_size, "a/R", "6b, 7", "Size trend (Figs. 6b, 7; Boltzmann route)",
+                 (-1, "moves towards the axis"), "r_max towards the axis, b narrower"),
+                (by_re, "Re", "6a", "Re trend (Fig. 6a, and r_eq in the text on Fig. 9; Boltzmann route)",
+                 (+1, "moves towards the wall"), "r_max towards the wall, b narrower")):
+            for _, (R, fixed, items) in sorted(groups.items()):
+                said, values, short = _trend(items, R, peak, (-1, "narrows"))
+                if not said:
+                    continue
+                span = f"{name} = {min(x[0] for x in items):g} → {max(x[0] for x in items):g}"
+                self.w(f"- **{title}**, {fixed}, {span}: {said}.")
                 self.w()
-                self.summarize("6b, 7", f"r_max and b against a/R (Boltzmann route), Re = {ch[3]:g}, {force_text(mg)}, "
-                               f"{size_text(*ch[:3])}, {span}", "r_max towards the axis, b narrower",
-                               values, short)
-        for (R, L, lc, a, mg), items in sorted(by_re.items()):
-            said, values, short = _trend(items, R, (+1, "moves towards the wall"), (-1, "narrows"))
-            if said:
-                span = f"Re = {min(items, key=lambda x: x[0])[0]:g} → {max(items, key=lambda x: x[0])[0]:g}"
-                self.w(f"- **Re trend (Fig. 6a, and r_eq in the text on Fig. 9; Boltzmann route)**, a/R = {a:g}, "
-                       f"{force_text(mg)}, {size_text(R, L, lc)}, {span}: {said}.")
-                self.w()
-                self.summarize("6a", f"r_max and b against Re (Boltzmann route), a/R = {a:g}, {force_text(mg)}, "
-                               f"{size_text(R, L, lc)}, {span}", "r_max towards the wall, b narrower",
+                self.summarize(figure, f"r_max and b against {name} (Boltzmann route), {fixed}, {span}", paper,
                                values, short)
 
     def annulus_verdict(self, annuli):
