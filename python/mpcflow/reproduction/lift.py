@@ -141,7 +141,9 @@ class LiftSection(Document):
                 here = zc.fmt() + (f" (interpolation ± {zc.interpolation_error:.3f})"
                                    if math.isfinite(zc.parabola) else "")
                 self.summarize("9", f"r_eq/R, {c.name()}", "an off-axis zero (no number given)", here, shape)
-            else:
+            elif not (len(c.r) == 1 and c.r[0] > 0):
+                # (a single radius off the axis is no curve: a point run for another check, e.g. the
+                # channel length, which has its own row)
                 self.summarize("9", f"r_eq/R, {c.name()}", "an off-axis zero (no number given)", "—",
                                f"cannot tell yet ({short})")
         self.w()
