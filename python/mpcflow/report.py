@@ -111,7 +111,7 @@ from typing import Any, Dict, List, Optional
 import numpy as np
 
 from .errors import MpcflowError, ParameterError, StateError
-from .plotting import pyplot
+from .plotting import legend_below, pyplot
 from .sweep import SUMMARY_FORMAT, Point, _h5open, find_run_files, group_runs, point_estimates
 from .profile import fit_parabolic_profile
 from .reproduction import is_results_input, make_reproduction
@@ -460,7 +460,7 @@ class _Builder:
         ax.set_ylabel("u_z(r) / u_max")
         ax.set_xlim(0, 1.02)
         ax.set_ylim(bottom=0)
-        _legend_below(ax)
+        legend_below(ax)
         ax.set_title("Fig. 2: Poiseuille profile and parabola fit", fontsize="small")
         if slips:
             ins = ax.inset_axes([0.62, 0.6, 0.35, 0.33])
@@ -572,7 +572,7 @@ class _Builder:
         ax.set_ylabel("P(r) R²")
         ax.set_xlim(0, 1)
         ax.set_ylim(0, top)
-        _legend_below(ax)
+        legend_below(ax)
         ax.set_title(f"Fig. 4: histogram vs KDE ({self.tag(p)}, {r.size} samples)", fontsize="small")
         self.row("fig04", "KDE bandwidth h/R", p.label, P.bandwidth / R, math.nan, math.nan,
                  "Sheather-Jones (weighted)", len(p.runs), p.cpu_seconds)
@@ -604,7 +604,7 @@ class _Builder:
         ax.set_ylabel("P(r) R²")
         ax.set_xlim(0, 1)
         ax.set_ylim(bottom=0)
-        _legend_below(ax)
+        legend_below(ax)
         ax.set_title("Figs. 5-6: radial distribution P(r) of the free sphere", fontsize="small")
         self.save(fig, "fig06_P_of_r", "P(r) of every free point", pts)
         if len(pts) < 2:
@@ -787,7 +787,7 @@ class _Builder:
         ax.plot(rr / R, 1 - (rr / R) ** 2, "r--", lw=1, label="flow u(r) = u_max (1 − r²/R²) (design)")
         ax.set_xlabel("r / R")
         ax.set_ylabel("v_z / u_max")
-        _legend_below(ax, frameon=True, facecolor="0.3", edgecolor="0.3", labelcolor="white")
+        legend_below(ax, frameon=True, facecolor="0.3", edgecolor="0.3", labelcolor="white")
         ax.set_title(f"Fig. 8: joint P(r, v_z) ({self.tag(p)}, {r.size} samples)", fontsize="small")
         self.save(fig, "fig08_joint", "joint P(r, v_z) and its conditional mean", [p])
 
@@ -845,7 +845,7 @@ class _Builder:
             ax.axhline(0 if name != "fig11" else 1, color="grey", lw=0.5)
             ax.set_xlabel("r / R")
             ax.set_ylabel(yl)
-            _legend_below(ax)
+            legend_below(ax)
             ax.set_title(title, fontsize="small")
             self.save(fig, fname, what, pts)
 
@@ -933,7 +933,7 @@ class _Builder:
         ax.set_ylim(bottom=0)
         ax.set_title("Fig. 12: Boltzmann P(r) of the lift (solid) vs the free sphere (dashed)",
                      fontsize="small")
-        _legend_below(ax)
+        legend_below(ax)
         self.save(fig, "fig12_boltzmann", "Boltzmann P(r) from the lift force vs simulated P(r)", used)
 
     # -- error against time -------------------------------------------------------------------
@@ -1012,7 +1012,7 @@ class _Builder:
             unit = "R" if name == "r" else OBSERVABLE_UNITS.get(name, "")
             ax.set_xlabel("sampled wall time of one run [s]")
             ax.set_ylabel(f"standard error of {OBSERVABLE_NAMES.get(name, name)} [{unit}]")
-            _legend_below(ax, fontsize="x-small")
+            legend_below(ax, fontsize="x-small")
         fig.suptitle("Error against run time: blocking errors of prefixes and σ = A t^(-1/2)"
                      + (" (★: the target)" if any_target else ""), fontsize="small")
         self.save(fig, "error_vs_time", "standard error against sampled time, sigma ~ t^-1/2", self.points)
@@ -1085,14 +1085,6 @@ class _Builder:
         with open(md, "w", encoding="utf-8") as fh:
             fh.write("\n".join(lines) + "\n")
         return md, path
-
-
-def _legend_below(ax, fontsize="x-small", **kw):
-    """The legend under the axes, so that it covers no data."""
-    handles, labels = ax.get_legend_handles_labels()
-    if handles:
-        kw.setdefault("frameon", False)
-        ax.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.16), fontsize=fontsize, **kw)
 
 
 def _block_length(series) -> int:

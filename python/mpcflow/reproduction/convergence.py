@@ -7,6 +7,7 @@ import warnings
 
 import numpy as np
 
+from ..plotting import legend_below
 from ..stats import blocking_analysis, fit_power_law, in_inverse_sqrt_regime
 from .document import Document
 from .results import Point
@@ -139,8 +140,7 @@ class ConvergenceSection(Document):
             ax.yaxis.set_minor_formatter(lambda y, _: f"{y:g}" if round(y / 10 ** math.floor(math.log10(y)))
                                          in (2, 5) else "")
             ax.set_title(titles[col], fontsize=9)
-            if ax.get_legend_handles_labels()[1]:
-                ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), frameon=False)
+            legend_below(ax, grow=False)
         fig.suptitle("Error against CPU time (solid: the fit σ = A t^−½, dotted: its extrapolation, drawn "
                      "where the free exponent is −½ within its error; A and the exponent in the table)", fontsize=10)
         fig.tight_layout()

@@ -11,6 +11,7 @@ import numpy as np
 
 from .. import boltzmann as bz
 from .. import kde
+from ..plotting import legend_below
 from ..stats import block_length, fit_power_law, in_inverse_sqrt_regime, mean_autocorrelation_time
 from .convergence import error_against_time
 from .document import Document
@@ -219,8 +220,7 @@ class DistributionSection(Document):
         for x in (ax, ax_free):
             x.set_xlabel("r / R")
             x.set_xlim(0, x_max)
-            if x.get_legend_handles_labels()[1]:
-                x.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), frameon=False)
+            legend_below(x, grow=False)
         fig.suptitle("P(r), ∫ P 2πr dr = 1, P = 0 beyond R − a", fontsize=10)
         fig.tight_layout()
         self.save(fig, "fig12_boltzmann", "Boltzmann P(r) and free runs")

@@ -9,10 +9,11 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 
 from ..stats import fit_power_profile, fit_scale
+from ..plotting import legend_below
 from .document import Document
 from .paper import PAPER
 from .results import PARABOLA_RADII, Est, force_text, same_point_pairs, size_text
-from .text import Z_RESOLVED, fmt_g, legend_below, pm, resolved, sentence, sigmas, telling_agreement
+from .text import Z_RESOLVED, fmt_g, pm, resolved, sentence, sigmas, telling_agreement
 
 
 #: the exponent m from the lift at this r/R (the paper fits r/R ≤ 0.2) of these sizes a/R

@@ -1,4 +1,4 @@
-"""Numbers as text (digits set by their error, σ counts, p-values) and the legends of the figures."""
+"""Numbers as text: digits set by their error, σ counts, p-values, verdict words."""
 
 from __future__ import annotations
 
@@ -61,14 +61,3 @@ def sentence(clauses) -> str:
     """Clauses joined by "; ", the first letter capitalised (no full stop added)."""
     text = "; ".join(clauses)
     return text[:1].upper() + text[1:]
-
-
-def legend_below(ax, handles=None) -> None:
-    """The legend under the axes, where it covers no data; the figure grows to hold it. `handles`
-    (artists with labels) fixes the order, else the axes' own."""
-    n = len(handles) if handles is not None else len(ax.get_legend_handles_labels()[1])
-    fig = ax.figure
-    w, h = fig.get_size_inches()
-    fig.set_size_inches(w, h + 0.17 * n + 0.2)
-    kw = {} if handles is None else {"handles": handles}
-    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), frameon=False, **kw)

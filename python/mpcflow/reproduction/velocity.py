@@ -8,10 +8,11 @@ from typing import Dict, List, NamedTuple, Tuple
 import numpy as np
 
 from ..stats import fit_power_law
+from ..plotting import legend_below
 from .document import Document
 from .paper import PAPER, PAPER_FLUID
 from .results import Est, force_text, same_point_pairs, size_text, velocity_ratio, weighted_mean
-from .text import agreement, fmt_g, legend_below, pm, resolved, sigmas
+from .text import agreement, fmt_g, pm, resolved, sigmas
 
 
 #: the bounce-back sphere's hydrodynamic radius lies this many cells below a: the Hasimoto drag of a
