@@ -450,9 +450,16 @@ class DistributionSection(Document):
                                f"{pm(al, ale)}, {pm(be_, bee)}",
                                f"a/R: {telling_agreement((al - pa) / ale, al / ale, 'no dependence on a/R (0)')}; "
                                f"Re: {telling_agreement((be_ - pr) / bee, be_ / bee, 'no dependence on Re (0)')}")
+                # the Re exponent rests on the curves off the most common Re: say how firm their wells are
+                common = max(set(re), key=list(re).count)
+                weak = [c for c in usable if (c.key.R, c.key.lc, c.key.mg) == (R, lc, mg) and c.key.re != common
+                        and not _outward_established(c)]
                 self.w(f"- **Width exponents** (Boltzmann route, R = {R:g}, {force}, {len(items)} curves): "
                        f"b/R ∝ (a/R)^{al:.2f} ± {ale:.2f} Re^{be_:.2f} ± {bee:.2f} ({_fit_quality(fit)}); paper "
-                       f"{pa:g} and {pr:g}: {(al - pa) / ale:+.1f} σ and {(be_ - pr) / bee:+.1f} σ; {hours:.2f} CPU h.")
+                       f"{pa:g} and {pr:g}: {(al - pa) / ale:+.1f} σ and {(be_ - pr) / bee:+.1f} σ; {hours:.2f} CPU h."
+                       + (" The Re exponent rests on " + ", ".join(f"Re = {c.key.re:g}, a/R = {c.key.a:g}" for c in weak)
+                          + ", whose outward branch is not established (within its errors its well may lie on "
+                          "the axis)." if weak else ""))
                 said = True
             elif n_a >= 2:
                 for r0 in sorted(set(re)):
@@ -503,6 +510,12 @@ def _trend(items, R: float, peak: Tuple[int, str], width: Tuple[int, str]) -> Tu
         values.append(f"Δ{name} = {pm(d, de)}")
         short.append(f"{name.split('/')[0]}: {verdict} ({sigmas(z)})")
     return "; ".join(said), "; ".join(values), "; ".join(short)
+
+
+def _outward_established(c: Curve) -> bool:
+    """A resolved outward lift (≥ 2 σ) at a radius off the axis: the well of P(r) lies off the axis."""
+    f, e, _ = c.lift()
+    return bool(np.any((c.r > 0) & (e > 0) & (f >= Z_RESOLVED * e)))
 
 
 def _birge(fit) -> float:
