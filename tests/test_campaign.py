@@ -142,6 +142,15 @@ def test_only_one_point_of_a_sweep_runs_that_point_alone(tmp_path, capsys):
     assert "only = 'loose:r_over_R=0.5'" in err and "r_over_R=0, r_over_R=0.2" in err
 
 
+def test_only_takes_several_entries_after_one_flag_or_repeated(tmp_path, capsys):
+    camp = _campaign(tmp_path)
+    out, res = str(tmp_path / "scratch"), str(tmp_path / "results")
+    for argv in (["--only", "tight", "loose:r_over_R=0.2"], ["--only", "tight", "--only", "loose:r_over_R=0.2"]):
+        assert main([camp, "--out", out, "--results", res, "--plan"] + argv) == 0
+        text = capsys.readouterr().out
+        assert "tight" in text and "r_over_R=0.2" in text and "r_over_R=0 " not in text
+
+
 def test_campaign_file_errors_name_the_key(tmp_path):
     (tmp_path / "tiny.toml").write_text(SCENE.format(steps=400))
     bad = tmp_path / "bad.toml"

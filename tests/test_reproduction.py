@@ -221,7 +221,7 @@ def test_the_report_recovers_the_equilibrium_and_the_exponents_of_synthetic_resu
         assert float(collapse.group(3)) == pytest.approx(2.0, abs=0.01)
     assert "slip u(R)/u_max" in text and "1.000 ± 0.071 %" in text
     # the summary at the top carries the sections' verdicts
-    summary = text[text.index("## Summary"):text.index("Error kinds used throughout")]
+    summary = text[text.index("## Summary"):text.index("Terms used throughout")]
     assert "| 11 | lag exponent" in summary and "| 10 | exponent m at r/R = 0.1" in summary
     assert "| 12 | free P(r) against Boltzmann" in summary and "| 9 | r_eq/R" in summary
     for fig in ("fig02_poiseuille", "fig09_lift", "fig10_collapse", "fig11_axial", "fig11_lag", "fig12_boltzmann",

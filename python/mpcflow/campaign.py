@@ -1049,8 +1049,9 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=None, help="runs at a time (default: CPU count)")
     ap.add_argument("--threads", type=int, default=None, help="engine threads per run (default CPUs // workers)")
     ap.add_argument("--dask", default=None, metavar="ADDRESS", help="run on this dask.distributed scheduler")
-    ap.add_argument("--only", action="append", default=None, metavar="SWEEP[:POINT]",
-                    help="run only this sweep, or one point of it as --plan labels it (repeatable)")
+    ap.add_argument("--only", action="extend", nargs="+", default=None, metavar="SWEEP[:POINT]",
+                    help="run only these sweeps, or points of them as --plan labels them (one or more; "
+                         "the flag may be repeated)")
     ap.add_argument("--plan", action="store_true", help="print what is done and what is open, run nothing")
     ap.add_argument("--list", action="store_true", help="list the shipped campaigns")
     args = ap.parse_args(argv)
