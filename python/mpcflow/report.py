@@ -1095,19 +1095,18 @@ def _block_length(series) -> int:
 
 def _histogram_errors(series, hist, r_outer, min_batches: int = 8):
     """Errors of a radial histogram of correlated runs: batch means (blocks of L = ceil(2 τ_int)
-    samples of each run, τ_int of r by :func:`mpcflow.stats.autocorrelation_time`; error = spread of
-    the blocks' histograms / √blocks) with at least `min_batches` blocks, else the multinomial error
-    times √(2 τ_int). Returns (errors of hist.P, a short description)."""
+    samples within each run, τ_int of r the mean over the runs, :func:`mpcflow.stats.mean_autocorrelation_time`,
+    as the band and the tests of the reproduction use it; error = spread of the blocks' histograms /
+    √blocks) with at least `min_batches` blocks, else the multinomial error times √(2 τ_int).
+    Returns (errors of hist.P, a short description)."""
 
     edges = hist.edges
     area = math.pi * (edges[1:] ** 2 - edges[:-1] ** 2)
-    batches, taus = [], []
-    for x in series:
-        if x.size < 16 or np.ptp(x) == 0:
-            continue
-        tau = max(autocorrelation_time(x).tau_int, 0.5)
-        taus.append(tau)
-        L = block_length(tau)
+    runs = [x for x in series if x.size >= 16 and np.ptp(x) > 0]
+    tau = max(mean_autocorrelation_time(runs), 0.5) if runs else math.nan
+    L = block_length(tau)
+    batches = []
+    for x in runs:
         for b in range(x.size // L):
             seg = x[b * L:(b + 1) * L]
             counts, _ = np.histogram(seg, bins=edges)
@@ -1115,7 +1114,7 @@ def _histogram_errors(series, hist, r_outer, min_batches: int = 8):
     if len(batches) >= min_batches:
         Pb = np.asarray(batches)
         return Pb.std(axis=0, ddof=1) / math.sqrt(len(batches)), f"batch means, {len(batches)} blocks of 2τ_int"
-    g = 2.0 * float(np.mean(taus)) if taus else 1.0
+    g = 2.0 * tau if math.isfinite(tau) else 1.0
     return hist.P_err * math.sqrt(max(g, 1.0)), f"multinomial × √(2τ_int) = ×{math.sqrt(max(g, 1.0)):.1f}"
 
 
