@@ -355,6 +355,7 @@ class DistributionSection(Document):
                            "an annulus" if ring else "no annulus resolved")
             rho = test.inner_radius / p.key.R
             predicted = test.reference_fraction / test.uniform_fraction
+            power = test.reference_power()
             self.w(f"- **Annulus** (free sphere, Re = {p.key.re:g}, a/R = {p.key.a:g}, {p.key.force()}, "
                    f"{p.key.size()}, {runs}): the KDE of the pooled runs peaks at r/R = {r_pk:.2f} (as in the table). "
                    f"Within r/R < {rho:.3f} (a quarter of the accessible "
@@ -375,11 +376,11 @@ class DistributionSection(Document):
                       f"against its model runs the measured fraction has p = {test.reference_p_value:.2f} "
                       "(two-sided): " + (f"consistent; but were the Boltzmann route right, runs like these "
                                          f"would show its depletion as an annulus (p ≤ 0.05 above) in only "
-                                         f"{100 * test.reference_power():.0f} % of cases, so the axis region "
+                                         f"{100 * power:.0f} % of cases, so the axis region "
                                          "has little power to tell it from no focusing"
-                                         if test.reference_p_value > 0.05 and test.reference_power() < 0.8 else
+                                         if test.reference_p_value > 0.05 and power < 0.8 else
                                          f"consistent (were it right, these runs would show an annulus in "
-                                         f"{100 * test.reference_power():.0f} % of cases)"
+                                         f"{100 * power:.0f} % of cases)"
                                          if test.reference_p_value > 0.05 else
                                          "**they differ near the axis**, which the L1 distance of 40 "
                                          "equal bins in r, with little weight there, does not see")

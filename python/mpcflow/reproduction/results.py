@@ -312,6 +312,7 @@ class Curve:
 
     key: Key
     points: List[Point]
+    _cache: Dict[str, Any] = dataclasses.field(default_factory=dict, repr=False, compare=False)
 
     @property
     def r(self):
@@ -338,7 +339,13 @@ class Curve:
         return np.concatenate([[0.0], self.r]), np.concatenate([[0.0], f]), np.concatenate([[0.0], e])
 
     def crossing(self) -> Optional["Crossing"]:
-        """r_eq of the symmetric lift, its first-order and its resampled error."""
+        """r_eq of the symmetric lift, its first-order and its resampled error (computed once: the
+        table, the verdicts and every panel of Figs. 9 and 10 ask for it)."""
+        if "crossing" not in self._cache:
+            self._cache["crossing"] = self._crossing()
+        return self._cache["crossing"]
+
+    def _crossing(self) -> Optional["Crossing"]:
         f, e = self.symmetric_lift()
         zc = zero_crossing(self.r, f, e)
         if zc is None:
